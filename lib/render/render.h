@@ -1,0 +1,37 @@
+// Volume rendering entry point: validates, picks the device, runs the CPU or CUDA driver.
+#pragma once
+#include <string>
+
+#include "core/camera.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+#include "render/image.h"
+#include "render/render_setup.h"
+
+namespace hpv {
+
+struct RenderStats {
+  std::uint64_t rays = 0, samples = 0, shaded = 0;
+  double seconds_setup = 0;    // TF table, views, device upload
+  double seconds_render = 0;   // the ray loop / kernel
+  std::string device;          // "cpu (N threads)" or the GPU's name
+  int threads = 0;
+  double samples_per_second() const { return seconds_render > 0 ? samples / seconds_render : 0; }
+};
+
+// Renders with the device that o.device selects (auto: CUDA when a GPU is present).
+Image render_volume(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
+                    const RenderOptions& o, RenderStats* stats = nullptr);
+
+// The OpenMP driver.
+Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
+                 const RenderOptions& o, RenderStats* stats = nullptr);
+
+// The CUDA driver; throws hpv::Error when the build or the machine has no GPU.
+Image render_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
+                 const RenderOptions& o, RenderStats* stats = nullptr);
+
+// True when this build has CUDA and a device is present; `why` says which GPU or why not.
+bool gpu_available(std::string* why = nullptr);
+
+}  // namespace hpv

@@ -1,0 +1,63 @@
+// What the CPU and CUDA drivers share: option validation and the translation of a volume,
+// transfer function and options into the plain structs that the per-ray code consumes.
+#pragma once
+#include <string>
+
+#include "core/raycast.h"
+#include "core/sampler.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+
+namespace hpv {
+
+enum class Device { Auto, Cpu, Cuda };
+
+struct RenderOptions {
+  double step = 0.5;      // in units of the reference length l
+  double ert = 0.99;      // early-termination opacity; 1 disables
+  bool shading = false;
+  bool reference = false; // double precision, step 1/64 l, no early termination, exact TF
+  Device device = Device::Auto;
+  Vec3f background{0, 0, 0};
+  int tile = 16;          // CPU tile edge in pixels
+  int threads = 0;        // 0: OpenMP default
+  bool progress = false;  // progress on stderr
+};
+
+constexpr double kReferenceStep = 1.0 / 64.0;
+constexpr double kMinStep = 1.0 / 1024.0;
+constexpr double kMaxStep = 1024.0;
+
+// Throws InputError for absurd parameters (step outside [1/1024, 1024], ert outside (0, 1],
+// NaN, tile < 1).
+void validate_render_options(const RenderOptions& o);
+
+// The effective options after --reference is applied.
+RenderOptions effective_options(const RenderOptions& o);
+
+RayParams make_ray_params(const Grid& g, const RenderOptions& o);
+
+// Maps stored values to TF coordinates: x = s * scale + offset.
+void tf_mapping(const TransferFunction& tf, double value_scale, double value_offset, double data_lo,
+                double data_hi, double* scale, double* offset);
+
+template <class T, class R>
+VolumeView<T, R> make_view(const Volume<T>& v, const TransferFunction& tf) {
+  VolumeView<T, R> view;
+  view.data = v.data.data();
+  view.nx = v.grid.dims[0];
+  view.ny = v.grid.dims[1];
+  view.nz = v.grid.dims[2];
+  view.origin = Vec3<R>(v.grid.origin);
+  view.inv_spacing = Vec3<R>(R(1 / v.grid.spacing.x), R(1 / v.grid.spacing.y), R(1 / v.grid.spacing.z));
+  double s, o;
+  tf_mapping(tf, v.value_scale, v.value_offset, v.min_value, v.max_value, &s, &o);
+  view.tf_scale = R(s);
+  view.tf_offset = R(o);
+  return view;
+}
+
+const char* device_name(Device d);
+Device parse_device(const std::string& s);
+
+}  // namespace hpv

@@ -1,0 +1,180 @@
+// render: the volume raycaster's command-line front end (README "render").
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "common/cli.h"
+#include "common/volume_options.h"
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/transfer_function.h"
+#include "core/version.h"
+#include "io/image_io.h"
+#include "io/volume_io.h"
+#include "render/render.h"
+
+namespace {
+
+using hpv::InputError;
+using Clock = std::chrono::steady_clock;
+
+constexpr const char* kDefaultScene = "synthetic:marschner-lobb?n=128";
+
+struct Args {
+  std::string input;
+  std::string output;
+  std::string tf_path, tf_preset;
+  std::string camera_path, orbit, size;
+  std::string shading = "off";
+  std::string device = "auto";
+  std::string stats_path;
+  std::vector<float> background;
+  hpv::RenderOptions opts;
+  hpv::ReaderOptions reader;
+  bool quiet = false;
+};
+
+std::string default_output() {
+#ifdef HPV_HAVE_OIIO
+  return "render.png";
+#else
+  return "render.ppm";
+#endif
+}
+
+hpv::TransferFunction pick_tf(const Args& a) {
+  if (!a.tf_path.empty() && !a.tf_preset.empty()) throw InputError("--tf and --tf-preset exclude each other");
+  if (!a.tf_path.empty()) return hpv::load_transfer_function(a.tf_path);
+  return hpv::transfer_function_preset(a.tf_preset.empty() ? "default" : a.tf_preset);
+}
+
+// --orbit AZ,EL[,DIST] in degrees (DIST in bounding-sphere radii).
+hpv::Camera orbit_from(const std::string& spec, const hpv::Grid& g, int w, int h) {
+  std::vector<double> v;
+  std::size_t pos = 0;
+  while (pos <= spec.size()) {
+    std::size_t comma = spec.find(',', pos);
+    std::string part = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    char* end = nullptr;
+    double x = std::strtod(part.c_str(), &end);
+    if (part.empty() || *end != '\0' || !std::isfinite(x)) throw InputError("--orbit: expected AZ,EL[,DIST] (got '" + spec + "')");
+    v.push_back(x);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  if (v.size() < 2 || v.size() > 3) throw InputError("--orbit: expected AZ,EL[,DIST] (got '" + spec + "')");
+  if (v.size() == 3 && !(v[2] > 1.0)) throw InputError("--orbit: DIST must exceed 1 bounding-sphere radius");
+  return hpv::orbit_camera(g.box_min(), g.box_max(), v[0], v[1], v.size() == 3 ? v[2] : 0.0, w, h);
+}
+
+hpv::Camera pick_camera(const Args& a, const hpv::Grid& g) {
+  if (!a.camera_path.empty() && !a.orbit.empty()) throw InputError("--camera and --orbit exclude each other");
+  int w = 512, h = 512;
+  if (!a.size.empty()) hpv::parse_size(a.size, "--size", &w, &h);
+  hpv::Camera cam;
+  if (!a.camera_path.empty()) {
+    cam = hpv::load_camera(a.camera_path);
+    if (!a.size.empty()) {
+      cam.width = w;
+      cam.height = h;
+    }
+  } else {
+    cam = orbit_from(a.orbit.empty() ? "30,20" : a.orbit, g, w, h);
+  }
+  cam.validate(a.camera_path.empty() ? "--orbit" : a.camera_path);
+  return cam;
+}
+
+nlohmann::json parameters_json(const Args& a, const hpv::RenderOptions& o, const hpv::Camera& cam) {
+  return {{"step", o.step},
+          {"ert", o.ert},
+          {"shading", o.shading},
+          {"reference", o.reference},
+          {"device", a.device},
+          {"tf", a.tf_path.empty() ? (a.tf_preset.empty() ? "preset:default" : "preset:" + a.tf_preset) : a.tf_path},
+          {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}};
+}
+
+int run(int argc, char** argv) {
+  Args a;
+  CLI::App app{"render: emission-absorption volume raycaster (CPU and CUDA)"};
+  app.add_option("volume", a.input, "volume file, or synthetic:NAME?k=v (default: " + std::string(kDefaultScene) + ")");
+  app.add_option("-o,--output", a.output, "output image: .png .exr .tif .jpg (OpenImageIO) or .pfm .ppm");
+  app.add_option("--tf", a.tf_path, "transfer function JSON (hpvkit or ParaView preset)");
+  app.add_option("--tf-preset", a.tf_preset, "named transfer function")
+      ->check(CLI::IsMember(hpv::transfer_function_preset_names()));
+  app.add_option("--camera", a.camera_path, "camera JSON");
+  app.add_option("--orbit", a.orbit, "AZ,EL[,DIST]: orbit camera around the volume (degrees, radii)");
+  app.add_option("--size", a.size, "image size WxH (default 512x512 or the camera's)");
+  app.add_option("--step", a.opts.step, "step length in reference lengths l = min spacing (default 0.5)");
+  app.add_option("--ert", a.opts.ert, "early ray termination opacity, 1 = off (default 0.99)");
+  app.add_option("--shading", a.shading, "Blinn-Phong shading")->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--device", a.device, "auto, cpu or cuda")->check(CLI::IsMember({"auto", "cpu", "cuda"}));
+  app.add_flag("--reference", a.opts.reference, "slow exact path: double precision, step 1/64 l, no early termination");
+  app.add_option("--background", a.background, "background colour r,g,b (default 0,0,0)")->delimiter(',')->expected(3);
+  app.add_option("--threads", a.opts.threads, "CPU threads (default: all)")->check(CLI::Range(1, 4096));
+  app.add_option("--stats", a.stats_path, "write timing and counters as JSON");
+  app.add_flag("-q,--quiet", a.quiet, "no progress output");
+  hpv::add_reader_options(app, a.reader);
+  hpv::add_version_flag(app, "render");
+  hpv::parse_cli(app, argc, argv);
+
+  auto t_start = Clock::now();
+  if (a.output.empty()) a.output = default_output();
+  if (a.background.size() == 3) a.opts.background = hpv::Vec3f(a.background[0], a.background[1], a.background[2]);
+  a.opts.shading = a.shading == "on";
+  a.opts.device = hpv::parse_device(a.device);
+  a.opts.progress = !a.quiet;
+  hpv::validate_render_options(a.opts);
+  // Check the output format before the (possibly long) load and render.
+  const std::string ext = hpv::path_extension(a.output);
+  if (ext != ".pfm" && ext != ".ppm" && !hpv::image_format_needs_oiio(ext))
+    throw InputError(a.output + ": unsupported image format '" + ext + "' (use .png, .exr, .tif, .jpg, .pfm or .ppm)");
+  hpv::TransferFunction tf = pick_tf(a);
+
+  const std::string input = a.input.empty() ? kDefaultScene : a.input;
+  auto t0 = Clock::now();
+  hpv::AnyVolume vol = hpv::load_volume(input, a.reader);
+  double t_load = std::chrono::duration<double>(Clock::now() - t0).count();
+  const hpv::Grid& g = hpv::grid_of(vol);
+  hpv::Camera cam = pick_camera(a, g);
+
+  hpv::RenderStats st;
+  hpv::Image img = hpv::render_volume(vol, tf, cam, a.opts, &st);
+  auto t1 = Clock::now();
+  hpv::write_image(img, a.output);
+  double t_write = std::chrono::duration<double>(Clock::now() - t1).count();
+
+  if (!a.stats_path.empty()) {
+    nlohmann::json j = {
+        {"tool", "render"},
+        {"hpvkit_version", hpv::version()},
+        {"input", input},
+        {"output", a.output},
+        {"parameters", parameters_json(a, hpv::effective_options(a.opts), cam)},
+        {"volume", {{"dims", g.dims}, {"dtype", hpv::dtype_name(hpv::dtype_of(vol))},
+                    {"bytes", hpv::stored_bytes(vol)}, {"range", {hpv::min_value_of(vol), hpv::max_value_of(vol)}}}},
+        {"image", {cam.width, cam.height}},
+        {"device", st.device},
+        {"threads", st.threads},
+        {"rays", st.rays},
+        {"samples", st.samples},
+        {"shaded_samples", st.shaded},
+        {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"render", st.seconds_render},
+                     {"write", t_write}, {"total", std::chrono::duration<double>(Clock::now() - t_start).count()}}},
+        {"samples_per_second", st.samples_per_second()},
+        {"peak_rss_bytes", hpv::peak_rss_bytes()}};
+    hpv::write_json_file(a.stats_path, j);
+  }
+  if (!a.quiet)
+    std::fprintf(stderr, "render: %s -> %s (%dx%d, %s, %.3f s, %.3g samples/s)\n", input.c_str(), a.output.c_str(),
+                 cam.width, cam.height, st.device.c_str(), st.seconds_render, st.samples_per_second());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return hpv::run_tool("render", [&] { return run(argc, argv); });
+}
