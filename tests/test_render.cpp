@@ -214,8 +214,8 @@ TEST(RenderOptions, AbsurdParametersRefused) {
   AnyVolume vol = constant_volume(4, 4, 4, Vec3d(1, 1, 1), 1.0f);
   TransferFunction tf = constant_tf(1, 1, 1, 0.5);
   Camera cam = orbit_camera(grid_of(vol).box_min(), grid_of(vol).box_max(), 0, 0, 0, 4, 4);
-  for (double step : {0.0, -1.0, 1e-9, 1e9, NAN}) EXPECT_THROW(render_cpu(vol, tf, cam, cpu_options(step)), InputError);
-  for (double ert : {0.0, 1.5, NAN}) EXPECT_THROW(render_cpu(vol, tf, cam, cpu_options(0.5, ert)), InputError);
+  for (double step : {0.0, -1.0, 1e-9, 1e9, double(NAN)}) EXPECT_THROW(render_cpu(vol, tf, cam, cpu_options(step)), InputError);
+  for (double ert : {0.0, 1.5, double(NAN)}) EXPECT_THROW(render_cpu(vol, tf, cam, cpu_options(0.5, ert)), InputError);
   Camera bad = cam;
   bad.center = bad.eye;
   EXPECT_THROW(render_cpu(vol, tf, bad, cpu_options(0.5)), InputError);
@@ -251,7 +251,8 @@ TEST(RenderGradient, LinearRampExact) {
 TEST(RenderOpacity, CorrectionOperator) {
   EXPECT_DOUBLE_EQ(correct_opacity(0.5, 1.0), 0.5);
   EXPECT_NEAR(correct_opacity(0.5, 2.0), 0.75, 1e-15);
-  EXPECT_NEAR(correct_opacity(1e-9, 0.5), 5e-10, 1e-20);  // accurate for tiny alpha
+  // Series r a + r(1-r)/2 a^2: a naive 1 - pow(1 - a, r) loses ~7 digits here to cancellation.
+  EXPECT_NEAR(correct_opacity(1e-9, 0.5), 5e-10 + 0.125e-18, 1e-24);
   EXPECT_EQ(correct_opacity(1.0, 0.01), 1.0);
   EXPECT_EQ(correct_opacity(0.3, 0.0), 0.0);
   EXPECT_EQ(correct_opacity(0.0, 5.0), 0.0);

@@ -194,6 +194,14 @@ const std::map<std::string, std::vector<TFPoint>>& presets() {
         {0.4, 0.8, 0.4, 0.3, 0.03},
         {0.6, 0.9, 0.8, 0.7, 0.2},
         {1.0, 1.0, 1.0, 1.0, 0.9}}},
+      // A narrow band around x = 0.5: the isosurface-like view of Marschner-Lobb at its usual
+      // isovalue 0.5, the default scene.
+      {"band",
+       {{0.0, 0.1, 0.3, 0.9, 0.0},
+        {0.42, 0.1, 0.3, 0.9, 0.0},
+        {0.5, 1.0, 0.85, 0.5, 0.7},
+        {0.58, 0.9, 0.3, 0.1, 0.0},
+        {1.0, 0.9, 0.3, 0.1, 0.0}}},
       {"hot",
        {{0.0, 0.0, 0.0, 0.0, 0.0},
         {0.33, 0.9, 0.0, 0.0, 0.1},

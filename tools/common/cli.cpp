@@ -1,6 +1,7 @@
 #include "cli.h"
 
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
@@ -62,6 +63,13 @@ std::uint64_t peak_rss_bytes() {
   struct rusage ru {};
   getrusage(RUSAGE_SELF, &ru);
   return std::uint64_t(ru.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+std::uint64_t current_rss_bytes() {
+  std::ifstream in("/proc/self/statm");
+  std::uint64_t pages_total = 0, pages_resident = 0;
+  in >> pages_total >> pages_resident;
+  return pages_resident * std::uint64_t(sysconf(_SC_PAGESIZE));
 }
 
 void write_json_file(const std::string& path, const nlohmann::json& j) {

@@ -21,6 +21,10 @@ void parse_cli(CLI::App& app, int argc, char** argv);
 // Peak resident set size of this process in bytes.
 std::uint64_t peak_rss_bytes();
 
+// Current resident set size (from /proc/self/statm): measured at start-up it is the cost of
+// code and libraries, which the benchmarks subtract from the peak to get the data's share.
+std::uint64_t current_rss_bytes();
+
 // Writes a JSON document atomically (temporary name + rename).
 void write_json_file(const std::string& path, const nlohmann::json& j);
 

@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/transfer_function.h"
 #include "core/version.h"
+#include "io/atomic_file.h"
 #include "io/image_io.h"
 #include "io/volume_io.h"
 #include "render/render.h"
@@ -46,7 +47,9 @@ std::string default_output() {
 hpv::TransferFunction pick_tf(const Args& a) {
   if (!a.tf_path.empty() && !a.tf_preset.empty()) throw InputError("--tf and --tf-preset exclude each other");
   if (!a.tf_path.empty()) return hpv::load_transfer_function(a.tf_path);
-  return hpv::transfer_function_preset(a.tf_preset.empty() ? "default" : a.tf_preset);
+  if (!a.tf_preset.empty()) return hpv::transfer_function_preset(a.tf_preset);
+  // The default scene gets the band around its isovalue; other inputs the general default.
+  return hpv::transfer_function_preset(a.input.empty() ? "band" : "default");
 }
 
 // --orbit AZ,EL[,DIST] in degrees (DIST in bounding-sphere radii).
@@ -92,7 +95,7 @@ nlohmann::json parameters_json(const Args& a, const hpv::RenderOptions& o, const
           {"shading", o.shading},
           {"reference", o.reference},
           {"device", a.device},
-          {"tf", a.tf_path.empty() ? (a.tf_preset.empty() ? "preset:default" : "preset:" + a.tf_preset) : a.tf_path},
+          {"tf", a.tf_path.empty() ? "preset:" + (a.tf_preset.empty() ? std::string(a.input.empty() ? "band" : "default") : a.tf_preset) : a.tf_path},
           {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}};
 }
 
@@ -121,6 +124,7 @@ int run(int argc, char** argv) {
   hpv::parse_cli(app, argc, argv);
 
   auto t_start = Clock::now();
+  const std::uint64_t baseline_rss = hpv::current_rss_bytes();  // code and libraries, before any data
   if (a.output.empty()) a.output = default_output();
   if (a.background.size() == 3) a.opts.background = hpv::Vec3f(a.background[0], a.background[1], a.background[2]);
   a.opts.shading = a.shading == "on";
@@ -164,7 +168,8 @@ int run(int argc, char** argv) {
         {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"render", st.seconds_render},
                      {"write", t_write}, {"total", std::chrono::duration<double>(Clock::now() - t_start).count()}}},
         {"samples_per_second", st.samples_per_second()},
-        {"peak_rss_bytes", hpv::peak_rss_bytes()}};
+        {"peak_rss_bytes", hpv::peak_rss_bytes()},
+        {"baseline_rss_bytes", baseline_rss}};
     hpv::write_json_file(a.stats_path, j);
   }
   if (!a.quiet)
