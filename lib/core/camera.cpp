@@ -61,8 +61,20 @@ Camera parse_camera(const std::string& text, const std::string& where) {
     if (j.contains("up")) c.up = vec3_from(j, "up", where);
     c.fovy_deg = j.value("fovy_deg", 30.0);
     c.ortho_height = j.value("ortho_height", 2.0);
+    for (const char* key : {"width", "height"}) {
+      if (!j.contains(key)) continue;
+      const json& v = j.at(key);
+      require(v.is_number_integer() && v.get<long long>() >= 1 && v.get<long long>() <= 32768, where,
+              std::string("\"") + key + "\" must be an integer in [1, 32768]");
+    }
     c.width = j.value("width", 512);
     c.height = j.value("height", 512);
+    static const char* known[] = {"projection", "eye", "center", "up", "fovy_deg", "ortho_height", "width", "height"};
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      bool ok = false;
+      for (const char* k : known) ok = ok || it.key() == k;
+      require(ok, where, "unknown camera key \"" + it.key() + "\"");
+    }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(where + ": malformed camera (" + e.what() + ")");
   }

@@ -46,50 +46,89 @@ HPV_HD Vec3<R> shade(Vec3<R> color, Vec3<R> grad, Vec3<R> d, const RayParams& p)
   return Vec3<R>(color.x * k + s, color.y * k + s, color.z * k + s);
 }
 
-// Integrates one ray. The clipped interval [t0, t1] is cut into n = ceil(len/step) segments,
-// the last one shorter so that the segments sum to the exact length; each is sampled at its
-// midpoint and its opacity corrected for its own length (so a constant medium gives exactly
-// 1 - (1 - alpha)^(len/l) whatever the step).
-template <class R, class Vol, class TF>
-HPV_HD Vec4<R> integrate_ray(const Vol& vol, const TF& tf, Vec3<R> o, Vec3<R> d, const RayParams& p,
-                             RayStats* stats) {
-  R t0, t1;
-  Vec3<R> c(R(0), R(0), R(0));
+// The state of one ray front to back: the clipped interval, the sample lattice and the
+// accumulated colour and transmittance. The plain, macrocell and leap integrators all march with
+// it, so they put samples at the same positions and composite them identically.
+//
+// The clipped interval [t0, t1] is cut into n = ceil(len/step) segments, the last one shorter so
+// that the segments sum to the exact length; segment i is sampled at its midpoint and its opacity
+// corrected for its own length (so a constant medium gives exactly 1 - (1 - alpha)^(len/l)
+// whatever the step).
+template <class R>
+struct RayMarch {
+  Vec3<R> o, d;
+  R t0 = 0, t1 = 0, step = 1, inv_ref = 1, ert = 1;
+  bool ert_on = false;
+  std::int64_t n = 0;
+  Vec3<R> c{R(0), R(0), R(0)};
   R trans = R(1);
-  if (intersect_box(o, d, Vec3<R>(p.box_min), Vec3<R>(p.box_max), &t0, &t1)) {
-    const R len = t1 - t0;
-    const R step = R(p.step);
-    const R inv_ref = R(1) / R(p.ref_length);
-    const bool ert_on = p.ert < 1.0;
-    const R ert = R(p.ert);
-    const std::int64_t n = std::int64_t(hceil(len / step));
-    std::uint64_t taken = 0, shaded = 0;
-    for (std::int64_t i = 0; i < n; ++i) {
-      R s0 = t0 + R(i) * step;
-      R seg = hmin(step, t1 - s0);
-      if (!(seg > R(0))) break;
-      Vec3<R> pos = o + d * (s0 + R(0.5) * seg);
-      ++taken;
-      Vec4<R> rgba = tf.lookup(vol.sample_tf(pos));
-      if (!(rgba.w > R(0))) continue;
-      R a = correct_opacity(rgba.w, seg * inv_ref);
-      Vec3<R> col(rgba.x, rgba.y, rgba.z);
-      if (p.shading) {
-        ++shaded;
-        col = shade(col, vol.gradient_tf(pos), d, p);
-      }
-      R w = trans * a;
-      c = c + col * w;
-      trans = trans * (R(1) - a);
-      if (ert_on && R(1) - trans >= ert) break;
+  std::uint64_t taken = 0, shaded = 0;
+
+  // False if the ray misses the volume box.
+  HPV_HD bool begin(Vec3<R> origin, Vec3<R> dir, const RayParams& p) {
+    o = origin;
+    d = dir;
+    if (!intersect_box(o, d, Vec3<R>(p.box_min), Vec3<R>(p.box_max), &t0, &t1)) return false;
+    step = R(p.step);
+    inv_ref = R(1) / R(p.ref_length);
+    ert_on = p.ert < 1.0;
+    ert = R(p.ert);
+    n = std::int64_t(hceil((t1 - t0) / step));
+    return true;
+  }
+  HPV_HD R seg_start(std::int64_t i) const { return t0 + R(i) * step; }
+  // Length of segment i (0 past the end).
+  HPV_HD R seg_length(std::int64_t i) const { return hmax(R(0), hmin(step, t1 - seg_start(i))); }
+  HPV_HD Vec3<R> midpoint(std::int64_t i, R seg) const { return o + d * (seg_start(i) + R(0.5) * seg); }
+  HPV_HD bool terminated() const { return ert_on && R(1) - trans >= ert; }
+
+  // Composites a sample of TF colour/alpha over a segment of length seg. grad() is called only
+  // for non-transparent samples when shading is on.
+  template <class GradFn>
+  HPV_HD void composite(Vec4<R> rgba, R seg, const RayParams& p, const GradFn& grad) {
+    if (!(rgba.w > R(0))) return;
+    R a = correct_opacity(rgba.w, seg * inv_ref);
+    Vec3<R> col(rgba.x, rgba.y, rgba.z);
+    if (p.shading) {
+      ++shaded;
+      col = shade(col, grad(), d, p);
     }
+    c = c + col * (trans * a);
+    trans = trans * (R(1) - a);
+  }
+
+  // Samples segment i of the volume (trilinear) and composites it.
+  template <class Vol, class TF>
+  HPV_HD void sample_segment(const Vol& vol, const TF& tf, std::int64_t i, R seg, const RayParams& p) {
+    Vec3<R> pos = midpoint(i, seg);
+    ++taken;
+    composite(tf.lookup(vol.sample_tf(pos)), seg, p, [&] { return vol.gradient_tf(pos); });
+  }
+
+  HPV_HD Vec4<R> finish(const RayParams& p, RayStats* stats) const {
     if (stats) {
       stats->samples += taken;
       stats->shaded += shaded;
     }
+    return Vec4<R>(c.x + trans * R(p.background.x), c.y + trans * R(p.background.y),
+                   c.z + trans * R(p.background.z), R(1) - trans);
   }
-  return Vec4<R>(c.x + trans * R(p.background.x), c.y + trans * R(p.background.y),
-                 c.z + trans * R(p.background.z), R(1) - trans);
+};
+
+// Integrates one ray through every segment (no skipping but early termination).
+template <class R, class Vol, class TF>
+HPV_HD Vec4<R> integrate_ray(const Vol& vol, const TF& tf, Vec3<R> o, Vec3<R> d, const RayParams& p,
+                             RayStats* stats) {
+  RayMarch<R> m;
+  if (m.begin(o, d, p)) {
+    for (std::int64_t i = 0; i < m.n; ++i) {
+      R seg = m.seg_length(i);
+      if (!(seg > R(0))) break;
+      m.sample_segment(vol, tf, i, seg, p);
+      if (m.terminated()) break;
+    }
+  }
+  return m.finish(p, stats);
 }
 
 }  // namespace hpv

@@ -36,6 +36,7 @@ void TransferFunction::validate(const std::string& where) const {
 }
 
 std::vector<Vec4f> TransferFunction::make_lut(int n) const {
+  if (n < 2) throw Error("transfer-function table needs at least 2 entries");
   std::vector<Vec4f> lut(n);
   for (int i = 0; i < n; ++i) {
     Vec4d c = eval(double(i) / (n - 1));
@@ -77,14 +78,18 @@ TransferFunction parse_own(const json& j, const std::string& where) {
   return tf;
 }
 
-// Piecewise-linear evaluation of (position, value...) lists, used to merge ParaView's separate
-// colour and opacity lists at the union of their breakpoints (exact for linear segments).
-double interp_list(const std::vector<double>& xs, const std::vector<double>& ys, double x) {
-  if (x <= xs.front()) return ys.front();
-  if (x >= xs.back()) return ys.back();
-  std::size_t i = std::upper_bound(xs.begin(), xs.end(), x) - xs.begin() - 1;
-  double w = xs[i + 1] > xs[i] ? (x - xs[i]) / (xs[i + 1] - xs[i]) : 1.0;
-  return ys[i] + w * (ys[i + 1] - ys[i]);
+// Piecewise-linear evaluation of (position, value) lists, used to merge ParaView's separate
+// colour and opacity lists at the union of their breakpoints (exact for linear segments). A
+// repeated position is a step; `right` picks the value just right of x instead of just left.
+double interp_list(const std::vector<double>& xs, const std::vector<double>& ys, double x, bool right) {
+  if (x < xs.front() || (!right && x == xs.front())) return ys.front();
+  if (x > xs.back() || (right && x == xs.back())) return ys.back();
+  auto it = right ? std::upper_bound(xs.begin(), xs.end(), x) : std::lower_bound(xs.begin(), xs.end(), x);
+  std::size_t i = std::size_t(it - xs.begin());
+  if (i == 0) return ys.front();
+  if (i >= xs.size()) return ys.back();
+  double w = xs[i] > xs[i - 1] ? (x - xs[i - 1]) / (xs[i] - xs[i - 1]) : 1.0;
+  return ys[i - 1] + w * (ys[i] - ys[i - 1]);
 }
 
 // ParaView colour-map preset: RGBPoints = [x, r, g, b, ...] in data units; optional opacity
@@ -132,8 +137,15 @@ TransferFunction parse_paraview(const json& j, const std::string& where) {
   tf.domain_hi = hi;
   double w = hi > lo ? hi - lo : 1.0;
   for (double x : xs) {
-    tf.points.push_back({hi > lo ? (x - lo) / w : 0.0, interp_list(cx, cr, x), interp_list(cx, cg, x),
-                         interp_list(cx, cb, x), interp_list(ox, oa, x)});
+    const double pos = hi > lo ? (x - lo) / w : 0.0;
+    for (bool right : {false, true}) {
+      TFPoint p{pos, interp_list(cx, cr, x, right), interp_list(cx, cg, x, right), interp_list(cx, cb, x, right),
+                interp_list(ox, oa, x, right)};
+      const TFPoint* last = tf.points.empty() ? nullptr : &tf.points.back();
+      // Emit the right-hand value as a second point only where a list steps at x.
+      if (!right || !(last && last->r == p.r && last->g == p.g && last->b == p.b && last->a == p.a))
+        tf.points.push_back(p);
+    }
   }
   return tf;
 }

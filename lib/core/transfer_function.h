@@ -42,7 +42,9 @@ TransferFunction transfer_function_preset(const std::string& name);
 std::vector<std::string> transfer_function_preset_names();
 std::string transfer_function_to_json(const TransferFunction& tf);
 
-constexpr int kTFLutSize = 4096;
+// 4097 entries put a node at every multiple of 1/4096, so control points at 0.5, 0.25, ... are
+// reproduced exactly by the table.
+constexpr int kTFLutSize = 4097;
 
 // Fast path: linear interpolation in a table.
 struct TFLutView {
