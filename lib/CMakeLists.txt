@@ -4,13 +4,18 @@ file(GLOB HPV_CORE_SOURCES CONFIGURE_DEPENDS core/*.cpp)
 file(GLOB HPV_IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
 file(GLOB HPV_RENDER_SOURCES CONFIGURE_DEPENDS render/*.cpp)
 file(GLOB HPV_SYNTH_SOURCES CONFIGURE_DEPENDS synthetic/*.cpp)
+file(GLOB HPV_LEAP_SOURCES CONFIGURE_DEPENDS leap/*.cpp)
+# One directory per tool's algorithms.
+file(GLOB HPV_TOOL_SOURCES CONFIGURE_DEPENDS simmat/*.cpp lccvd/*.cpp vdi/*.cpp ldimesh/*.cpp)
 # Files that need an optional library are named *_vdb.cpp, *_oiio.cpp, *_nifti.cpp and are
 # left out (and replaced by a *_missing stub that names the library) when it is absent.
 foreach(opt vdb oiio nifti)
   list(FILTER HPV_IO_SOURCES EXCLUDE REGEX "_${opt}(_missing)?\\.cpp$")
 endforeach()
 
-add_library(hpv STATIC ${HPV_CORE_SOURCES} ${HPV_IO_SOURCES} ${HPV_RENDER_SOURCES} ${HPV_SYNTH_SOURCES})
+add_library(hpv STATIC ${HPV_CORE_SOURCES} ${HPV_IO_SOURCES} ${HPV_RENDER_SOURCES} ${HPV_SYNTH_SOURCES}
+            ${HPV_TOOL_SOURCES}
+            ${HPV_LEAP_SOURCES})
 target_include_directories(hpv PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(hpv PUBLIC HPV_VERSION="${PROJECT_VERSION}")
 target_link_libraries(hpv PUBLIC OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json

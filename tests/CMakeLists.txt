@@ -8,7 +8,8 @@ target_compile_definitions(hpv_tests PRIVATE
   HPV_TEST_DATA_DIR="${HPV_DATA_DIR}"
   HPV_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
   HPV_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
-# Tools are exercised as subprocesses (exit codes, messages): build them first.
-add_dependencies(hpv_tests render)
+# Tools are exercised as subprocesses (exit codes, messages): build every tool first.
+get_property(_hpv_tools GLOBAL PROPERTY HPV_TOOLS)
+add_dependencies(hpv_tests ${_hpv_tools})
 include(GoogleTest)
 gtest_discover_tests(hpv_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -4,6 +4,7 @@ function(hpv_tool name)
   add_executable(${name} ${_src})
   target_link_libraries(${name} PRIVATE hpv hpv_cli CLI11::CLI11)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+  set_property(GLOBAL APPEND PROPERTY HPV_TOOLS ${name})
 endfunction()
 
 file(GLOB HPV_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)

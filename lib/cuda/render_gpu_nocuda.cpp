@@ -14,3 +14,9 @@ Image render_gpu(const AnyVolume&, const TransferFunction&, const Camera&, const
 }
 
 }  // namespace hpv
+
+namespace hpv {
+Image render_leap_gpu(const LeapVolume&, const TransferFunction&, const Camera&, const RenderOptions&, RenderStats*) {
+  throw InputError("--device cuda: this build has no CUDA support (configure with -DHPV_CUDA=ON)");
+}
+}  // namespace hpv

@@ -16,6 +16,10 @@ struct RenderStats {
   double seconds_render = 0;   // the ray loop / kernel
   std::string device;          // "cpu (N threads)" or the GPU's name
   int threads = 0;
+  std::uint64_t leaps = 0;          // --skip leap: leaps taken and their total length (world)
+  double leap_length = 0;
+  double transparent_bricks = 0;    // --skip macrocell: fraction of bricks skipped
+  std::string skip = "none";
   double samples_per_second() const { return seconds_render > 0 ? samples / seconds_render : 0; }
 };
 
@@ -26,6 +30,15 @@ Image render_volume(const AnyVolume& vol, const TransferFunction& tf, const Came
 // The OpenMP driver.
 Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
                  const RenderOptions& o, RenderStats* stats = nullptr);
+
+// The integrated leap volume (leapgen's output) with --skip leap.
+struct LeapVolume;
+Image render_leap(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                  RenderStats* stats = nullptr);
+Image render_leap_cpu(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam,
+                      const RenderOptions& o, RenderStats* stats = nullptr);
+Image render_leap_gpu(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam,
+                      const RenderOptions& o, RenderStats* stats = nullptr);
 
 // The CUDA driver; throws hpv::Error when the build or the machine has no GPU.
 Image render_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,

@@ -1,12 +1,18 @@
 // The OpenMP driver: tiles of pixels scheduled dynamically (ray costs vary wildly between
 // empty and dense regions). Every pixel is computed independently, so the image is the same
-// whatever the thread count.
+// whatever the thread count. The per-ray integrators come from lib/core and are the ones the
+// CUDA kernels call.
 #include <omp.h>
 
 #include <chrono>
 
 #include "core/error.h"
+#include "core/macrocell.h"
 #include "core/progress.h"
+#include "core/raycast_leap.h"
+#include "leap/leap_volume.h"
+#include "render/leap_setup.h"
+#include "render/macrocell.h"
 #include "render/render.h"
 
 namespace hpv {
@@ -18,22 +24,24 @@ double seconds_since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-template <class R, class View, class TF>
-void render_tiles(const View& view, const TF& tf, const RayGen<R>& rg, const RayParams& p, int tile,
-                  bool progress, Image* img, RenderStats* stats) {
+// Runs ray(o, d, &ray_stats, &leap_stats) for every pixel, tile by tile.
+template <class R, class RayFn>
+void render_tiles(const RayGen<R>& rg, int tile, bool progress, const RayFn& ray, Image* img, RenderStats* stats) {
   const int tx = (img->width + tile - 1) / tile, ty = (img->height + tile - 1) / tile;
-  std::uint64_t samples = 0, shaded = 0;
+  std::uint64_t samples = 0, shaded = 0, leaps = 0;
+  double leap_length = 0;
   Progress bar("render", std::uint64_t(tx) * ty, progress);
-#pragma omp parallel for schedule(dynamic, 1) reduction(+ : samples, shaded)
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : samples, shaded, leaps, leap_length)
   for (int t = 0; t < tx * ty; ++t) {
     const int x0 = (t % tx) * tile, y0 = (t / tx) * tile;
     const int x1 = std::min(x0 + tile, img->width), y1 = std::min(y0 + tile, img->height);
     RayStats rs;
+    LeapRayStats<R> ls;
     for (int y = y0; y < y1; ++y) {
       for (int x = x0; x < x1; ++x) {
         Vec3<R> o, d;
         rg.ray(x, y, &o, &d);
-        Vec4<R> c = integrate_ray<R>(view, tf, o, d, p, &rs);
+        Vec4<R> c = ray(o, d, &rs, &ls);
         float* px = img->pixel(x, y);
         px[0] = float(c.x);
         px[1] = float(c.y);
@@ -43,64 +51,130 @@ void render_tiles(const View& view, const TF& tf, const RayGen<R>& rg, const Ray
     }
     samples += rs.samples;
     shaded += rs.shaded;
+    leaps += ls.leaps;
+    leap_length += ls.leap_length;
     bar.advance();
   }
-  if (stats) {
-    stats->samples = samples;
-    stats->shaded = shaded;
+  stats->samples = samples;
+  stats->shaded = shaded;
+  stats->leaps = leaps;
+  stats->leap_length = leap_length;
+}
+
+// Calls body(R-typed TF view, lut) with the fast (float, table) or exact (double) TF.
+template <class Body>
+void with_tf(const TransferFunction& tf, bool reference, const Body& body) {
+  if (reference) {
+    TFExactView tfv{tf.points.data(), int(tf.points.size())};
+    body(double(0), tfv, std::vector<Vec4f>());
+  } else {
+    std::vector<Vec4f> lut = tf.make_lut(kTFLutSize);
+    TFLutView tfv{lut.data(), kTFLutSize};
+    body(float(0), tfv, lut);
   }
 }
 
 template <class T>
-void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& cam,
-                  const RenderOptions& o, Image* img, RenderStats* stats) {
+void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                  Image* img, RenderStats* stats) {
   auto t0 = Clock::now();
   const RayParams p = make_ray_params(v.grid, o);
-  if (o.reference) {
-    // The slow exact path: double precision and the exact piecewise-linear TF.
-    auto view = make_view<T, double>(v, tf);
-    TFExactView tfv{tf.points.data(), int(tf.points.size())};
-    auto rg = make_raygen<double>(cam);
-    stats->seconds_setup = seconds_since(t0);
-    auto t1 = Clock::now();
-    render_tiles(view, tfv, rg, p, o.tile, o.progress, img, stats);
-    stats->seconds_render = seconds_since(t1);
-  } else {
-    auto view = make_view<T, float>(v, tf);
-    std::vector<Vec4f> lut = tf.make_lut(kTFLutSize);
-    TFLutView tfv{lut.data(), kTFLutSize};
-    auto rg = make_raygen<float>(cam);
-    stats->seconds_setup = seconds_since(t0);
-    auto t1 = Clock::now();
-    render_tiles(view, tfv, rg, p, o.tile, o.progress, img, stats);
-    stats->seconds_render = seconds_since(t1);
-  }
+  with_tf(tf, o.reference, [&](auto zero, const auto& tfv, const std::vector<Vec4f>& lut) {
+    using R = decltype(zero);
+    auto view = make_view<T, R>(v, tf);
+    auto rg = make_raygen<R>(cam);
+    if (o.skip == Skip::Macrocell) {
+      MacrocellGrid grid = build_macrocells(v, o.brick);
+      classify_macrocells(grid, tf, lut, double(view.tf_scale), double(view.tf_offset));
+      stats->transparent_bricks = transparent_fraction(grid);
+      MacrocellView mc = macrocell_view(grid);
+      stats->seconds_setup = seconds_since(t0);
+      auto t1 = Clock::now();
+      render_tiles(rg, o.tile, o.progress,
+                   [&](Vec3<R> ro, Vec3<R> rd, RayStats* rs, LeapRayStats<R>*) {
+                     return integrate_ray_macrocell<R>(view, tfv, mc, ro, rd, p, rs);
+                   },
+                   img, stats);
+      stats->seconds_render = seconds_since(t1);
+    } else {
+      stats->seconds_setup = seconds_since(t0);
+      auto t1 = Clock::now();
+      render_tiles(rg, o.tile, o.progress,
+                   [&](Vec3<R> ro, Vec3<R> rd, RayStats* rs, LeapRayStats<R>*) {
+                     return integrate_ray<R>(view, tfv, ro, rd, p, rs);
+                   },
+                   img, stats);
+      stats->seconds_render = seconds_since(t1);
+    }
+  });
 }
 
-}  // namespace
-
-Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
-                 const RenderOptions& opts, RenderStats* stats) {
+// Shared checks and stats set-up of both CPU entry points.
+RenderOptions begin_cpu_render(const TransferFunction& tf, const Camera& cam, const RenderOptions& opts,
+                               RenderStats* s) {
   validate_render_options(opts);
   cam.validate("camera");
   tf.validate("transfer function");
   const RenderOptions o = effective_options(opts);
-  RenderStats local;
-  RenderStats* s = stats ? stats : &local;
   if (o.threads > 0) omp_set_num_threads(o.threads);
   s->threads = omp_get_max_threads();
   s->device = "cpu (" + std::to_string(s->threads) + " threads)";
   s->rays = std::uint64_t(cam.width) * cam.height;
+  s->skip = skip_name(o.skip);
+  return o;
+}
+
+}  // namespace
+
+Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& opts,
+                 RenderStats* stats) {
+  RenderStats local;
+  RenderStats* s = stats ? stats : &local;
+  const RenderOptions o = begin_cpu_render(tf, cam, opts, s);
+  if (o.skip == Skip::Leap)
+    throw InputError("--skip leap needs a leap volume: run leapgen on the volume and render its output");
   Image img(cam.width, cam.height);
   std::visit([&](const auto& v) { render_typed(v, tf, cam, o, &img, s); }, vol);
   return img;
 }
 
-Image render_volume(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam,
-                    const RenderOptions& o, RenderStats* stats) {
+Image render_leap_cpu(const LeapVolume& lv, const TransferFunction& tf, const Camera& cam, const RenderOptions& opts,
+                      RenderStats* stats) {
+  RenderStats local;
+  RenderStats* s = stats ? stats : &local;
+  RenderOptions o = begin_cpu_render(tf, cam, opts, s);
+  s->skip = "leap";
+  Image img(cam.width, cam.height);
+  auto t0 = Clock::now();
+  const RayParams p = make_ray_params(lv.grid, o);
+  with_tf(tf, o.reference, [&](auto zero, const auto& tfv, const std::vector<Vec4f>&) {
+    using R = decltype(zero);
+    LeapView<R> view = make_leap_view<R>(lv, tf);
+    auto rg = make_raygen<R>(cam);
+    s->seconds_setup = seconds_since(t0);
+    auto t1 = Clock::now();
+    render_tiles(rg, o.tile, o.progress,
+                 [&](Vec3<R> ro, Vec3<R> rd, RayStats* rs, LeapRayStats<R>* ls) {
+                   return integrate_ray_leap<R>(view, tfv, ro, rd, p, rs, ls);
+                 },
+                 &img, s);
+    s->seconds_render = seconds_since(t1);
+  });
+  return img;
+}
+
+Image render_volume(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                    RenderStats* stats) {
   if (o.device == Device::Cuda) return render_gpu(vol, tf, cam, o, stats);
   if (o.device == Device::Auto && gpu_available()) return render_gpu(vol, tf, cam, o, stats);
   return render_cpu(vol, tf, cam, o, stats);
+}
+
+Image render_leap(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                  RenderStats* stats) {
+  if (o.device == Device::Cuda) return render_leap_gpu(vol, tf, cam, o, stats);
+  if (o.device == Device::Auto && gpu_available()) return render_leap_gpu(vol, tf, cam, o, stats);
+  return render_leap_cpu(vol, tf, cam, o, stats);
 }
 
 }  // namespace hpv

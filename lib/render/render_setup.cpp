@@ -12,6 +12,7 @@ void validate_render_options(const RenderOptions& o) {
   require(std::isfinite(o.ert) && o.ert > 0 && o.ert <= 1, "--ert",
           "must lie in (0, 1] (1 disables early termination)");
   require(o.tile >= 1 && o.tile <= 4096, "tile", "must lie in [1, 4096]");
+  require(o.brick >= 1 && o.brick <= 256, "--brick", "must lie in [1, 256] voxels");
   for (int c = 0; c < 3; ++c) {
     float b = c == 0 ? o.background.x : (c == 1 ? o.background.y : o.background.z);
     require(std::isfinite(b) && b >= 0, "--background", "components must be finite and >= 0");
@@ -55,6 +56,22 @@ const char* device_name(Device d) {
     case Device::Cuda: return "cuda";
   }
   return "?";
+}
+
+const char* skip_name(Skip s) {
+  switch (s) {
+    case Skip::None: return "none";
+    case Skip::Macrocell: return "macrocell";
+    case Skip::Leap: return "leap";
+  }
+  return "?";
+}
+
+Skip parse_skip(const std::string& s) {
+  if (s == "none") return Skip::None;
+  if (s == "macrocell") return Skip::Macrocell;
+  if (s == "leap") return Skip::Leap;
+  throw InputError("--skip: must be none, macrocell or leap (got '" + s + "')");
 }
 
 Device parse_device(const std::string& s) {

@@ -11,6 +11,8 @@
 namespace hpv {
 
 enum class Device { Auto, Cpu, Cuda };
+// Skipping: none, transparent macrocells (empty space), or leap voxels (homogeneous regions).
+enum class Skip { None, Macrocell, Leap };
 
 struct RenderOptions {
   double step = 0.5;      // in units of the reference length l
@@ -22,6 +24,8 @@ struct RenderOptions {
   int tile = 16;          // CPU tile edge in pixels
   int threads = 0;        // 0: OpenMP default
   bool progress = false;  // progress on stderr
+  Skip skip = Skip::None;
+  int brick = 8;          // macrocell edge in voxels
 };
 
 constexpr double kReferenceStep = 1.0 / 64.0;
@@ -58,6 +62,8 @@ VolumeView<T, R> make_view(const Volume<T>& v, const TransferFunction& tf) {
 }
 
 const char* device_name(Device d);
+const char* skip_name(Skip s);
+Skip parse_skip(const std::string& s);
 Device parse_device(const std::string& s);
 
 }  // namespace hpv

@@ -29,6 +29,7 @@ struct Args {
   std::string camera_path, orbit, size;
   std::string shading = "off";
   std::string device = "auto";
+  std::string skip = "none";
   std::string stats_path;
   std::vector<float> background;
   hpv::RenderOptions opts;
@@ -114,6 +115,9 @@ int run(int argc, char** argv) {
   app.add_option("--ert", a.opts.ert, "early ray termination opacity, 1 = off (default 0.99)");
   app.add_option("--shading", a.shading, "Blinn-Phong shading")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--device", a.device, "auto, cpu or cuda")->check(CLI::IsMember({"auto", "cpu", "cuda"}));
+  app.add_option("--skip", a.skip, "skipping: none, macrocell (transparent bricks) or leap (leapgen volumes)")
+      ->check(CLI::IsMember({"none", "macrocell", "leap"}));
+  app.add_option("--brick", a.opts.brick, "macrocell edge in voxels (default 8)")->check(CLI::Range(1, 256));
   app.add_flag("--reference", a.opts.reference, "slow exact path: double precision, step 1/64 l, no early termination");
   app.add_option("--background", a.background, "background colour r,g,b (default 0,0,0)")->delimiter(',')->expected(3);
   app.add_option("--threads", a.opts.threads, "CPU threads (default: all)")->check(CLI::Range(1, 4096));
@@ -129,6 +133,7 @@ int run(int argc, char** argv) {
   if (a.background.size() == 3) a.opts.background = hpv::Vec3f(a.background[0], a.background[1], a.background[2]);
   a.opts.shading = a.shading == "on";
   a.opts.device = hpv::parse_device(a.device);
+  a.opts.skip = hpv::parse_skip(a.skip);
   a.opts.progress = !a.quiet;
   hpv::validate_render_options(a.opts);
   // Check the output format before the (possibly long) load and render.

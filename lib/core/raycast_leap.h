@@ -1,0 +1,222 @@
+// Raycasting the integrated leap volume (Sec. 4.1.2). Each 16-bit voxel is either a 15-bit
+// quantized density (MSB 0) or a leap voxel (MSB 1) whose low 15 bits give, in units of
+// leap_unit, how far a ray may travel from the voxel centre while every trilinear stencil it
+// meets stays inside the voxel's homogeneous region. Guard voxels, holding the region's value,
+// surround the leap voxels, so that:
+//   - trilinear sampling (the default) never needs a leap voxel's density: a stencil that holds
+//     one holds guards of the same region too, whose value is substituted;
+//   - two consecutive samples whose stencils are uniform (all eight voxels equal: passing the
+//     guards) switch the ray to nearest-neighbour mode, which reads one voxel per sample;
+//   - in nearest-neighbour mode an MSB voxel triggers a leap of variable length, composited as one
+//     constant segment with its opacity corrected by the actual length; any other voxel switches
+//     back to trilinear sampling for that very sample.
+// Leaps are rounded down to whole steps, so samples stay on the lattice of the plain integrator:
+// in exactly constant regions (leapgen --range 0) the image equals the plain one.
+#pragma once
+#include <cstdint>
+
+#include "core/raycast.h"
+
+namespace hpv {
+
+constexpr std::uint16_t kLeapBitHD = 0x8000;
+
+template <class R>
+struct LeapView {
+  const std::uint16_t* data = nullptr;
+  int nx = 0, ny = 0, nz = 0;
+  Vec3<R> origin, inv_spacing;
+  R tf_scale = 1, tf_offset = 0;  // quantized value q -> TF coordinate
+  R leap_unit = 1;                // world length of one leap unit
+
+  HPV_HD std::uint16_t voxel(int i, int j, int k) const {
+    return data[(std::size_t(k) * ny + j) * std::size_t(nx) + i];
+  }
+  HPV_HD Vec3<R> index_of(Vec3<R> p) const {
+    return Vec3<R>((p.x - origin.x) * inv_spacing.x - R(0.5), (p.y - origin.y) * inv_spacing.y - R(0.5),
+                   (p.z - origin.z) * inv_spacing.z - R(0.5));
+  }
+  HPV_HD Vec3<R> centre_of(int i, int j, int k) const {
+    return Vec3<R>(origin.x + (R(i) + R(0.5)) / inv_spacing.x, origin.y + (R(j) + R(0.5)) / inv_spacing.y,
+                   origin.z + (R(k) + R(0.5)) / inv_spacing.z);
+  }
+  HPV_HD void nearest(Vec3<R> p, int* i, int* j, int* k) const {
+    Vec3<R> u = index_of(p);
+    *i = hclamp(int(hfloor(u.x + R(0.5))), 0, nx - 1);
+    *j = hclamp(int(hfloor(u.y + R(0.5))), 0, ny - 1);
+    *k = hclamp(int(hfloor(u.z + R(0.5))), 0, nz - 1);
+  }
+};
+
+// One trilinear stencil: the eight voxels and the weights.
+template <class R>
+struct LeapStencil {
+  std::uint16_t v[8];
+  R fu, fv, fw;
+  int nearest;  // index 0..7 of the voxel nearest to the sample
+
+  HPV_HD bool has_leap() const {
+    std::uint16_t o = 0;
+    for (int q = 0; q < 8; ++q) o |= v[q];
+    return (o & kLeapBitHD) != 0;
+  }
+  HPV_HD bool uniform() const {
+    for (int q = 1; q < 8; ++q)
+      if (v[q] != v[0]) return false;
+    return (v[0] & kLeapBitHD) == 0;
+  }
+  // A density voxel of the stencil, if any (guard of the region when leap voxels are present).
+  HPV_HD bool some_density(std::uint16_t* q) const {
+    for (int k = 0; k < 8; ++k)
+      if (!(v[k] & kLeapBitHD)) {
+        *q = v[k];
+        return true;
+      }
+    return false;
+  }
+  // Trilinear value with every leap voxel replaced by `subst`.
+  HPV_HD R value(std::uint16_t subst) const {
+    R s[8];
+    for (int k = 0; k < 8; ++k) s[k] = R((v[k] & kLeapBitHD) ? subst : v[k]);
+    R c00 = s[0] + fu * (s[1] - s[0]), c10 = s[2] + fu * (s[3] - s[2]);
+    R c01 = s[4] + fu * (s[5] - s[4]), c11 = s[6] + fu * (s[7] - s[6]);
+    R c0 = c00 + fv * (c10 - c00), c1 = c01 + fv * (c11 - c01);
+    return c0 + fw * (c1 - c0);
+  }
+};
+
+template <class R>
+HPV_HD LeapStencil<R> read_stencil(const LeapView<R>& vol, Vec3<R> p) {
+  Vec3<R> u = vol.index_of(p);
+  u.x = hclamp(u.x, R(0), R(vol.nx - 1));
+  u.y = hclamp(u.y, R(0), R(vol.ny - 1));
+  u.z = hclamp(u.z, R(0), R(vol.nz - 1));
+  int i0 = int(u.x), j0 = int(u.y), k0 = int(u.z);
+  int i1 = hmin(i0 + 1, vol.nx - 1), j1 = hmin(j0 + 1, vol.ny - 1), k1 = hmin(k0 + 1, vol.nz - 1);
+  LeapStencil<R> s;
+  s.fu = u.x - R(i0);
+  s.fv = u.y - R(j0);
+  s.fw = u.z - R(k0);
+  s.v[0] = vol.voxel(i0, j0, k0);
+  s.v[1] = vol.voxel(i1, j0, k0);
+  s.v[2] = vol.voxel(i0, j1, k0);
+  s.v[3] = vol.voxel(i1, j1, k0);
+  s.v[4] = vol.voxel(i0, j0, k1);
+  s.v[5] = vol.voxel(i1, j0, k1);
+  s.v[6] = vol.voxel(i0, j1, k1);
+  s.v[7] = vol.voxel(i1, j1, k1);
+  s.nearest = (s.fu >= R(0.5) ? 1 : 0) + (s.fv >= R(0.5) ? 2 : 0) + (s.fw >= R(0.5) ? 4 : 0);
+  return s;
+}
+
+// The value of the region a run of leap voxels belongs to, for a ray that meets leap voxels
+// without having seen the region's guards (it starts inside the region, or steps over the guard
+// band at a step larger than the one leapgen designed the guards for): march voxel by voxel
+// along the ray to the first density voxel, which is a guard of that region.
+template <class R>
+HPV_HD bool find_region_value(const LeapView<R>& vol, Vec3<R> p, Vec3<R> d, R max_len, std::uint16_t* q) {
+  R h = R(0.5) / hmax(hmax(vol.inv_spacing.x, vol.inv_spacing.y), vol.inv_spacing.z);
+  for (R t = R(0); t <= max_len + h; t += h) {
+    int i, j, k;
+    vol.nearest(p + d * t, &i, &j, &k);
+    std::uint16_t v = vol.voxel(i, j, k);
+    if (!(v & kLeapBitHD)) {
+      *q = v;
+      return true;
+    }
+  }
+  return false;
+}
+
+template <class R>
+struct LeapRayStats {
+  std::uint64_t leaps = 0;
+  double leap_length = 0;
+};
+
+template <class R, class TF>
+HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> o, Vec3<R> d, const RayParams& p,
+                                  RayStats* stats, LeapRayStats<R>* lstats) {
+  RayMarch<R> m;
+  if (m.begin(o, d, p)) {
+    bool nn = false;           // nearest-neighbour mode (after passing guards)
+    int uniform_run = 0;       // consecutive samples with a uniform stencil
+    std::uint16_t run_value = 0;
+    bool have_region = false;  // region_q is the value of the region the ray is in
+    std::uint16_t region_q = 0;
+    auto tf_of = [&](R q) { return q * vol.tf_scale + vol.tf_offset; };
+    std::int64_t i = 0;
+    while (i < m.n) {
+      R seg = m.seg_length(i);
+      if (!(seg > R(0))) break;
+      Vec3<R> pos = m.midpoint(i, seg);
+      if (nn) {
+        int a, b, c;
+        vol.nearest(pos, &a, &b, &c);
+        std::uint16_t v = vol.voxel(a, b, c);
+        ++m.taken;
+        if (v & kLeapBitHD) {
+          // Safe length from the segment start: the leap value minus how far the start is
+          // from the voxel centre; rounded down to whole steps to stay on the lattice.
+          Vec3<R> start = o + d * m.seg_start(i);
+          R safe = R(v & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(a, b, c));
+          std::int64_t k = std::int64_t(hfloor(safe / m.step));
+          if (k > m.n - i) k = m.n - i;
+          if (k >= 1) {
+            R len = hmin(R(k) * m.step, m.t1 - m.seg_start(i));
+            // A constant value: constant colour and opacity, and a zero gradient (unshaded).
+            m.composite(tf.lookup(tf_of(R(region_q))), len, p, [] { return Vec3<R>(R(0), R(0), R(0)); });
+            if (lstats) {
+              ++lstats->leaps;
+              lstats->leap_length += double(len);
+            }
+            i += k;
+            if (m.terminated()) break;
+            continue;
+          }
+        }
+        nn = false;  // not (far enough) inside a leap region: trilinear for this sample
+        uniform_run = 0;
+      }
+      LeapStencil<R> st = read_stencil(vol, pos);
+      ++m.taken;
+      std::uint16_t subst = region_q;
+      if (st.has_leap()) {
+        std::uint16_t g;
+        if (st.some_density(&g)) {
+          subst = g;  // the stencil's guards carry the region's value
+        } else if (!have_region) {
+          if (!find_region_value(vol, pos, d, m.t1 - m.seg_start(i), &g)) g = 0;
+          subst = g;
+        }
+        region_q = subst;
+        have_region = true;
+      } else if (st.uniform()) {
+        uniform_run = (uniform_run > 0 && st.v[0] == run_value) ? uniform_run + 1 : 1;
+        run_value = st.v[0];
+        region_q = run_value;
+        have_region = true;
+        if (uniform_run >= 2) nn = true;
+      } else {
+        uniform_run = 0;
+        have_region = false;
+      }
+      const R x = tf_of(st.value(subst));
+      m.composite(tf.lookup(x), seg, p, [&] {
+        // Central differences on the substituted trilinear field.
+        R hx = R(1) / vol.inv_spacing.x, hy = R(1) / vol.inv_spacing.y, hz = R(1) / vol.inv_spacing.z;
+        auto val = [&](Vec3<R> q) { return read_stencil(vol, q).value(subst); };
+        R gx = val(Vec3<R>(pos.x + hx, pos.y, pos.z)) - val(Vec3<R>(pos.x - hx, pos.y, pos.z));
+        R gy = val(Vec3<R>(pos.x, pos.y + hy, pos.z)) - val(Vec3<R>(pos.x, pos.y - hy, pos.z));
+        R gz = val(Vec3<R>(pos.x, pos.y, pos.z + hz)) - val(Vec3<R>(pos.x, pos.y, pos.z - hz));
+        R s = vol.tf_scale * R(0.5);
+        return Vec3<R>(gx * s * vol.inv_spacing.x, gy * s * vol.inv_spacing.y, gz * s * vol.inv_spacing.z);
+      });
+      ++i;
+      if (m.terminated()) break;
+    }
+  }
+  return m.finish(p, stats);
+}
+
+}  // namespace hpv
