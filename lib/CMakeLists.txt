@@ -7,6 +7,10 @@ file(GLOB HPV_SYNTH_SOURCES CONFIGURE_DEPENDS synthetic/*.cpp)
 file(GLOB HPV_LEAP_SOURCES CONFIGURE_DEPENDS leap/*.cpp)
 # One directory per tool's algorithms.
 file(GLOB HPV_TOOL_SOURCES CONFIGURE_DEPENDS simmat/*.cpp lccvd/*.cpp vdi/*.cpp ldimesh/*.cpp)
+# Developers: -DHPV_EXCLUDE_DIRS="vdi;simmat" builds without those directories (work in progress).
+foreach(_dir IN LISTS HPV_EXCLUDE_DIRS)
+  list(FILTER HPV_TOOL_SOURCES EXCLUDE REGEX "/${_dir}/")
+endforeach()
 # Files that need an optional library are named *_vdb.cpp, *_oiio.cpp, *_nifti.cpp and are
 # left out (and replaced by a *_missing stub that names the library) when it is absent.
 foreach(opt vdb oiio nifti)

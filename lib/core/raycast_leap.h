@@ -6,10 +6,11 @@
 //   - trilinear sampling (the default) never needs a leap voxel's density: a stencil that holds
 //     one holds guards of the same region too, whose value is substituted;
 //   - two consecutive samples whose stencils are uniform (all eight voxels equal: passing the
-//     guards) switch the ray to nearest-neighbour mode, which reads one voxel per sample;
-//   - in nearest-neighbour mode an MSB voxel triggers a leap of variable length, composited as one
-//     constant segment with its opacity corrected by the actual length; any other voxel switches
-//     back to trilinear sampling for that very sample.
+//     guards), or a stencil that holds leap voxels (a leap zone reaching the box face has no guard
+//     in front of it), switch the ray to nearest-neighbour mode: the voxel nearest to the sample
+//     (one of the stencil's eight, so no extra lookup) decides. An MSB voxel triggers a leap of
+//     variable length, composited as one constant segment with its opacity corrected by the
+//     actual length; a non-uniform stencil switches back to plain trilinear sampling.
 // Leaps are rounded down to whole steps, so samples stay on the lattice of the plain integrator:
 // in exactly constant regions (leapgen --range 0) the image equals the plain one.
 #pragma once
@@ -54,6 +55,7 @@ struct LeapStencil {
   std::uint16_t v[8];
   R fu, fv, fw;
   int nearest;  // index 0..7 of the voxel nearest to the sample
+  int ni, nj, nk;  // grid indices of that voxel
 
   HPV_HD bool has_leap() const {
     std::uint16_t o = 0;
@@ -74,10 +76,14 @@ struct LeapStencil {
       }
     return false;
   }
-  // Trilinear value with every leap voxel replaced by `subst`.
-  HPV_HD R value(std::uint16_t subst) const {
+  // Trilinear value with every leap voxel replaced by `subst` (none_leap: the caller knows the
+  // stencil has no leap voxel, the common case, which then costs what a plain sample costs).
+  HPV_HD R value(std::uint16_t subst, bool none_leap = false) const {
     R s[8];
-    for (int k = 0; k < 8; ++k) s[k] = R((v[k] & kLeapBitHD) ? subst : v[k]);
+    if (none_leap)
+      for (int k = 0; k < 8; ++k) s[k] = R(v[k]);
+    else
+      for (int k = 0; k < 8; ++k) s[k] = R((v[k] & kLeapBitHD) ? subst : v[k]);
     R c00 = s[0] + fu * (s[1] - s[0]), c10 = s[2] + fu * (s[3] - s[2]);
     R c01 = s[4] + fu * (s[5] - s[4]), c11 = s[6] + fu * (s[7] - s[6]);
     R c0 = c00 + fv * (c10 - c00), c1 = c01 + fv * (c11 - c01);
@@ -106,6 +112,9 @@ HPV_HD LeapStencil<R> read_stencil(const LeapView<R>& vol, Vec3<R> p) {
   s.v[6] = vol.voxel(i0, j1, k1);
   s.v[7] = vol.voxel(i1, j1, k1);
   s.nearest = (s.fu >= R(0.5) ? 1 : 0) + (s.fv >= R(0.5) ? 2 : 0) + (s.fw >= R(0.5) ? 4 : 0);
+  s.ni = (s.nearest & 1) ? i1 : i0;
+  s.nj = (s.nearest & 2) ? j1 : j0;
+  s.nk = (s.nearest & 4) ? k1 : k0;
   return s;
 }
 
@@ -139,7 +148,7 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
                                   RayStats* stats, LeapRayStats<R>* lstats) {
   RayMarch<R> m;
   if (m.begin(o, d, p)) {
-    bool nn = false;           // nearest-neighbour mode (after passing guards)
+    bool nn = false;           // nearest-neighbour mode (after passing guards or inside leap voxels)
     int uniform_run = 0;       // consecutive samples with a uniform stencil
     std::uint16_t run_value = 0;
     bool have_region = false;  // region_q is the value of the region the ray is in
@@ -150,38 +159,11 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
       R seg = m.seg_length(i);
       if (!(seg > R(0))) break;
       Vec3<R> pos = m.midpoint(i, seg);
-      if (nn) {
-        int a, b, c;
-        vol.nearest(pos, &a, &b, &c);
-        std::uint16_t v = vol.voxel(a, b, c);
-        ++m.taken;
-        if (v & kLeapBitHD) {
-          // Safe length from the segment start: the leap value minus how far the start is
-          // from the voxel centre; rounded down to whole steps to stay on the lattice.
-          Vec3<R> start = o + d * m.seg_start(i);
-          R safe = R(v & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(a, b, c));
-          std::int64_t k = std::int64_t(hfloor(safe / m.step));
-          if (k > m.n - i) k = m.n - i;
-          if (k >= 1) {
-            R len = hmin(R(k) * m.step, m.t1 - m.seg_start(i));
-            // A constant value: constant colour and opacity, and a zero gradient (unshaded).
-            m.composite(tf.lookup(tf_of(R(region_q))), len, p, [] { return Vec3<R>(R(0), R(0), R(0)); });
-            if (lstats) {
-              ++lstats->leaps;
-              lstats->leap_length += double(len);
-            }
-            i += k;
-            if (m.terminated()) break;
-            continue;
-          }
-        }
-        nn = false;  // not (far enough) inside a leap region: trilinear for this sample
-        uniform_run = 0;
-      }
       LeapStencil<R> st = read_stencil(vol, pos);
       ++m.taken;
       std::uint16_t subst = region_q;
-      if (st.has_leap()) {
+      const bool leap_in_stencil = st.has_leap();
+      if (leap_in_stencil) {
         std::uint16_t g;
         if (st.some_density(&g)) {
           subst = g;  // the stencil's guards carry the region's value
@@ -191,6 +173,7 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
         }
         region_q = subst;
         have_region = true;
+        nn = true;  // inside a leap zone (e.g. one reaching the box face, where no guard lies in front)
       } else if (st.uniform()) {
         uniform_run = (uniform_run > 0 && st.v[0] == run_value) ? uniform_run + 1 : 1;
         run_value = st.v[0];
@@ -200,8 +183,31 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
       } else {
         uniform_run = 0;
         have_region = false;
+        nn = false;  // trilinear again outside the region
       }
-      const R x = tf_of(st.value(subst));
+      // Nearest-neighbour mode: the stencil's nearest voxel decides (no extra lookup). An MSB
+      // voxel gives a leap from the segment start: its leap value minus how far the start is from
+      // the voxel centre, rounded down to whole steps to stay on the lattice.
+      const std::uint16_t near = st.v[st.nearest];
+      if (nn && (near & kLeapBitHD) && have_region) {
+        Vec3<R> start = o + d * m.seg_start(i);
+        R safe = R(near & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(st.ni, st.nj, st.nk));
+        std::int64_t k = std::int64_t(hfloor(safe / m.step));
+        if (k > m.n - i) k = m.n - i;
+        if (k >= 1) {
+          R len = hmin(R(k) * m.step, m.t1 - m.seg_start(i));
+          // A constant value: constant colour and opacity, and a zero gradient (unshaded).
+          m.composite(tf.lookup(tf_of(R(region_q))), len, p, [] { return Vec3<R>(R(0), R(0), R(0)); });
+          if (lstats) {
+            ++lstats->leaps;
+            lstats->leap_length += double(len);
+          }
+          i += k;
+          if (m.terminated()) break;
+          continue;
+        }
+      }
+      const R x = tf_of(st.value(subst, !leap_in_stencil));
       m.composite(tf.lookup(x), seg, p, [&] {
         // Central differences on the substituted trilinear field.
         R hx = R(1) / vol.inv_spacing.x, hy = R(1) / vol.inv_spacing.y, hz = R(1) / vol.inv_spacing.z;

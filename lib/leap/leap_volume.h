@@ -22,7 +22,7 @@
 //  4. Leap value S(c) = floor((d_f(c) - |spacing|) / leap_unit), clamped to [0, 32767]
 //     (d_f = +inf, i.e. no feature anywhere, gives 32767); leap_unit = reference_length / 8.
 //  5. Leap voxels (classify.h): no voxel of another region within Chebyshev distance G (the
-//     (2G+1)^3 neighbourhood clipped to the box lies in the region) and S * leap_unit >=
+//     (2G+1)^3 neighbourhood clipped to the box lies in the region; see guard_box_faces) and S * leap_unit >=
 //     reference_length. Guard voxels: non-leap voxels within Chebyshev distance G of a leap
 //     voxel (all in that leap voxel's region); they hold the region's rounded mean q.
 #pragma once
@@ -60,6 +60,12 @@ struct LeapParams {
   double center_probability = 0.25; // centers: P in (0, 1], chance that a candidate is a centre
   double center_radius = 0.25;      // centers: Q >= 0 (at most 1), group radius = Q * S_centre
   std::uint64_t seed = 1;           // centers: the choice of centres is a hash of (seed, voxel)
+  // Off (the definition above): the (2G+1)^3 neighbourhood of a leap voxel is clipped to the box,
+  // so regions touching the box reach its faces with leap voxels and a ray entering the box there
+  // meets leap voxels before any guard. On: the outside of the box counts as another region for
+  // this test, so leap voxels keep a distance > G from the faces and every region is entered
+  // through guard voxels, from outside the box too. (d_f is unchanged: rays end at the box.)
+  bool guard_box_faces = false;
   int threads = 0;                  // OpenMP threads; 0 = the OpenMP default
   bool progress = false;            // a progress line on stderr per stage
 };

@@ -13,7 +13,10 @@
 #include "io/atomic_file.h"
 #include "io/image_io.h"
 #include "io/volume_io.h"
+#include "leap/leap_volume.h"
 #include "render/render.h"
+#include "vdi/vdi.h"
+#include "vdi/vdi_io.h"
 
 namespace {
 
@@ -21,6 +24,17 @@ using hpv::InputError;
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kDefaultScene = "synthetic:marschner-lobb?n=128";
+
+// True when `path` is an hpvkit.leapvolume/1 artifact (leapgen's output).
+bool is_leap_file(const std::string& path) {
+  const std::string ext = hpv::path_extension(path);
+  if (ext != ".h5" && ext != ".hdf5") return false;
+  try {
+    return hpv::read_artifact_attributes(path).format == hpv::kLeapFormat;
+  } catch (const std::exception&) {
+    return false;  // not an artifact (or not readable): load_volume reports the problem
+  }
+}
 
 struct Args {
   std::string input;
@@ -31,6 +45,7 @@ struct Args {
   std::string device = "auto";
   std::string skip = "none";
   std::string stats_path;
+  std::string vdi_path;
   std::vector<float> background;
   hpv::RenderOptions opts;
   hpv::ReaderOptions reader;
@@ -100,6 +115,53 @@ nlohmann::json parameters_json(const Args& a, const hpv::RenderOptions& o, const
           {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}};
 }
 
+// --vdi: renders vdigen's volumetric depth image from a new camera (default: the generating one).
+int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::uint64_t baseline_rss) {
+  if (!a.input.empty()) throw InputError("--vdi and a VOLUME exclude each other");
+  for (const char* opt : {"--tf", "--tf-preset", "--step", "--shading", "--skip", "--brick", "--reference"})
+    if (app.count(opt))
+      throw InputError(std::string(opt) + ": does not apply to --vdi (a VDI keeps the parameters vdigen made it with)");
+  auto t0 = Clock::now();
+  const hpv::Vdi vdi = hpv::read_vdi(a.vdi_path);
+  const double t_load = std::chrono::duration<double>(Clock::now() - t0).count();
+  hpv::Camera cam = vdi.camera;
+  if (!a.camera_path.empty() || !a.orbit.empty())
+    cam = pick_camera(a, vdi.box_grid());
+  else if (!a.size.empty())
+    hpv::parse_size(a.size, "--size", &cam.width, &cam.height);
+  hpv::VdiRenderStats st;
+  const hpv::Image img = hpv::render_vdi(vdi, cam, a.opts, &st);
+  auto t1 = Clock::now();
+  hpv::write_image(img, a.output);
+  const double t_write = std::chrono::duration<double>(Clock::now() - t1).count();
+  if (!a.stats_path.empty()) {
+    nlohmann::json j = {
+        {"tool", "render"},
+        {"hpvkit_version", hpv::version()},
+        {"input", a.vdi_path},
+        {"output", a.output},
+        {"parameters", {{"vdi", a.vdi_path}, {"ert", a.opts.ert}, {"device", a.device},
+                        {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}, {"vdi_parameters", vdi.parameters}}},
+        {"vdi", {{"image", {vdi.camera.width, vdi.camera.height}}, {"supersegments", vdi.segments.size()},
+                 {"lists", vdi.nonempty_lists()}, {"bytes", vdi.payload_bytes()}}},
+        {"image", {cam.width, cam.height}},
+        {"device", st.device},
+        {"threads", st.threads},
+        {"rays", st.rays},
+        {"cells", st.cells},
+        {"composited", st.composited},
+        {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"render", st.seconds_render}, {"write", t_write},
+                     {"total", std::chrono::duration<double>(Clock::now() - t_start).count()}}},
+        {"peak_rss_bytes", hpv::peak_rss_bytes()},
+        {"baseline_rss_bytes", baseline_rss}};
+    hpv::write_json_file(a.stats_path, j);
+  }
+  if (!a.quiet)
+    std::fprintf(stderr, "render: %s -> %s (VDI, %dx%d, %s, %.3f s)\n", a.vdi_path.c_str(), a.output.c_str(), cam.width,
+                 cam.height, st.device.c_str(), st.seconds_render);
+  return 0;
+}
+
 int run(int argc, char** argv) {
   Args a;
   CLI::App app{"render: emission-absorption volume raycaster (CPU and CUDA)"};
@@ -122,6 +184,7 @@ int run(int argc, char** argv) {
   app.add_option("--background", a.background, "background colour r,g,b (default 0,0,0)")->delimiter(',')->expected(3);
   app.add_option("--threads", a.opts.threads, "CPU threads (default: all)")->check(CLI::Range(1, 4096));
   app.add_option("--stats", a.stats_path, "write timing and counters as JSON");
+  app.add_option("--vdi", a.vdi_path, "render a volumetric depth image (vdigen's output) instead of a volume");
   app.add_flag("-q,--quiet", a.quiet, "no progress output");
   hpv::add_reader_options(app, a.reader);
   hpv::add_version_flag(app, "render");
@@ -140,17 +203,45 @@ int run(int argc, char** argv) {
   const std::string ext = hpv::path_extension(a.output);
   if (ext != ".pfm" && ext != ".ppm" && !hpv::image_format_needs_oiio(ext))
     throw InputError(a.output + ": unsupported image format '" + ext + "' (use .png, .exr, .tif, .jpg, .pfm or .ppm)");
+  if (!a.vdi_path.empty()) return run_vdi(a, app, t_start, baseline_rss);
   hpv::TransferFunction tf = pick_tf(a);
 
   const std::string input = a.input.empty() ? kDefaultScene : a.input;
   auto t0 = Clock::now();
-  hpv::AnyVolume vol = hpv::load_volume(input, a.reader);
-  double t_load = std::chrono::duration<double>(Clock::now() - t0).count();
-  const hpv::Grid& g = hpv::grid_of(vol);
-  hpv::Camera cam = pick_camera(a, g);
-
   hpv::RenderStats st;
-  hpv::Image img = hpv::render_volume(vol, tf, cam, a.opts, &st);
+  hpv::Image img;
+  double t_load = 0, t_leapgen = 0;
+  hpv::Grid g;
+  nlohmann::json volume_info;
+  if (is_leap_file(input)) {
+    // leapgen's integrated volume: only the leap integrator can read it (leap voxels hold no density).
+    if (a.skip != "leap" && app.count("--skip"))
+      throw InputError(input + ": is a leap volume, which renders only with --skip leap (render the original volume for --skip " + a.skip + ")");
+    a.opts.skip = hpv::Skip::Leap;
+    hpv::LeapVolume lv = hpv::read_leap_volume(input);
+    t_load = std::chrono::duration<double>(Clock::now() - t0).count();
+    g = lv.grid;
+    volume_info = {{"dims", g.dims}, {"dtype", "leap16"}, {"bytes", lv.data.size() * 2}, {"range", {lv.min_value, lv.max_value}}};
+    img = hpv::render_leap(lv, tf, pick_camera(a, g), a.opts, &st);
+  } else {
+    hpv::AnyVolume vol = hpv::load_volume(input, a.reader);
+    t_load = std::chrono::duration<double>(Clock::now() - t0).count();
+    g = hpv::grid_of(vol);
+    volume_info = {{"dims", g.dims}, {"dtype", hpv::dtype_name(hpv::dtype_of(vol))},
+                   {"bytes", hpv::stored_bytes(vol)}, {"range", {hpv::min_value_of(vol), hpv::max_value_of(vol)}}};
+    if (a.opts.skip == hpv::Skip::Leap) {
+      // Build the integrated volume in memory with leapgen's defaults (--range 0: exact).
+      auto tl = Clock::now();
+      hpv::LeapParams lp;
+      lp.progress = !a.quiet;
+      hpv::LeapVolume lv = hpv::build_leap_volume(std::move(vol), lp);
+      t_leapgen = std::chrono::duration<double>(Clock::now() - tl).count();
+      img = hpv::render_leap(lv, tf, pick_camera(a, g), a.opts, &st);
+    } else {
+      img = hpv::render_volume(vol, tf, pick_camera(a, g), a.opts, &st);
+    }
+  }
+  const hpv::Camera cam = pick_camera(a, g);
   auto t1 = Clock::now();
   hpv::write_image(img, a.output);
   double t_write = std::chrono::duration<double>(Clock::now() - t1).count();
@@ -162,15 +253,18 @@ int run(int argc, char** argv) {
         {"input", input},
         {"output", a.output},
         {"parameters", parameters_json(a, hpv::effective_options(a.opts), cam)},
-        {"volume", {{"dims", g.dims}, {"dtype", hpv::dtype_name(hpv::dtype_of(vol))},
-                    {"bytes", hpv::stored_bytes(vol)}, {"range", {hpv::min_value_of(vol), hpv::max_value_of(vol)}}}},
+        {"volume", volume_info},
+        {"skip", st.skip},
+        {"leaps", st.leaps},
+        {"leap_length", st.leap_length},
+        {"transparent_bricks", st.transparent_bricks},
         {"image", {cam.width, cam.height}},
         {"device", st.device},
         {"threads", st.threads},
         {"rays", st.rays},
         {"samples", st.samples},
         {"shaded_samples", st.shaded},
-        {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"render", st.seconds_render},
+        {"seconds", {{"load", t_load}, {"leapgen", t_leapgen}, {"setup", st.seconds_setup}, {"render", st.seconds_render},
                      {"write", t_write}, {"total", std::chrono::duration<double>(Clock::now() - t_start).count()}}},
         {"samples_per_second", st.samples_per_second()},
         {"peak_rss_bytes", hpv::peak_rss_bytes()},

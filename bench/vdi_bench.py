@@ -1,0 +1,333 @@
+#!/usr/bin/python3
+"""VDI benchmark: the equivalent of the thesis's Table 5.1/5.2 and Fig. 5.3/5.4 (Sec. 5.1.3) with
+vdigen and `render --vdi` against plain raycasting.
+
+    /usr/bin/python3 bench/vdi_bench.py --build build --out bench/out [--quick] [--data ../shared/data]
+
+For each scene (Marschner-Lobb, Shepp-Logan, the CT head) at the base resolution and each gamma in
+GAMMAS it measures: supersegment count, VDI bytes against the volume's bytes, the generation time
+against the raycast time of the same frame (the overhead), and at every rotation in ANGLES the VDI
+render time against the raycast time and RMSE / SSIM of the VDI image against a raycast from the
+new view. A resolution sweep (Table 5.2) repeats generation and rendering for gamma = 1 at every
+resolution in RESOLUTIONS. Peak RSS comes from the tools' --stats.
+
+Writes OUT/vdi.json (every row, the machine, the sizes chosen) and OUT/vdi.png (error against
+angle, one line per gamma, one panel per scene). Rotations are about the volume's vertical axis
+(azimuth), starting from the generating orbit camera (azimuth 30, elevation 20).
+
+Sizes are chosen to finish in about 10 minutes on a 2-core machine; see SIZES / QUICK_SIZES.
+"""
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+GAMMAS = [1.5, 1.0, 0.5, 0.15]
+ANGLES = [0, 5, 10, 45, 90]
+AZ0, EL0 = 30.0, 20.0
+STEP, ERT = 0.5, 0.99
+
+# Scenes: (volume spec, reader options, TF, label, base resolution). TF is a preset name or
+# SOFT_TF. The full run takes Marschner-Lobb 128^3 (the default scene's size) and the CT head at
+# 512^2, and Shepp-Logan 512^3 (as the issue asks) at 256^2: at 512^2 its nine raycasts and
+# generations alone (~1500 samples a ray, the soft TF rarely terminates a ray) would take longer
+# than the whole 10-minute budget on 2 cores. Synthetic volumes are converted once to .raw with
+# volconv (when it is built), so that each of the ~30 tool calls per scene loads in a second
+# instead of re-synthesizing (14 s for Shepp-Logan 512^3).
+HEAD = ("headsq_64x64x93_int16le.raw.gz", ["--dims", "64x64x93", "--dtype", "i16", "--spacing", "3.2,3.2,1.5"])
+SIZES = {
+    "scenes": [("synthetic:marschner-lobb?n=128", [], "default", "marschner-lobb 128^3", 512),
+               ("synthetic:shepp-logan?n=512", [], "SOFT_TF", "shepp-logan 512^3", 256),
+               ("HEAD", HEAD[1], "ct-bone", "ct-head 64x64x93", 512)],
+    "resolutions": [256, 512, 1024],
+    "sweep_scenes": ["marschner-lobb 128^3", "ct-head 64x64x93"],
+}
+QUICK_SIZES = {
+    "scenes": [("synthetic:marschner-lobb?n=64", [], "default", "marschner-lobb 64^3", 256),
+               ("synthetic:shepp-logan?n=256", [], "SOFT_TF", "shepp-logan 256^3", 128),
+               ("HEAD", HEAD[1], "ct-bone", "ct-head 64x64x93", 256)],
+    "resolutions": [256, 512],
+    "sweep_scenes": ["ct-head 64x64x93"],
+}
+# Shepp-Logan through a soft window: the skull faint, the inner ellipsoids semi-transparent (the
+# default preset makes the skull an opaque shell that hides everything else). tests/test_vdi.cpp
+# uses the same one.
+SOFT_TF = {"points": [[0, 0, 0, 0, 0], [0.15, 0.2, 0.3, 0.8, 0], [0.22, 0.3, 0.5, 0.9, 0.03],
+                      [0.32, 0.95, 0.6, 0.2, 0.15], [0.5, 0.9, 0.8, 0.6, 0.06], [1, 1, 1, 1, 0.04]]}
+
+# ------------------------------------------------------------------------------------- images
+
+
+def read_pfm(path):
+    """PFM colour or grey: rows bottom to top, little endian if scale < 0. float64 (H, W, C)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    tokens, pos = [], 0
+    while len(tokens) < 4:
+        while data[pos:pos + 1].isspace():
+            pos += 1
+        start = pos
+        while not data[pos:pos + 1].isspace():
+            pos += 1
+        tokens.append(data[start:pos].decode("ascii"))
+    pos += 1
+    magic, w, h, scale = tokens[0], int(tokens[1]), int(tokens[2]), float(tokens[3])
+    channels = 3 if magic == "PF" else 1
+    img = np.frombuffer(data, dtype="<f4" if scale < 0 else ">f4", count=w * h * channels, offset=pos)
+    return img.reshape(h, w, channels)[::-1].astype(np.float64)
+
+
+def gaussian_blur(a, sigma=1.5, radius=5):
+    """Separable Gaussian filter with edge replication (the SSIM window)."""
+    x = np.arange(-radius, radius + 1)
+    k = np.exp(-0.5 * (x / sigma) ** 2)
+    k /= k.sum()
+    for axis in (0, 1):
+        pad = [(0, 0)] * a.ndim
+        pad[axis] = (radius, radius)
+        p = np.pad(a, pad, mode="edge")
+        out = np.zeros_like(a)
+        n = a.shape[axis]
+        for i, w in enumerate(k):
+            out += w * np.take(p, np.arange(i, i + n), axis=axis)
+        a = out
+    return a
+
+
+def ssim(img, ref, data_range=1.0):
+    """Mean SSIM (Wang et al. 2004: Gaussian window sigma 1.5, K1 0.01, K2 0.03), averaged over RGB."""
+    c1, c2 = (0.01 * data_range) ** 2, (0.03 * data_range) ** 2
+    vals = []
+    for ch in range(3):
+        x, y = img[..., ch], ref[..., ch]
+        mx, my = gaussian_blur(x), gaussian_blur(y)
+        sxx = gaussian_blur(x * x) - mx * mx
+        syy = gaussian_blur(y * y) - my * my
+        sxy = gaussian_blur(x * y) - mx * my
+        s = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
+        vals.append(float(np.mean(s)))
+    return float(np.mean(vals))
+
+
+def rmse(img, ref):
+    d = img[..., :3] - ref[..., :3]
+    return float(np.sqrt(np.mean(d * d)))
+
+
+# ------------------------------------------------------------------------------------ process
+
+
+def log(msg):
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def run(cmd):
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if p.returncode != 0:
+        sys.exit(f"vdi_bench: command failed (exit {p.returncode}): {' '.join(cmd)}\n{p.stderr}{p.stdout}")
+
+
+def tool(build, name):
+    path = os.path.join(build, "bin", name)
+    if not os.access(path, os.X_OK):
+        sys.exit(f"vdi_bench: {path} not found (build the {name} target)")
+    return path
+
+
+class Bench:
+    def __init__(self, build, tmp):
+        self.render = tool(build, "render")
+        self.vdigen = tool(build, "vdigen")
+        self.tmp = tmp
+        self.n = 0
+
+    def _files(self, stem):
+        self.n += 1
+        base = os.path.join(self.tmp, f"{stem}{self.n}")
+        return base + ".pfm", base + ".json"
+
+    def raycast(self, vol, reader, tf, az, size):
+        img, st = self._files("ray")
+        run([self.render, vol, *reader, *tf, "--orbit", f"{az},{EL0}", "--size", f"{size}x{size}",
+             "--step", str(STEP), "--ert", str(ERT), "--device", "cpu", "-q", "-o", img, "--stats", st])
+        return read_pfm(img), json.load(open(st))
+
+    def generate(self, vol, reader, tf, gamma, size):
+        out = os.path.join(self.tmp, f"g{self.n + 1}.vdi.h5")
+        _, st = self._files("gen")
+        run([self.vdigen, vol, *reader, *tf, "--orbit", f"{AZ0},{EL0}", "--size", f"{size}x{size}",
+             "--step", str(STEP), "--ert", str(ERT), "--gamma", str(gamma), "--device", "cpu", "-q", "-o", out,
+             "--stats", st])
+        return out, json.load(open(st))
+
+    def render_vdi(self, vdi, az, size):
+        img, st = self._files("vdi")
+        run([self.render, "--vdi", vdi, "--orbit", f"{az},{EL0}", "--size", f"{size}x{size}", "--ert", str(ERT),
+             "--device", "cpu", "-q", "-o", img, "--stats", st])
+        return read_pfm(img), json.load(open(st))
+
+
+def scene_rows(b, vol, reader, tf, label, size):
+    """Fig. 5.3/5.4 and Table 5.1: every gamma at the base resolution, every angle."""
+    log(f"{label}: raycasts at {len(ANGLES)} angles, {size}^2")
+    truth = {}
+    for ang in ANGLES:
+        truth[ang] = b.raycast(vol, reader, tf, AZ0 + ang, size)
+    rows = []
+    for gamma in GAMMAS:
+        path, gst = b.generate(vol, reader, tf, gamma, size)
+        ray_s = truth[0][1]["seconds"]["render"]
+        row = {"scene": label, "gamma": gamma, "resolution": size, "supersegments": gst["supersegments"],
+               "lists": gst["lists"], "longest_list": gst["longest_list"], "vdi_bytes": gst["vdi_bytes"],
+               "file_bytes": gst["file_bytes"], "volume_bytes": gst["volume_bytes"],
+               "vdi_to_volume": gst["vdi_to_volume"], "generate_seconds": gst["seconds"]["generate"],
+               "raycast_seconds": ray_s, "generation_overhead": gst["seconds"]["generate"] / ray_s - 1.0,
+               "vdigen_peak_rss_bytes": gst["peak_rss_bytes"], "angles": []}
+        for ang in ANGLES:
+            img, rst = b.render_vdi(path, AZ0 + ang, size)
+            ref, ref_st = truth[ang]
+            row["angles"].append({"angle": ang, "rmse": rmse(img, ref), "ssim": ssim(img, ref),
+                                  "vdi_render_seconds": rst["seconds"]["render"],
+                                  "raycast_seconds": ref_st["seconds"]["render"],
+                                  "speedup": ref_st["seconds"]["render"] / max(rst["seconds"]["render"], 1e-9),
+                                  "cells": rst["cells"], "composited": rst["composited"],
+                                  "render_peak_rss_bytes": rst["peak_rss_bytes"]})
+        os.remove(path)
+        a45 = next(a for a in row["angles"] if a["angle"] == 45)
+        log(f"  gamma {gamma}: {row['supersegments']} supersegments, {row['vdi_to_volume']:.3f} of the volume, "
+            f"overhead {100 * row['generation_overhead']:.0f}%, 45 deg RMSE {a45['rmse']:.4f} SSIM {a45['ssim']:.3f}")
+        rows.append(row)
+    return rows
+
+
+def sweep_rows(b, vol, reader, tf, label, resolutions):
+    """Table 5.2: gamma = 1 at every resolution; raycast and VDI render at 0 and 45 degrees."""
+    rows = []
+    for size in resolutions:
+        log(f"{label}: resolution {size}^2")
+        path, gst = b.generate(vol, reader, tf, 1.0, size)
+        ray0 = b.raycast(vol, reader, tf, AZ0, size)[1]["seconds"]["render"]
+        r = {"scene": label, "resolution": size, "gamma": 1.0, "lists": gst["lists"],
+             "supersegments": gst["supersegments"], "vdi_bytes": gst["vdi_bytes"],
+             "generate_seconds": gst["seconds"]["generate"], "raycast_seconds": ray0}
+        for ang in (0, 45):
+            _, rst = b.render_vdi(path, AZ0 + ang, size)
+            r[f"vdi_render_seconds_{ang}"] = rst["seconds"]["render"]
+        os.remove(path)
+        rows.append(r)
+    return rows
+
+
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    fig, axes = plt.subplots(2, len(scenes), figsize=(4.5 * len(scenes), 7), squeeze=False)
+    for j, sc in enumerate(scenes):
+        for r in (r for r in rows if r["scene"] == sc):
+            angs = [a["angle"] for a in r["angles"]]
+            axes[0][j].plot(angs, [a["rmse"] for a in r["angles"]], "o-", label=f"gamma {r['gamma']}")
+            axes[1][j].plot(angs, [a["ssim"] for a in r["angles"]], "o-", label=f"gamma {r['gamma']}")
+        axes[0][j].set_title(sc)
+        axes[0][j].set_ylabel("RMSE vs raycast")
+        axes[1][j].set_ylabel("SSIM vs raycast")
+        for i in (0, 1):
+            axes[i][j].set_xlabel("rotation from the generating view (deg)")
+            axes[i][j].grid(True, alpha=0.3)
+        axes[0][j].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def machine():
+    info = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            info["cpu"] = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    try:
+        info["loadavg_at_start"] = os.getloadavg()
+    except OSError:
+        pass
+    return info
+
+
+def cached_volume(build, vol, tmp):
+    """A synthetic volume converted once to .raw (loads far faster than re-synthesizing)."""
+    volconv = os.path.join(build, "bin", "volconv")
+    if not vol.startswith("synthetic:") or not os.access(volconv, os.X_OK):
+        return vol
+    path = os.path.join(tmp, "vol%d.raw" % abs(hash(vol)))
+    log(f"converting {vol} to {path}")
+    run([volconv, vol, "-o", path, "-q"])
+    return path
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", required=True, help="build directory with bin/render and bin/vdigen")
+    ap.add_argument("--out", required=True, help="output directory for vdi.json and vdi.png")
+    ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
+    ap.add_argument("--quick", action="store_true", help="smaller volumes and resolutions (a few minutes)")
+    a = ap.parse_args()
+    sizes = QUICK_SIZES if a.quick else SIZES
+    os.makedirs(a.out, exist_ok=True)
+    head = os.path.join(a.data, "volumes", HEAD[0])
+    t_start = time.time()
+    rows, sweep = [], []
+    with tempfile.TemporaryDirectory(prefix="vdi_bench.") as tmp:
+        soft_tf = os.path.join(tmp, "soft_tf.json")
+        with open(soft_tf, "w") as f:
+            json.dump(SOFT_TF, f)
+        b = Bench(a.build, tmp)
+        for vol, reader, tf, label, base in sizes["scenes"]:
+            if vol == "HEAD":
+                if not os.path.exists(head):
+                    log(f"skipping the CT head: {head} not found")
+                    continue
+                vol = head
+            tf_args = ["--tf", soft_tf] if tf == "SOFT_TF" else ["--tf-preset", tf]
+            path = cached_volume(a.build, vol, tmp)
+            rows += scene_rows(b, path, reader, tf_args, label, base)
+            if label in sizes["sweep_scenes"]:
+                sweep += sweep_rows(b, path, reader, tf_args, label, sizes["resolutions"])
+            if path != vol:
+                os.remove(path)
+                os.remove(path + ".json")
+    result = {"benchmark": "vdi", "quick": a.quick, "machine": machine(), "seconds": time.time() - t_start,
+              "settings": {"gammas": GAMMAS, "angles_deg": ANGLES, "generating_orbit": [AZ0, EL0], "step": STEP,
+                           "ert": ERT, "device": "cpu", "resolutions": sizes["resolutions"],
+                           "scenes": [{"label": s[3], "volume": s[0], "tf": s[2], "base_resolution": s[4]}
+                                      for s in sizes["scenes"]], "soft_tf": SOFT_TF},
+              "rows": rows, "resolution_sweep": sweep}
+    with open(os.path.join(a.out, "vdi.json"), "w") as f:
+        json.dump(result, f, indent=1)
+    plot(rows, os.path.join(a.out, "vdi.png"))
+    log(f"wrote {a.out}/vdi.json and vdi.png in {result['seconds']:.0f} s")
+    print_table(rows, sweep)
+
+
+def print_table(rows, sweep):
+    print(f"{'scene':24} {'gamma':>5} {'supersegs':>10} {'vdi/vol':>8} {'gen ovh':>8} "
+          + " ".join(f"{'rmse' + str(a):>8}" for a in ANGLES) + f" {'ssim45':>7} {'t45 vdi/ray':>12}")
+    for r in rows:
+        a45 = next(a for a in r["angles"] if a["angle"] == 45)
+        print(f"{r['scene']:24} {r['gamma']:5} {r['supersegments']:10d} {r['vdi_to_volume']:8.3f} "
+              f"{100 * r['generation_overhead']:7.0f}% " + " ".join(f"{a['rmse']:8.4f}" for a in r["angles"])
+              + f" {a45['ssim']:7.3f} {a45['vdi_render_seconds']:5.3f}/{a45['raycast_seconds']:5.3f}")
+    for r in sweep:
+        print(f"{r['scene']:24} {r['resolution']:5}^2 lists {r['lists']:8d} supersegs {r['supersegments']:9d} "
+              f"gen {r['generate_seconds']:.3f}s ray {r['raycast_seconds']:.3f}s vdi0 {r['vdi_render_seconds_0']:.3f}s "
+              f"vdi45 {r['vdi_render_seconds_45']:.3f}s")
+
+
+if __name__ == "__main__":
+    main()

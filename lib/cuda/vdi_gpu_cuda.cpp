@@ -1,0 +1,155 @@
+// The CUDA VDI drivers (CUDA builds only; vdi_gpu_nocuda.cpp replaces them otherwise): the GPU
+// twins of vdi_generate_cpu.cpp and vdi_render_cpu.cpp, with the same validation, views and ray
+// parameters, running the kernels of vdi_kernel.cu.
+//
+// VdiStats: seconds_setup = TF table, views, macrocells, allocations and uploads (host clock);
+// seconds_generate = count kernel + the host scan of the counts and the offsets' upload + fill
+// kernel; the download of the supersegments afterwards is in neither. samples/shaded are those of
+// one pass (the fill pass repeats them exactly).
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "cuda/raycast_kernel.h"
+#include "cuda/vdi_kernel.h"
+#include "render/macrocell.h"
+#include "render/render.h"
+#include "vdi/vdi.h"
+#include "vdi/vdi_march.h"
+
+namespace hpv {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+void require_gpu() {
+  std::string why;
+  if (!gpu_available(&why)) throw Error("--device cuda: " + why);
+}
+
+template <class T>
+void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                    const VdiOptions& vo, Vdi* vdi, VdiStats* st) {
+  const auto t0 = Clock::now();
+  require(v.data.size() == v.grid.voxel_count(), "volume", "data size does not match the grid");
+  const RayParams p = make_ray_params(v.grid, o);
+  const SupersegmentParams sp = supersegment_params(vo);
+  const std::size_t pixels = vdi->pixels();
+
+  gpu::DeviceBuffer d_vol(v.data.size() * sizeof(T), "the volume");
+  gpu::DeviceBuffer d_counts(pixels * sizeof(std::uint32_t), "the supersegment counts");
+  gpu::DeviceBuffer d_offsets(pixels * sizeof(std::uint64_t), "the supersegment offsets");
+  gpu::DeviceBuffer d_cnt(gpu::kCounterBytes, "the sample counters");
+  d_vol.upload(v.data.data(), v.data.size() * sizeof(T));
+  auto view = make_view<T, float>(v, tf);
+  view.data = d_vol.as<T>();
+  const std::vector<Vec4f> lut = tf.make_lut(kTFLutSize);
+  gpu::DeviceBuffer d_lut(lut.size() * sizeof(Vec4f), "the transfer-function table");
+  d_lut.upload(lut.data(), lut.size() * sizeof(Vec4f));
+  const TFLutView tfv{d_lut.as<Vec4f>(), int(lut.size())};
+  const RayGen<float> rg = make_raygen<float>(cam);
+
+  MacrocellView mcv;
+  const MacrocellView* mc = nullptr;
+  gpu::DeviceBuffer d_mc;
+  if (o.skip == Skip::Macrocell) {
+    MacrocellGrid grid = build_macrocells(v, o.brick);
+    classify_macrocells(grid, tf, lut, double(view.tf_scale), double(view.tf_offset));
+    st->transparent_bricks = transparent_fraction(grid);
+    mcv = macrocell_view(grid);
+    d_mc = gpu::DeviceBuffer(grid.opaque.size(), "the macrocell flags");
+    d_mc.upload(grid.opaque.data(), grid.opaque.size());
+    mcv.opaque = d_mc.as<std::uint8_t>();
+    mc = &mcv;
+  }
+  st->seconds_setup = seconds_since(t0);
+
+  const gpu::VdiGenResult r1 =
+      gpu::vdi_count<T>(view, tfv, rg, p, sp, mc, d_counts.as<std::uint32_t>(), d_cnt.get());
+  const auto t_scan = Clock::now();
+  vdi->counts.resize(pixels);
+  d_counts.download(vdi->counts.data(), pixels * sizeof(std::uint32_t));
+  vdi->offsets = offsets_from_counts(vdi->counts);
+  const std::size_t total = pixels ? std::size_t(vdi->offsets.back() + vdi->counts.back()) : 0;
+  d_offsets.upload(vdi->offsets.data(), pixels * sizeof(std::uint64_t));
+  gpu::DeviceBuffer d_segs(total * sizeof(Supersegment), "the " + std::to_string(total) + " supersegments");
+  const double scan_seconds = seconds_since(t_scan);
+  const gpu::VdiGenResult r2 = gpu::vdi_fill<T>(view, tfv, rg, p, sp, mc, d_offsets.as<std::uint64_t>(),
+                                                d_segs.as<Supersegment>(), d_cnt.get());
+  if (r2.samples != r1.samples)
+    throw Error("CUDA VDI: the fill pass took " + std::to_string(r2.samples) + " samples, the count pass " +
+                std::to_string(r1.samples));
+  vdi->segments.resize(total);
+  d_segs.download(vdi->segments.data(), total * sizeof(Supersegment));
+  st->seconds_generate = r1.seconds + scan_seconds + r2.seconds;
+  st->samples = r1.samples;
+  st->shaded = r1.shaded;
+}
+
+}  // namespace
+
+Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& opts,
+                     const VdiOptions& vo, VdiStats* stats) {
+  const RenderOptions o = begin_vdi_generation(tf, cam, opts, vo);
+  require_gpu();
+  VdiStats local;
+  VdiStats* st = stats ? stats : &local;
+  *st = VdiStats();
+  st->device = gpu::device_name();
+  st->rays = std::uint64_t(cam.width) * std::uint64_t(cam.height);
+  Vdi vdi;
+  vdi.camera = cam;
+  vdi.box_min = grid_of(vol).box_min();
+  vdi.box_max = grid_of(vol).box_max();
+  vdi.half = vo.half;
+  vdi.parameters = vdi_parameters_json(tf, o, vo);
+  std::visit([&](const auto& v) { generate_typed(v, tf, cam, o, vo, &vdi, st); }, vol);
+  return vdi;
+}
+
+Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
+  begin_vdi_render(v, cam, o);
+  require_gpu();
+  VdiRenderStats local;
+  VdiRenderStats* st = stats ? stats : &local;
+  *st = VdiRenderStats();
+  st->device = gpu::device_name();
+  st->rays = std::uint64_t(cam.width) * std::uint64_t(cam.height);
+
+  const auto t0 = Clock::now();
+  const std::size_t pixels = v.pixels(), out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
+  gpu::DeviceBuffer d_off(pixels * sizeof(std::uint64_t), "the VDI offsets");
+  gpu::DeviceBuffer d_cnt(pixels * sizeof(std::uint32_t), "the VDI counts");
+  gpu::DeviceBuffer d_segs(v.segments.size() * sizeof(Supersegment),
+                           "the VDI's " + std::to_string(v.segments.size()) + " supersegments");
+  const std::vector<float> sigma = vdi_extinction(v);
+  gpu::DeviceBuffer d_sigma(sigma.size() * sizeof(float), "the supersegments' extinction");
+  gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
+  gpu::DeviceBuffer d_counters(gpu::kCounterBytes, "the counters");
+  d_off.upload(v.offsets.data(), pixels * sizeof(std::uint64_t));
+  d_cnt.upload(v.counts.data(), pixels * sizeof(std::uint32_t));
+  d_segs.upload(v.segments.data(), v.segments.size() * sizeof(Supersegment));
+  d_sigma.upload(sigma.data(), sigma.size() * sizeof(float));
+  VdiView<float> view;
+  view.offsets = d_off.as<std::uint64_t>();
+  view.counts = d_cnt.as<std::uint32_t>();
+  view.segs = d_segs.as<Supersegment>();
+  view.sigma = d_sigma.as<float>();
+  view.gen = make_raygen<float>(v.camera);
+  const RayGen<float> rg = make_raygen<float>(cam);
+  const RayParams p = vdi_ray_params(v, o);
+  st->seconds_setup = seconds_since(t0);
+
+  const gpu::VdiRenderResult r = gpu::vdi_render(view, rg, p, d_img.as<float>(), d_counters.get());
+  st->seconds_render = r.seconds;
+  st->cells = r.cells;
+  st->composited = r.composited;
+  Image img(cam.width, cam.height);
+  d_img.download(img.rgba.data(), out_pixels * 4 * sizeof(float));
+  return img;
+}
+
+}  // namespace hpv

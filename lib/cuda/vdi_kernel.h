@@ -1,0 +1,56 @@
+// The CUDA side of VDI generation and rendering, behind a plain C++ interface (no CUDA types,
+// only lib/core and lib/vdi per-ray headers), so that the host driver vdi_gpu_cuda.cpp is
+// ordinary C++.
+//
+// Generation runs generate_supersegments<float> (lib/core/supersegments.h) per pixel, the
+// function the OpenMP driver calls, in two passes: the count pass stores each pixel's list
+// length, the host scans the counts into offsets, and the fill pass recomputes the rays and
+// writes each list at its offset. Both passes run the same deterministic code, so the fill pass
+// writes exactly the counted number of supersegments. Rendering runs march_vdi_ray<float>
+// (lib/vdi/vdi_march.h) per pixel of the new camera.
+//
+// The TF table is copied into shared memory per block as in raycast_kernel.cu. Every CUDA call
+// is checked; failures throw hpv::Error naming file:line and the call. Buffers are
+// gpu::DeviceBuffer (raycast_kernel.h).
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+#include "core/camera.h"
+#include "core/macrocell.h"
+#include "core/raycast.h"
+#include "core/sampler.h"
+#include "core/supersegments.h"
+#include "core/transfer_function.h"
+#include "vdi/vdi_march.h"
+
+namespace hpv::gpu {
+
+struct VdiGenResult {
+  std::uint64_t samples = 0, shaded = 0;  // of this pass
+  double seconds = 0;                     // kernel time between two cudaEvents
+};
+
+struct VdiRenderResult {
+  std::uint64_t cells = 0, composited = 0;
+  double seconds = 0;
+};
+
+// Pointers in the views (volume, TF table, macrocell flags) and the outputs are device memory;
+// `counters` is kCounterBytes (raycast_kernel.h) of device memory. Synchronous.
+// mc non-null: skip samples in transparent macrocells (mc->opaque on the device).
+template <class T>
+VdiGenResult vdi_count(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
+                       const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
+                       std::uint32_t* counts, void* counters);
+
+template <class T>
+VdiGenResult vdi_fill(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
+                      const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
+                      const std::uint64_t* offsets, Supersegment* segs, void* counters);
+
+// Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
+VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
+                           void* counters);
+
+}  // namespace hpv::gpu

@@ -1,0 +1,151 @@
+// VDI options, consistency checks and the device dispatch.
+#include "vdi/vdi.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "render/render.h"
+#include "vdi/vdi_march.h"
+
+namespace hpv {
+
+void validate_vdi_options(const VdiOptions& o) {
+  require(std::isfinite(o.gamma) && o.gamma >= 0, "--gamma",
+          "must be a finite number >= 0 (got " + std::to_string(o.gamma) + ")");
+  if (o.max_supersegments)
+    require(*o.max_supersegments >= 1, "--max-supersegments",
+            "must be >= 1 (got " + std::to_string(*o.max_supersegments) + ")");
+}
+
+SupersegmentParams supersegment_params(const VdiOptions& o) {
+  SupersegmentParams p;
+  p.gamma = o.gamma;
+  p.max_count = o.max_supersegments.value_or(0);
+  return p;
+}
+
+std::size_t Vdi::payload_bytes() const {
+  const std::size_t per_seg = 2 * sizeof(float) + 4 * (half ? 2 : sizeof(float));
+  return pixels() * (sizeof(std::uint64_t) + sizeof(std::uint32_t)) + segments.size() * per_seg;
+}
+
+std::size_t Vdi::nonempty_lists() const {
+  std::size_t n = 0;
+  for (std::uint32_t c : counts) n += c > 0;
+  return n;
+}
+
+std::uint32_t Vdi::longest_list() const {
+  std::uint32_t m = 0;
+  for (std::uint32_t c : counts) m = std::max(m, c);
+  return m;
+}
+
+namespace {
+
+bool finite3(const Vec3d& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+// Why supersegment x (k-th of its list, after a back depth of prev_back) is invalid; nullptr if
+// it is fine. (Messages are built only on failure: VDIs hold millions of supersegments.)
+const char* supersegment_problem(const Supersegment& x, float prev_back) {
+  if (!(std::isfinite(x.t_front) && std::isfinite(x.t_back) && x.t_front <= x.t_back))
+    return "depths must be finite with front <= back";
+  if (!(x.t_front >= prev_back)) return "overlaps or precedes the previous one (lists must be sorted)";
+  if (!(std::isfinite(x.r) && std::isfinite(x.g) && std::isfinite(x.b) && x.r >= 0 && x.g >= 0 && x.b >= 0))
+    return "colour must be finite and >= 0";
+  if (!(x.a > 0 && x.a <= 1)) return "opacity must lie in (0, 1]";
+  return nullptr;
+}
+
+// One list: finite, increasing, disjoint depths; finite colour >= 0; opacity in (0, 1].
+void check_list(const Supersegment* s, std::uint32_t n, std::size_t pixel, const std::string& where) {
+  float prev_back = -HUGE_VALF;
+  for (std::uint32_t k = 0; k < n; ++k) {
+    if (const char* why = supersegment_problem(s[k], prev_back))
+      throw InputError(where + ": pixel " + std::to_string(pixel) + ", supersegment " + std::to_string(k) + ": " + why);
+    prev_back = s[k].t_back;
+  }
+}
+
+}  // namespace
+
+void validate_vdi(const Vdi& v, const std::string& where) {
+  v.camera.validate(where + ": camera");
+  require(finite3(v.box_min) && finite3(v.box_max) && v.box_min.x < v.box_max.x && v.box_min.y < v.box_max.y &&
+              v.box_min.z < v.box_max.z,
+          where, "the volume box must be finite with min < max");
+  const std::size_t n = v.pixels();
+  require(v.offsets.size() == n && v.counts.size() == n, where,
+          "offsets and counts must hold one entry per pixel (" + std::to_string(n) + ")");
+  std::uint64_t next = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    if (v.offsets[p] != next)
+      throw InputError(where + ": pixel " + std::to_string(p) + ": offset " + std::to_string(v.offsets[p]) +
+                       " does not follow the previous list (expected " + std::to_string(next) + ")");
+    next += v.counts[p];
+    if (next > v.segments.size())
+      throw InputError(where + ": pixel " + std::to_string(p) + ": list runs past the " +
+                       std::to_string(v.segments.size()) + " supersegments");
+  }
+  require(next == v.segments.size(), where,
+          "the lists hold " + std::to_string(next) + " supersegments, the file " + std::to_string(v.segments.size()));
+  for (std::size_t p = 0; p < n; ++p) check_list(v.segments.data() + v.offsets[p], v.counts[p], p, where);
+}
+
+RenderOptions begin_vdi_generation(const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                                   const VdiOptions& vo) {
+  validate_render_options(o);
+  validate_vdi_options(vo);
+  cam.validate("camera");
+  tf.validate("transfer function");
+  require(!o.reference, "--reference", "does not apply to VDI generation");
+  require(o.skip != Skip::Leap, "--skip", "VDI generation supports none or macrocell");
+  return effective_options(o);
+}
+
+std::vector<float> vdi_extinction(const Vdi& v) {
+  std::vector<float> sigma(v.segments.size());
+  const std::int64_t n = std::int64_t(sigma.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) sigma[std::size_t(i)] = supersegment_extinction(v.segments[std::size_t(i)]);
+  return sigma;
+}
+
+std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts) {
+  std::vector<std::uint64_t> off(counts.size());
+  std::uint64_t sum = 0;
+  for (std::size_t i = 0; i < counts.size(); ++i) {
+    off[i] = sum;
+    sum += counts[i];
+  }
+  return off;
+}
+
+nlohmann::json vdi_parameters_json(const TransferFunction& tf, const RenderOptions& o, const VdiOptions& vo) {
+  nlohmann::json j = {{"gamma", vo.gamma},
+                      {"max_supersegments", vo.max_supersegments ? nlohmann::json(*vo.max_supersegments) : nlohmann::json()},
+                      {"half", vo.half},
+                      {"step", o.step},
+                      {"ert", o.ert},
+                      {"shading", o.shading},
+                      {"skip", skip_name(o.skip)},
+                      {"brick", o.brick},
+                      {"background", {o.background.x, o.background.y, o.background.z}},
+                      {"transfer_function", nlohmann::json::parse(transfer_function_to_json(tf))}};
+  return j;
+}
+
+Vdi generate_vdi(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                 const VdiOptions& vo, VdiStats* stats) {
+  if (o.device == Device::Cuda || (o.device == Device::Auto && gpu_available()))
+    return generate_vdi_gpu(vol, tf, cam, o, vo, stats);
+  return generate_vdi_cpu(vol, tf, cam, o, vo, stats);
+}
+
+Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
+  if (o.device == Device::Cuda || (o.device == Device::Auto && gpu_available()))
+    return render_vdi_gpu(v, cam, o, stats);
+  return render_vdi_cpu(v, cam, o, stats);
+}
+
+}  // namespace hpv

@@ -1,0 +1,111 @@
+// Volumetric depth images (thesis Sec. 5.1): per pixel of a generating camera, a depth-sorted list
+// of supersegments (lib/core/supersegments.h), generated while raycasting and rendered from new
+// cameras (lib/vdi/vdi_march.h). CPU (OpenMP) and CUDA drivers for both; files in vdi_io.h.
+#pragma once
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/camera.h"
+#include "core/supersegments.h"
+#include "core/transfer_function.h"
+#include "core/volume.h"
+#include "render/image.h"
+#include "render/render_setup.h"
+
+namespace hpv {
+
+struct VdiOptions {
+  double gamma = 0.5;                     // sensitivity of the split criterion Gamma (>= 0)
+  std::optional<int> max_supersegments;   // K >= 1: cap per list, the tail merged into the last
+  bool half = false;                      // store RGBA as binary16 (depths stay float32)
+};
+
+// Throws InputError for gamma < 0 or not finite, K < 1.
+void validate_vdi_options(const VdiOptions& o);
+SupersegmentParams supersegment_params(const VdiOptions& o);
+
+struct Vdi {
+  Camera camera;                       // the generating camera; its width x height is the list grid
+  Vec3d box_min, box_max;              // the volume's box (every supersegment lies inside)
+  std::vector<std::uint64_t> offsets;  // per pixel, row-major from the top row: first supersegment
+  std::vector<std::uint32_t> counts;   // per pixel: list length
+  std::vector<Supersegment> segments;  // all lists, each sorted front to back
+  bool half = false;                   // RGBA is stored as binary16 in the file
+  nlohmann::json parameters = nlohmann::json::object();  // how it was made (recorded in the file)
+
+  std::size_t pixels() const { return std::size_t(camera.width) * std::size_t(camera.height); }
+  // A one-voxel grid spanning the box (what orbit cameras around the volume need).
+  Grid box_grid() const {
+    Grid g;
+    g.dims = {1, 1, 1};
+    g.origin = box_min;
+    g.spacing = box_max - box_min;
+    return g;
+  }
+  // Bytes of the four arrays as the file stores them (offsets u64, counts u32, depths 2 x f32,
+  // RGBA 4 x f32 or 4 x binary16).
+  std::size_t payload_bytes() const;
+  std::size_t nonempty_lists() const;
+  std::uint32_t longest_list() const;
+};
+
+// Throws InputError naming `where` unless the arrays are consistent: sizes match the camera,
+// every list lies inside `segments` and the lists tile it in pixel order, depths are finite,
+// increasing and disjoint within a list, colours finite and >= 0, opacities in (0, 1], box valid.
+void validate_vdi(const Vdi& v, const std::string& where);
+
+struct VdiStats {
+  std::uint64_t rays = 0, samples = 0, shaded = 0;
+  double seconds_setup = 0;     // TF table, views, macrocells, device upload
+  double seconds_generate = 0;  // the ray loop (CUDA: both passes and the scan between them)
+  double transparent_bricks = 0;
+  std::string device;
+  int threads = 0;
+};
+
+struct VdiRenderStats {
+  std::uint64_t rays = 0;
+  std::uint64_t cells = 0;       // non-empty generating cells crossed, summed over rays
+  std::uint64_t composited = 0;  // supersegment overlaps composited
+  double seconds_setup = 0;      // device upload
+  double seconds_render = 0;
+  std::string device;
+  int threads = 0;
+};
+
+// Generates the VDI of `vol` seen from `cam` with the raycasting options `o` (step, ert, shading,
+// skip none|macrocell, brick, device, threads, tile, progress; --reference is refused). The lists
+// are in row-major pixel order whatever the device or thread count.
+Vdi generate_vdi(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                 const VdiOptions& vo, VdiStats* stats = nullptr);
+// `direct` (optional): the plain raycast image, computed by the same rays for free.
+Vdi generate_vdi_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                     const VdiOptions& vo, VdiStats* stats = nullptr, Image* direct = nullptr);
+// Two passes: count supersegments per pixel, scan, fill. Throws when there is no GPU.
+Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                     const VdiOptions& vo, VdiStats* stats = nullptr);
+
+// Renders the VDI from `cam` (o: device, threads, tile, progress, ert, background).
+Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+
+// Checks shared by the drivers; returns the options with defaults applied.
+RenderOptions begin_vdi_generation(const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                                   const VdiOptions& vo);
+// Checks shared by the rendering drivers, and the RayParams they pass to march_vdi_ray (the
+// VDI's box, o.ert, o.background).
+void begin_vdi_render(const Vdi& v, const Camera& cam, const RenderOptions& o);
+RayParams vdi_ray_params(const Vdi& v, const RenderOptions& o);
+// Per supersegment its extinction (supersegment_extinction in vdi_march.h), what the renderers
+// composite with.
+std::vector<float> vdi_extinction(const Vdi& v);
+// Exclusive prefix sum of the counts.
+std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts);
+// The VDI's parameters as recorded in the file.
+nlohmann::json vdi_parameters_json(const TransferFunction& tf, const RenderOptions& o, const VdiOptions& vo);
+
+}  // namespace hpv

@@ -1,0 +1,276 @@
+// Rendering a VDI from a new camera (thesis Sec. 5.1.2), per ray, written once for the OpenMP
+// driver and the CUDA kernel.
+//
+// Geometry. Supersegment k of generating pixel (px, py) is the frustum of that pixel's pyramid
+// (apex at the generating eye; a prism for an orthographic camera) between the two planes
+// perpendicular to the pixel's central ray at depths t_front and t_back. Depth is measured along
+// the central ray: D(x) = dot(x - o_c, d_c) with the pixel's ray origin o_c and unit direction
+// d_c, so that on the central ray itself D is the ray parameter t the generator stored.
+//
+// Method: marching the VDI's perspective grid per new ray. The new ray x(s) = o + s d is clipped
+// to the volume box and to the generating view frustum; then a 2D DDA walks the generating pixel
+// cells it crosses, in order of s. The cells' boundaries are planes through the generating eye,
+// so the crossing parameters come from one division each, and the projected coordinate is
+// monotonic along the ray, so every cell is visited once (at most W + H cells). Within a cell D
+// is linear in s; the cell's list (sorted by depth) is searched for the first supersegment that
+// overlaps the ray's depth interval and walked in the ray's direction of depth (reversed when the
+// list is seen from behind). Each overlap of length l (along the new ray) is composited with the
+// over operator (Eq. 5.3) after correcting the supersegment's opacity by l relative to its
+// original length mu = t_back - t_front: alpha' = 1 - (1 - alpha)^(l / mu).
+//
+// Why this rather than rasterizing frustums and sorting lists by distance to the new eye: the
+// march visits the frustums along each new ray in exact front-to-back order (the cells' s
+// intervals are disjoint and ordered, and so are the depth intervals within a cell), so no sort
+// is needed at all (neither O(L log L) over lists nor per pixel), there is no ordering error
+// where lists interleave, the length l is exact, and the same per-ray function runs on the CPU
+// and in CUDA. At the generating camera each ray stays in its own cell and reproduces the
+// raycast exactly. Its cost grows with the number of cells a new ray crosses (with the rotation
+// angle), not with the supersegment count; measured on this machine (2 cores, Marschner-Lobb 256^3,
+// 512^2, gamma 0.5, bench/vdi_bench.py): see the table in bench/out/vdi.json ("render_seconds"),
+// e.g. 0.02 s at 0 deg, 0.16 s at 10 deg, 0.35 s at 45 deg against 1.0 s for the raycast.
+#pragma once
+#include <cstdint>
+
+#include "core/camera.h"
+#include "core/raycast.h"
+#include "core/supersegments.h"
+
+namespace hpv {
+
+// A VDI as the per-ray code sees it (host or device pointers).
+template <class R>
+struct VdiView {
+  const std::uint64_t* offsets = nullptr;  // per generating pixel, row-major from the top
+  const std::uint32_t* counts = nullptr;
+  const Supersegment* segs = nullptr;
+  // Per supersegment its extinction sigma = -log(1 - alpha) / (t_back - t_front) (vdi_extinction):
+  // the length-corrected opacity 1 - (1 - alpha)^(l / mu) is then 1 - exp(-sigma l), one
+  // transcendental per composited piece instead of two (the march composites many pieces of each
+  // supersegment from oblique views).
+  const float* sigma = nullptr;
+  RayGen<R> gen;  // the generating camera (its width x height is the grid of lists)
+};
+
+// sigma of one supersegment (see VdiView); 0 for an empty depth range, which no ray can cross.
+HPV_HD float supersegment_extinction(const Supersegment& s) {
+  float mu = s.t_back - s.t_front;
+  if (!(mu > 0.f)) return 0.f;
+  return s.a >= 1.f ? float(HUGE_VAL) : -hlog1p(-s.a) / mu;
+}
+
+struct VdiRayStats {
+  std::uint64_t cells = 0;       // non-empty generating cells the ray crossed
+  std::uint64_t composited = 0;  // supersegment overlaps composited
+};
+
+// A linear function a + b s of the ray parameter.
+template <class R>
+struct Lin {
+  R a, b;
+  HPV_HD R at(R s) const { return a + b * s; }
+};
+
+// The new ray in the generating camera's frame: X, Y along right and up, w the homogeneous
+// coordinate (depth along forward for a perspective camera, 1 for an orthographic one), so that
+// the tangent-plane coordinates are u = X / w and v = Y / w.
+template <class R>
+struct GenFrameRay {
+  Lin<R> X, Y, w;
+};
+
+template <class R>
+HPV_HD GenFrameRay<R> to_gen_frame(const RayGen<R>& g, Vec3<R> o, Vec3<R> d) {
+  Vec3<R> rel = o - g.eye;
+  GenFrameRay<R> f;
+  f.X = Lin<R>{dot(rel, g.right), dot(d, g.right)};
+  f.Y = Lin<R>{dot(rel, g.up), dot(d, g.up)};
+  f.w = g.ortho ? Lin<R>{R(1), R(0)} : Lin<R>{dot(rel, g.forward), dot(d, g.forward)};
+  return f;
+}
+
+// Restricts [s0, s1] to a + b s <= 0; false if that leaves nothing.
+template <class R>
+HPV_HD bool clip_halfspace(Lin<R> f, R* s0, R* s1) {
+  if (f.b == R(0)) return f.a <= R(0);
+  R s = -f.a / f.b;
+  if (f.b > R(0))
+    *s1 = hmin(*s1, s);
+  else
+    *s0 = hmax(*s0, s);
+  return *s1 > *s0;
+}
+
+// Clips [s0, s1] to the generating view frustum |u| <= half_w, |v| <= half_h (and w >= 0).
+template <class R>
+HPV_HD bool clip_to_view(const RayGen<R>& g, const GenFrameRay<R>& f, R* s0, R* s1) {
+  const Lin<R> planes[5] = {
+      {f.X.a - g.half_w * f.w.a, f.X.b - g.half_w * f.w.b},    // u <= half_w
+      {-f.X.a - g.half_w * f.w.a, -f.X.b - g.half_w * f.w.b},  // u >= -half_w
+      {f.Y.a - g.half_h * f.w.a, f.Y.b - g.half_h * f.w.b},    // v <= half_h
+      {-f.Y.a - g.half_h * f.w.a, -f.Y.b - g.half_h * f.w.b},  // v >= -half_h
+      {-f.w.a, -f.w.b}};                                       // in front of a perspective eye
+  for (int q = 0; q < 5; ++q)
+    if (!clip_halfspace(planes[q], s0, s1)) return false;
+  return true;
+}
+
+// One axis of the 2D DDA over the generating pixel grid. Boundary k of n cells lies at the
+// tangent coordinate c_k = (lo + k * step_c); the ray crosses it where P(s) - c_k w(s) = 0.
+template <class R>
+struct GridAxis {
+  Lin<R> P, w;     // numerator (X or Y) and w of the projected coordinate P / w
+  R lo, step_c;    // c_k = lo + k * step_c
+  int n = 0;       // cells along this axis
+  int cell = 0;    // current cell
+  int dir = 0;     // +1 / -1: direction of travel in cell index; 0: never crosses
+  R next = R(0);   // s of the next boundary crossing (huge if none)
+
+  HPV_HD void start(R s, Lin<R> P_, Lin<R> w_, R lo_, R step_, int n_) {
+    P = P_;
+    w = w_;
+    lo = lo_;
+    step_c = step_;
+    n = n_;
+    R ws = w.at(s);
+    R c = ws > R(0) ? P.at(s) / ws : R(0);
+    cell = hclamp(int(hfloor((c - lo) / step_c)), 0, n - 1);
+    // d(P/w)/ds has the constant sign of P.b w.a - P.a w.b; step_c's sign maps it to cells.
+    R slope = (P.b * w.a - P.a * w.b) * step_c;
+    dir = slope > R(0) ? 1 : (slope < R(0) ? -1 : 0);
+    next = crossing();
+  }
+  HPV_HD R crossing() const {
+    if (dir == 0) return R(1e30);
+    R ck = lo + R(cell + (dir > 0 ? 1 : 0)) * step_c;
+    // P(s) - c_k w(s) is linear in s; the ray reaches the boundary ahead only if that function
+    // moves towards zero (in a perspective grid u may approach a vanishing point short of c_k).
+    R den = P.b - ck * w.b;
+    // (The boundary ahead lies on the side of increasing c when dir * step_c > 0.)
+    if (!(R(dir) * step_c * den > R(0))) return R(1e30);
+    return (ck * w.a - P.a) / den;
+  }
+  // Moves to the next cell; false when the ray leaves the grid.
+  HPV_HD bool advance() {
+    cell += dir;
+    if (cell < 0 || cell >= n) return false;
+    next = crossing();
+    return true;
+  }
+};
+
+// The length along the new ray of the overlap of [lo, hi] (the ray's depth range in the cell,
+// which it covers over a length len_s with depth slope dd per unit s) with [tf, tb].
+template <class R>
+HPV_HD R overlap_length(R lo, R hi, R dd, R len_s, R tf, R tb) {
+  if (habs(dd) > R(1e-6)) {
+    R f = hmax(tf, lo), b = hmin(tb, hi);
+    return b > f ? hmin((b - f) / habs(dd), len_s) : R(0);
+  }
+  // The ray runs (almost) at constant depth through the cell.
+  R mid = R(0.5) * (lo + hi);
+  return (mid >= tf && mid <= tb) ? len_s : R(0);
+}
+
+// Front-to-back compositing state of the new ray.
+template <class R>
+struct VdiAccum {
+  Vec3<R> c{R(0), R(0), R(0)};
+  R trans = R(1);
+  R ert = R(1);
+  bool ert_on = false;
+  HPV_HD bool terminated() const { return ert_on && R(1) - trans >= ert; }
+  // The over operator (Eq. 5.3) for a piece of length len of a supersegment of extinction sigma.
+  HPV_HD void over(const Supersegment& s, R sigma, R len) {
+    R a = -hexpm1(-sigma * len);
+    c = c + Vec3<R>(R(s.r), R(s.g), R(s.b)) * (trans * a);
+    trans = trans * (R(1) - a);
+  }
+};
+
+// First index in list[0, n) whose t_back exceeds x (lists are sorted and disjoint).
+HPV_HD std::uint32_t first_back_after(const Supersegment* list, std::uint32_t n, float x) {
+  std::uint32_t lo = 0, hi = n;
+  while (lo < hi) {
+    std::uint32_t mid = (lo + hi) / 2;
+    if (list[mid].t_back > x) hi = mid; else lo = mid + 1;
+  }
+  return lo;
+}
+
+// Composites the supersegments of cell (px, py) that the ray meets over [sa, sb].
+template <class R>
+HPV_HD void composite_cell(const VdiView<R>& v, int px, int py, Vec3<R> o, Vec3<R> d, R sa, R sb, VdiAccum<R>* acc,
+                           VdiRayStats* st) {
+  const std::size_t idx = std::size_t(py) * std::size_t(v.gen.width) + std::size_t(px);
+  const std::uint32_t n = v.counts[idx];
+  if (n == 0) return;
+  ++st->cells;
+  const Supersegment* list = v.segs + v.offsets[idx];
+  const float* sigma = v.sigma + v.offsets[idx];
+  Vec3<R> oc, dc;
+  v.gen.ray(px, py, &oc, &dc);
+  const R dd = dot(d, dc);
+  const R d0 = dot(o - oc, dc);
+  const R da = d0 + sa * dd, db = d0 + sb * dd;
+  const R lo = hmin(da, db), hi = hmax(da, db), len_s = sb - sa;
+  if (dd >= R(0)) {
+    for (std::uint32_t k = first_back_after(list, n, float(lo)); k < n && R(list[k].t_front) <= hi; ++k) {
+      R l = overlap_length(lo, hi, dd, len_s, R(list[k].t_front), R(list[k].t_back));
+      if (l > R(0)) {
+        acc->over(list[k], R(sigma[k]), l);
+        ++st->composited;
+        if (acc->terminated()) return;
+      }
+    }
+  } else {
+    // Seen from behind: walk the list backwards from the last supersegment starting before hi.
+    std::uint32_t k = first_back_after(list, n, float(hi));
+    if (k < n && R(list[k].t_front) <= hi) ++k;
+    while (k > 0) {
+      --k;
+      if (R(list[k].t_back) < lo) break;
+      R l = overlap_length(lo, hi, dd, len_s, R(list[k].t_front), R(list[k].t_back));
+      if (l > R(0)) {
+        acc->over(list[k], R(sigma[k]), l);
+        ++st->composited;
+        if (acc->terminated()) return;
+      }
+    }
+  }
+}
+
+// Renders one new ray through the VDI: its colour composited over p.background and its opacity.
+// p supplies the volume box (box_min/box_max), ert and background.
+template <class R>
+HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const RayParams& p, VdiRayStats* st) {
+  VdiAccum<R> acc;
+  acc.ert_on = p.ert < 1.0;
+  acc.ert = R(p.ert);
+  R s0, s1;
+  const GenFrameRay<R> f = to_gen_frame(v.gen, o, d);
+  if (intersect_box(o, d, Vec3<R>(p.box_min), Vec3<R>(p.box_max), &s0, &s1) && clip_to_view(v.gen, f, &s0, &s1)) {
+    // Start the DDA a hair inside the clipped interval: the entry point may lie exactly on a
+    // frustum side or at a perspective apex, where the cell is ambiguous.
+    const R s_cell = s0 + R(1e-6) * (s1 - s0);
+    const R W = R(v.gen.width), H = R(v.gen.height);
+    GridAxis<R> ax, ay;
+    ax.start(s_cell, f.X, f.w, -v.gen.half_w, R(2) * v.gen.half_w / W, v.gen.width);
+    // Row 0 is the top: v decreases with the row index.
+    ay.start(s_cell, f.Y, f.w, v.gen.half_h, -R(2) * v.gen.half_h / H, v.gen.height);
+    R sa = s0;
+    for (int guard = 0; guard <= v.gen.width + v.gen.height + 2; ++guard) {
+      const R sb = hmin(hmin(ax.next, ay.next), s1);
+      if (sb > sa) {
+        composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
+        if (acc.terminated()) break;
+        sa = sb;
+      }
+      if (sb >= s1) break;
+      if (!(ax.next <= ay.next ? ax.advance() : ay.advance())) break;
+    }
+  }
+  return Vec4<R>(acc.c.x + acc.trans * R(p.background.x), acc.c.y + acc.trans * R(p.background.y),
+                 acc.c.z + acc.trans * R(p.background.z), R(1) - acc.trans);
+}
+
+}  // namespace hpv

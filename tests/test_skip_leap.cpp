@@ -1,0 +1,114 @@
+// Leaping through homogeneous regions: exact for leapgen --range 0 (constant regions give
+// constant colour and opacity), and it must actually leap.
+#include <gtest/gtest.h>
+
+#include "io/volume_io.h"
+#include "leap/leap_volume.h"
+#include "render/render.h"
+#include "support/run_tool.h"
+
+namespace hpv {
+namespace {
+
+TransferFunction soft_tf() {
+  // Background transparent; every material visible, so leaps cross non-empty regions too.
+  TransferFunction tf;
+  tf.points = {{0, 0, 0, 0, 0}, {0.1, 0.2, 0.3, 0.8, 0.02}, {0.3, 0.3, 0.8, 0.4, 0.05},
+               {0.6, 0.9, 0.5, 0.2, 0.1}, {1, 1, 1, 1, 0.3}};
+  return tf;
+}
+
+std::vector<Camera> cameras(const Grid& g, int w, int h) {
+  std::vector<Camera> cams;
+  for (auto ae : {std::pair{30.0, 20.0}, {0.0, 0.0}, {90.0, 0.0}, {-60.0, 70.0}, {135.0, -25.0}})
+    cams.push_back(orbit_camera(g.box_min(), g.box_max(), ae.first, ae.second, 0, w, h));
+  // Orthographic rays exactly along x graze region boundaries that are axis-aligned planes.
+  Camera c;
+  c.projection = Projection::Orthographic;
+  c.center = (g.box_min() + g.box_max()) * 0.5;
+  c.eye = c.center + Vec3d(4 * g.extent().x, 0, 0);
+  c.up = Vec3d(0, 0, 1);
+  c.ortho_height = g.extent().z;
+  c.width = w;
+  c.height = h;
+  cams.push_back(c);
+  // A camera inside the volume (the ray starts inside a region, before any guard).
+  Camera in;
+  in.eye = (g.box_min() + g.box_max()) * 0.5 + Vec3d(0.01, 0.02, 0.03) * g.extent().x;
+  in.center = in.eye + Vec3d(0.3, 1, 0.2);
+  in.fovy_deg = 60;
+  in.width = w;
+  in.height = h;
+  cams.push_back(in);
+  return cams;
+}
+
+void expect_leap_matches_plain(const AnyVolume& vol, bool shading, double ert, const char* what) {
+  LeapParams lp;  // --range 0
+  LeapVolume lv = build_leap_volume(vol, lp);
+  TransferFunction tf = soft_tf();
+  std::uint64_t leaps = 0;
+  for (const Camera& cam : cameras(grid_of(vol), 48, 40)) {
+    RenderOptions o;
+    o.device = Device::Cpu;
+    o.shading = shading;
+    o.ert = ert;
+    RenderStats s_none, s_leap;
+    Image none = render_cpu(vol, tf, cam, o, &s_none);
+    o.skip = Skip::Leap;
+    Image leap = render_leap_cpu(lv, tf, cam, o, &s_leap);
+    ImageError e = compare_images(none, leap, true);
+    EXPECT_LE(e.rmse, 1e-3) << what;
+    EXPECT_LE(e.max_abs, 2e-2) << what;
+    leaps += s_leap.leaps;
+  }
+  EXPECT_GT(leaps, 0u) << what << ": no leap was taken";
+}
+
+TEST(SkipLeap, RangeZeroEqualsPlainOnSheppLogan) {
+  AnyVolume vol = load_volume("synthetic:shepp-logan?n=64");
+  expect_leap_matches_plain(vol, false, 1.0, "shepp-logan");
+  expect_leap_matches_plain(vol, true, 0.99, "shepp-logan shaded");
+}
+
+TEST(SkipLeap, RangeZeroEqualsPlainOnRealVolume) {
+  // nucleon: 41^3 u8 whose zero background forms exactly constant regions (bucky has none).
+  const std::string path = test::shared_data("volumes/nucleon.nrrd");
+  if (!test::file_exists(path)) GTEST_SKIP() << "shared data missing: " << path;
+  expect_leap_matches_plain(load_volume(path), false, 1.0, "nucleon");
+}
+
+// Larger steps than the guards were designed for: the ray may step over the guard band, and
+// must still find the region's value (by substitution or the look-ahead) instead of garbage.
+TEST(SkipLeap, LargeStepsStayCorrect) {
+  AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
+  LeapVolume lv = build_leap_volume(vol, LeapParams{});
+  const Grid& g = grid_of(vol);
+  Camera cam = orbit_camera(g.box_min(), g.box_max(), 20, 10, 0, 40, 40);
+  for (double step : {2.0, 4.0}) {
+    RenderOptions o;
+    o.device = Device::Cpu;
+    o.step = step;
+    o.ert = 1.0;
+    Image none = render_cpu(vol, soft_tf(), cam, o);
+    o.skip = Skip::Leap;
+    Image leap = render_leap_cpu(lv, soft_tf(), cam, o);
+    EXPECT_LE(compare_images(none, leap, true).rmse, 3e-3) << step;
+  }
+}
+
+TEST(SkipLeap, LeapFileWithOtherSkipRefused) {
+  test::TempDir d;
+  auto gen = test::run_tool("leapgen", "synthetic:sphere?n=16 -q -o " + d.file("l.h5"));
+  ASSERT_EQ(gen.exit_code, 0) << gen.output;
+  auto r = test::run_tool("render", d.file("l.h5") + " --skip none -q -o " + d.file("x.pfm"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("leap volume"), std::string::npos) << r.output;
+  r = test::run_tool("render", d.file("l.h5") + " -q --size 16x16 -o " + d.file("y.pfm") + " --stats " + d.file("s.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  r = test::run_tool("render", "synthetic:sphere?n=16 --skip leap -q --size 16x16 -o " + d.file("z.pfm"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+}  // namespace
+}  // namespace hpv

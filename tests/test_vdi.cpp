@@ -1,0 +1,584 @@
+// Volumetric depth images (thesis Sec. 5.1): binary16 storage, supersegment generation, rendering
+// from the generating and from new views, files and the command line. GPU tests (VdiGpu.*) skip
+// visibly when this build or machine has no GPU.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <algorithm>
+#include <optional>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "io/image_io.h"
+#include "io/volume_io.h"
+#include "render/render.h"
+#include "support/run_tool.h"
+#include "support/scenes.h"
+#include "vdi/half.h"
+#include "vdi/vdi.h"
+#include "vdi/vdi_io.h"
+
+namespace hpv {
+namespace {
+
+// ------------------------------------------------------------------ helpers
+
+RenderOptions cpu_options(double ert = 0.99, bool shading = false) {
+  RenderOptions o;
+  o.device = Device::Cpu;
+  o.ert = ert;
+  o.shading = shading;
+  return o;
+}
+
+VdiOptions vdi_options(double gamma, std::optional<int> k = std::nullopt) {
+  VdiOptions v;
+  v.gamma = gamma;
+  v.max_supersegments = k;
+  return v;
+}
+
+double rmse(const Image& a, const Image& b) { return compare_images(a, b, true).rmse; }
+
+// Orbit camera az degrees further round the volume than `az0`.
+Camera orbit(const Grid& g, double az, double el, int w, int h) {
+  return orbit_camera(g.box_min(), g.box_max(), az, el, 0, w, h);
+}
+
+// The benchmark scenes, small: Marschner-Lobb with the default TF and Shepp-Logan with a soft
+// window (bench/vdi_bench.py's): the skull faint, the inner ellipsoids semi-transparent.
+struct Scene {
+  std::string name;
+  AnyVolume vol;
+  TransferFunction tf;
+};
+
+TransferFunction window_tf() {
+  TransferFunction tf;
+  tf.points = {{0, 0, 0, 0, 0},          {0.15, 0.2, 0.3, 0.8, 0},   {0.22, 0.3, 0.5, 0.9, 0.03},
+               {0.32, 0.95, 0.6, 0.2, 0.15}, {0.5, 0.9, 0.8, 0.6, 0.06}, {1, 1, 1, 1, 0.04}};
+  return tf;
+}
+
+std::vector<Scene> bench_scenes(int n) {
+  std::vector<Scene> s;
+  s.push_back({"marschner-lobb", load_volume("synthetic:marschner-lobb?n=" + std::to_string(n)),
+               transfer_function_preset("default")});
+  s.push_back({"shepp-logan", load_volume("synthetic:shepp-logan?n=" + std::to_string(n)), window_tf()});
+  return s;
+}
+
+bool same_segments(const Vdi& a, const Vdi& b) {
+  if (a.counts != b.counts || a.offsets != b.offsets || a.segments.size() != b.segments.size()) return false;
+  return a.segments.empty() ||
+         std::memcmp(a.segments.data(), b.segments.data(), a.segments.size() * sizeof(Supersegment)) == 0;
+}
+
+// ------------------------------------------------------------------ binary16
+
+bool half_is_nan(std::uint16_t h) { return (h & 0x7c00u) == 0x7c00u && (h & 0x3ffu) != 0; }
+
+TEST(VdiHalf, EveryHalfRoundTrips) {
+  for (std::uint32_t h = 0; h <= 0xffffu; ++h) {
+    const float f = half_to_float(std::uint16_t(h));
+    if (half_is_nan(std::uint16_t(h))) {
+      EXPECT_TRUE(std::isnan(f)) << h;
+      EXPECT_TRUE(half_is_nan(float_to_half(f))) << h;
+    } else {
+      ASSERT_EQ(float_to_half(f), h) << "half " << h << " -> " << f;
+    }
+  }
+  EXPECT_EQ(half_to_float(0x3c00), 1.0f);
+  EXPECT_EQ(half_to_float(0x7bff), 65504.0f);
+  EXPECT_EQ(half_to_float(0x0001), std::ldexp(1.0f, -24));
+  EXPECT_EQ(half_to_float(0xc000), -2.0f);
+}
+
+TEST(VdiHalf, RoundsToNearestEven) {
+  EXPECT_EQ(float_to_half(1.0f + std::ldexp(1.0f, -11)), 0x3c00);      // tie: down to even
+  EXPECT_EQ(float_to_half(1.0f + 3 * std::ldexp(1.0f, -11)), 0x3c02);  // tie: up to even
+  EXPECT_EQ(float_to_half(65519.99f), 0x7bff);
+  EXPECT_EQ(float_to_half(65520.0f), 0x7c00);  // the tie above the largest finite half
+  EXPECT_EQ(float_to_half(std::ldexp(1.0f, -25)), 0x0000);
+  EXPECT_EQ(float_to_half(std::ldexp(1.0f, -25) * 1.0001f), 0x0001);
+  EXPECT_EQ(float_to_half(std::ldexp(3.0f, -25)), 0x0002);  // 1.5 subnormal units: tie to even 2
+  EXPECT_EQ(float_to_half(-0.0f), 0x8000);
+  EXPECT_EQ(float_to_half(std::numeric_limits<float>::infinity()), 0x7c00);
+  EXPECT_TRUE(half_is_nan(float_to_half(std::numeric_limits<float>::quiet_NaN())));
+  // Against a brute-force nearest neighbour among all finite halves, over a sweep of floats.
+  std::vector<float> halves;
+  for (std::uint32_t h = 0; h < 0x7c00u; ++h) halves.push_back(half_to_float(std::uint16_t(h)));
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::uint32_t> bits(0, 0x477fe000u);  // up to the largest half
+  for (int trial = 0; trial < 200000; ++trial) {
+    std::uint32_t x = bits(rng);
+    float f;
+    std::memcpy(&f, &x, sizeof f);
+    auto it = std::lower_bound(halves.begin(), halves.end(), f);
+    std::size_t hi = std::size_t(it - halves.begin()), lo = hi ? hi - 1 : 0;
+    if (hi >= halves.size()) hi = halves.size() - 1;
+    double dlo = std::fabs(double(f) - halves[lo]), dhi = std::fabs(double(halves[hi]) - f);
+    std::size_t want = dlo < dhi ? lo : (dhi < dlo ? hi : (lo % 2 == 0 ? lo : hi));
+    if (halves[hi] == f) want = hi;
+    ASSERT_EQ(float_to_half(f), std::uint16_t(want)) << "float bits " << x;
+    ASSERT_EQ(float_to_half(-f), std::uint16_t(want | 0x8000u)) << "float bits " << x;
+  }
+}
+
+TEST(VdiHalf, PositiveOpacityNeverRoundsToZero) {
+  EXPECT_EQ(opacity_to_half(1e-12f), 1);
+  EXPECT_EQ(opacity_to_half(0.0f), 0);
+  EXPECT_EQ(opacity_to_half(1.0f), 0x3c00);
+}
+
+// ------------------------------------------------------------------ parameters
+
+TEST(VdiGenerate, RefusesBadParameters) {
+  EXPECT_THROW(validate_vdi_options(vdi_options(-0.1)), InputError);
+  EXPECT_THROW(validate_vdi_options(vdi_options(std::nan(""))), InputError);
+  EXPECT_THROW(validate_vdi_options(vdi_options(0.5, 0)), InputError);
+  EXPECT_THROW(validate_vdi_options(vdi_options(0.5, -3)), InputError);
+  EXPECT_NO_THROW(validate_vdi_options(vdi_options(0.0, 1)));
+  AnyVolume vol = load_volume("synthetic:marschner-lobb?n=16");
+  Camera cam = orbit(grid_of(vol), 30, 20, 8, 8);
+  EXPECT_THROW(generate_vdi_cpu(vol, transfer_function_preset("default"), cam, cpu_options(), vdi_options(-1)),
+               InputError);
+  RenderOptions ref = cpu_options();
+  ref.reference = true;
+  EXPECT_THROW(generate_vdi_cpu(vol, transfer_function_preset("default"), cam, ref, vdi_options(0.5)), InputError);
+}
+
+// ------------------------------------------------------------------ generation
+
+// The generator marches the plain integrator's rays: its by-product image is the raycast, bit
+// for bit, and skipping transparent macrocells changes nothing.
+TEST(VdiGenerate, RaysAreThePlainIntegrators) {
+  for (const Scene& s : bench_scenes(48)) {
+    const Camera cam = orbit(grid_of(s.vol), 30, 20, 40, 36);
+    for (bool shading : {false, true}) {
+      const RenderOptions o = cpu_options(0.99, shading);
+      Image direct;
+      const Vdi plain = generate_vdi_cpu(s.vol, s.tf, cam, o, vdi_options(0.5), nullptr, &direct);
+      const Image ray = render_cpu(s.vol, s.tf, cam, o);
+      EXPECT_EQ(compare_images(direct, ray, true).max_abs, 0.0) << s.name;
+      RenderOptions mo = o;
+      mo.skip = Skip::Macrocell;
+      VdiStats st;
+      const Vdi mc = generate_vdi_cpu(s.vol, s.tf, cam, mo, vdi_options(0.5), &st);
+      EXPECT_TRUE(same_segments(plain, mc)) << s.name << ": macrocell skipping changed the VDI";
+      EXPECT_NO_THROW(validate_vdi(plain, s.name));
+    }
+  }
+}
+
+// At the generating camera, the VDI image equals the raycast for every gamma (compositing is
+// associative), with and without early termination and shading.
+TEST(VdiRender, GeneratingViewEqualsRaycast) {
+  for (const Scene& s : bench_scenes(48)) {
+    const Grid& g = grid_of(s.vol);
+    Camera ortho = orbit(g, -50, 35, 36, 40);
+    ortho.projection = Projection::Orthographic;
+    for (const Camera& cam : {orbit(g, 30, 20, 40, 36), ortho}) {
+      for (double ert : {0.99, 0.9, 1.0}) {
+        for (bool shading : {false, true}) {
+          const RenderOptions o = cpu_options(ert, shading);
+          const Image ray = render_cpu(s.vol, s.tf, cam, o);
+          for (double gamma : {0.0, 0.15, 0.5, 1.0, 1.5}) {
+            const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, cam, o, vdi_options(gamma));
+            const double e = rmse(render_vdi_cpu(vdi, cam, o), ray);
+            EXPECT_LE(e, 1e-4) << s.name << " gamma " << gamma << " ert " << ert << " shading " << shading;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(VdiGenerate, SmallerGammaNeverGivesFewerSupersegments) {
+  for (const Scene& s : bench_scenes(48)) {
+    const Camera cam = orbit(grid_of(s.vol), 30, 20, 48, 48);
+    std::size_t prev = 0;
+    for (double gamma : {1.5, 1.0, 0.5, 0.15, 0.05, 0.0}) {
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, cam, cpu_options(), vdi_options(gamma));
+      EXPECT_GE(vdi.segments.size(), prev) << s.name << " gamma " << gamma;
+      prev = vdi.segments.size();
+    }
+    EXPECT_GT(prev, 0u);
+  }
+}
+
+// Smaller gamma: more homogeneous supersegments, so less error when the view moves. Measured at a
+// 30 degree rotation against a raycast from the new view, at 128^2 for 64^3 volumes (at 64^2 the
+// lists are so coarse laterally that resampling dominates and gamma hardly matters).
+TEST(VdiRender, SmallerGammaGivesLowerErrorAt30Degrees) {
+  std::vector<Scene> scenes = bench_scenes(64);
+  const std::string head = test::shared_data("volumes/headsq_64x64x93_int16le.raw.gz");
+  if (test::file_exists(head)) {
+    ReaderOptions ro;
+    ro.dims = {64, 64, 93};
+    ro.dtype = "i16";
+    ro.spacing = Vec3d(3.2, 3.2, 1.5);
+    scenes.push_back({"ct-head", load_volume(head, ro), transfer_function_preset("ct-bone")});
+  }
+  for (const Scene& s : scenes) {
+    const Grid& g = grid_of(s.vol);
+    const Camera gen = orbit(g, 30, 20, 128, 128), moved = orbit(g, 60, 20, 128, 128);
+    const RenderOptions o = cpu_options();
+    const Image truth = render_cpu(s.vol, s.tf, moved, o);
+    double prev = 1e9;
+    std::vector<double> errs;
+    for (double gamma : {1.5, 1.0, 0.5, 0.15}) {
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, o, vdi_options(gamma));
+      const double e = rmse(render_vdi_cpu(vdi, moved, o), truth);
+      errs.push_back(e);
+      EXPECT_LE(e, prev * 1.001) << s.name << " gamma " << gamma;
+      prev = e;
+    }
+    EXPECT_LT(errs.back(), 0.95 * errs.front()) << s.name << ": gamma 0.15 should clearly beat 1.5";
+    EXPECT_LT(errs.back(), 0.05) << s.name;
+  }
+}
+
+TEST(VdiGenerate, MaxSupersegmentsCapsListsAndKeepsTheComposite) {
+  for (const Scene& s : bench_scenes(48)) {
+    const Camera cam = orbit(grid_of(s.vol), 30, 20, 40, 40);
+    const RenderOptions o = cpu_options();
+    const Image ray = render_cpu(s.vol, s.tf, cam, o);
+    const Vdi full = generate_vdi_cpu(s.vol, s.tf, cam, o, vdi_options(0.0));
+    ASSERT_GT(full.longest_list(), 3u);
+    for (int k : {1, 2, 3}) {
+      const Vdi capped = generate_vdi_cpu(s.vol, s.tf, cam, o, vdi_options(0.0, k));
+      EXPECT_EQ(capped.longest_list(), std::uint32_t(k)) << s.name;
+      EXPECT_EQ(capped.nonempty_lists(), full.nonempty_lists()) << s.name;
+      EXPECT_LE(rmse(render_vdi_cpu(capped, cam, o), ray), 1e-4) << s.name << " K " << k;
+      // The merged tail spans to the end of the list.
+      for (std::size_t p = 0; p < capped.pixels(); ++p) {
+        if (capped.counts[p] == 0) continue;
+        EXPECT_EQ(capped.segments[capped.offsets[p] + capped.counts[p] - 1].t_back,
+                  full.segments[full.offsets[p] + full.counts[p] - 1].t_back);
+      }
+    }
+  }
+}
+
+// ------------------------------------------------------------------ new views
+
+// A constant box seen by an orthographic camera along -z whose image covers exactly the box's
+// xy extent: each list is one supersegment spanning the box's depth. From any new view the
+// frustums tile the box, so the opacity must be 1 - (1 - alpha)^(L / l) with the chord L of the
+// new ray through the box, and the colour c times that. Exercises the length correction, the cell
+// walk and (from below) the reversed lists.
+TEST(VdiRender, ConstantBoxMatchesTheAnalyticChord) {
+  const Vec3d spacing(1.0, 1.25, 0.75);
+  const Volume<float> box = test::constant_volume(32, 24, 16, spacing, 0.5f);
+  const AnyVolume vol = box;
+  const Grid& g = box.grid;
+  const double alpha = 0.2, l = g.reference_length();
+  const TransferFunction tf = test::constant_tf(0.9, 0.5, 0.2, alpha);
+  Camera gen = test::ortho_z_camera(g, 64, 60, true);
+  gen.ortho_height = g.extent().y;  // the whole box, not just its interior
+  ASSERT_NEAR(double(gen.width) / gen.height, g.extent().x / g.extent().y, 1e-12);
+  RenderOptions o = cpu_options(1.0);
+  for (double gamma : {0.15, 1.0}) {
+    const Vdi vdi = generate_vdi_cpu(vol, tf, gen, o, vdi_options(gamma));
+    ASSERT_EQ(vdi.nonempty_lists(), vdi.pixels());
+    for (auto ae : {std::pair{35.0, 40.0}, {-120.0, 25.0}, {70.0, -50.0}, {10.0, 80.0}}) {
+      const Camera cam = orbit(g, ae.first, ae.second, 48, 40);
+      const Image img = render_vdi_cpu(vdi, cam, o);
+      const RayGen<double> rg = make_raygen<double>(cam);
+      double worst = 0;
+      int hit = 0;
+      for (int y = 0; y < cam.height; ++y)
+        for (int x = 0; x < cam.width; ++x) {
+          Vec3d ro, rd;
+          rg.ray(x, y, &ro, &rd);
+          double t0 = 0, t1 = 0, L = 0;
+          if (intersect_box(ro, rd, g.box_min(), g.box_max(), &t0, &t1)) L = t1 - t0;
+          hit += L > 0;
+          const double a = 1 - std::pow(1 - alpha, L / l);
+          const float* px = img.pixel(x, y);
+          worst = std::max({worst, std::fabs(px[3] - a), std::fabs(px[0] - 0.9 * a), std::fabs(px[2] - 0.2 * a)});
+        }
+      EXPECT_GT(hit, cam.width * cam.height / 4);
+      EXPECT_LE(worst, 2e-4) << "view " << ae.first << "," << ae.second << " gamma " << gamma;
+    }
+  }
+}
+
+// Two layers of different colours, the VDI made from above: seen from below, the lists must be
+// composited in reverse, giving the bottom layer's colour in front. gamma 0.05 splits at both
+// samples of the interface (at 0.15 the fainter one merges into the next layer's supersegment,
+// whose colour is then a little off when seen from behind: the criterion compares premultiplied
+// values, so faint samples merge easily).
+TEST(VdiRender, ListsSeenFromBehindAreReversed) {
+  Volume<float> v;
+  v.grid.dims = {24, 24, 24};
+  v.data.resize(v.grid.voxel_count());
+  for (int k = 0; k < 24; ++k)
+    for (int p = 0; p < 24 * 24; ++p) v.data[std::size_t(k) * 576 + p] = k < 12 ? 0.f : 1.f;
+  finalize_volume(v, "layers");
+  const AnyVolume vol = v;
+  TransferFunction tf;
+  tf.points = {{0, 0.1, 0.2, 1.0, 0.4}, {1, 1.0, 0.2, 0.1, 0.4}};  // bottom blue, top red
+  const Camera top = test::ortho_z_camera(v.grid, 32, 32, true), below = test::ortho_z_camera(v.grid, 32, 32, false);
+  const RenderOptions o = cpu_options(1.0);
+  const Vdi vdi = generate_vdi_cpu(vol, tf, top, o, vdi_options(0.05));
+  EXPECT_GE(vdi.longest_list(), 2u);
+  const Image from_top = render_cpu(vol, tf, top, o), from_below = render_cpu(vol, tf, below, o);
+  ASSERT_GT(rmse(from_top, from_below), 0.1) << "the test must tell the two orders apart";
+  EXPECT_LE(rmse(render_vdi_cpu(vdi, below, o), from_below), 0.01);
+  // And obliquely from below, against a raycast from there.
+  const Camera oblique = orbit(v.grid, 20, -60, 32, 32);
+  Camera gen = orbit(v.grid, 20, 60, 48, 48);
+  const Vdi vdi2 = generate_vdi_cpu(vol, tf, gen, o, vdi_options(0.05));
+  const Image truth = render_cpu(vol, tf, oblique, o);
+  EXPECT_LE(rmse(render_vdi_cpu(vdi2, oblique, o), truth), 0.03);
+}
+
+// A generating camera inside the volume: rays start at the eye; the VDI still reproduces the
+// raycast there, and renders from other views (inside or outside) without trouble.
+TEST(VdiRender, CameraInsideTheVolume) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=48");
+  const Grid& g = grid_of(vol);
+  const TransferFunction tf = transfer_function_preset("default");
+  Camera inside;
+  inside.eye = (g.box_min() + g.box_max()) * 0.5 + Vec3d(0.1, -0.2, 0.05) * length(g.extent());
+  inside.center = inside.eye + Vec3d(0.3, 1, 0.2);
+  inside.fovy_deg = 70;
+  inside.width = 40;
+  inside.height = 32;
+  const RenderOptions o = cpu_options();
+  const Vdi vdi = generate_vdi_cpu(vol, tf, inside, o, vdi_options(0.5));
+  EXPECT_GT(vdi.segments.size(), 0u);
+  EXPECT_LE(rmse(render_vdi_cpu(vdi, inside, o), render_cpu(vol, tf, inside, o)), 1e-4);
+  Camera turned = inside;
+  turned.center = inside.eye + Vec3d(-0.5, 1, -0.1);
+  for (const Camera& cam : {turned, orbit(g, 0, 10, 40, 32)}) {
+    const Image img = render_vdi_cpu(vdi, cam, o);
+    for (float x : img.rgba) ASSERT_TRUE(std::isfinite(x) && x >= 0 && x <= 1.0001f);
+  }
+}
+
+// ------------------------------------------------------------------ files
+
+TEST(VdiIo, RoundTripsFloatAndHalf) {
+  test::TempDir dir;
+  const AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
+  const Camera cam = orbit(grid_of(vol), 30, 20, 40, 36);
+  const RenderOptions o = cpu_options();
+  Vdi vdi = generate_vdi_cpu(vol, window_tf(), cam, o, vdi_options(0.5));
+  ArtifactInfo info;
+  info.tool = "test";
+  info.inputs = {"synthetic:shepp-logan?n=48"};
+  write_vdi(vdi, dir.file("a.vdi.h5"), info);
+  const Vdi back = read_vdi(dir.file("a.vdi.h5"));
+  EXPECT_TRUE(same_segments(vdi, back));
+  EXPECT_EQ(camera_to_json(back.camera), camera_to_json(vdi.camera));
+  EXPECT_EQ(back.parameters.at("gamma").get<double>(), 0.5);
+  EXPECT_TRUE(back.parameters.contains("transfer_function"));
+  EXPECT_EQ(read_artifact_attributes(dir.file("a.vdi.h5")).format, kVdiFormat);
+
+  const std::size_t float_bytes = vdi.payload_bytes();
+  vdi.half = true;
+  write_vdi(vdi, dir.file("h.vdi.h5"), info);
+  const Vdi half = read_vdi(dir.file("h.vdi.h5"));
+  ASSERT_EQ(half.segments.size(), vdi.segments.size());
+  EXPECT_TRUE(half.half);
+  for (std::size_t i = 0; i < vdi.segments.size(); ++i) {
+    EXPECT_EQ(half.segments[i].t_front, vdi.segments[i].t_front);  // depths stay float32
+    EXPECT_NEAR(half.segments[i].a, vdi.segments[i].a, vdi.segments[i].a * std::ldexp(1.0, -11) + 6e-8);
+    EXPECT_NEAR(half.segments[i].r, vdi.segments[i].r, vdi.segments[i].r * std::ldexp(1.0, -11) + 6e-8);
+  }
+  EXPECT_LT(half.payload_bytes(), float_bytes);
+  // Stated bound for --half at the generating view: RMSE <= 1e-3 (binary16 keeps 11 significant
+  // bits, a relative error of at most 2^-11 = 4.9e-4 per stored value).
+  const Image ray = render_cpu(vol, window_tf(), cam, o);
+  EXPECT_LE(rmse(render_vdi_cpu(half, cam, o), ray), 1e-3);
+}
+
+void expect_refused(const std::string& path, const std::string& needle) {
+  try {
+    read_vdi(path);
+    ADD_FAILURE() << path << " was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+TEST(VdiIo, RefusesForeignAndDamagedFiles) {
+  test::TempDir dir;
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=24");
+  save_volume(vol, dir.file("vol.h5"), ArtifactInfo());
+  expect_refused(dir.file("vol.h5"), "expected 'hpvkit.vdi/1'");
+  std::ofstream(dir.file("text.vdi.h5")) << "not hdf5 at all\n";
+  expect_refused(dir.file("text.vdi.h5"), "not an HDF5 file");
+  expect_refused(dir.file("missing.vdi.h5"), "cannot open");
+
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(grid_of(vol), 30, 20, 24, 24),
+                                   cpu_options(), vdi_options(0.15));
+  write_vdi(vdi, dir.file("good.vdi.h5"), ArtifactInfo());
+  // Truncated copies.
+  std::ifstream in(dir.file("good.vdi.h5"), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  for (double frac : {0.3, 0.9}) {
+    const std::string p = dir.file("cut" + std::to_string(int(frac * 10)) + ".vdi.h5");
+    std::ofstream(p, std::ios::binary) << bytes.substr(0, std::size_t(double(bytes.size()) * frac));
+    EXPECT_THROW(read_vdi(p), InputError) << p;
+  }
+  // Inconsistent lists: overwrite /counts with a list running past the supersegments.
+  {
+    const std::string p = dir.file("bad_counts.vdi.h5");
+    std::ofstream(p, std::ios::binary) << bytes;
+    hid_t f = H5Fopen(p.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    hid_t ds = H5Dopen2(f, "counts", H5P_DEFAULT);
+    std::vector<std::uint32_t> counts = vdi.counts;
+    counts.back() += 1000;
+    ASSERT_GE(H5Dwrite(ds, H5T_NATIVE_UINT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, counts.data()), 0);
+    H5Dclose(ds);
+    H5Fclose(f);
+    expect_refused(p, "runs past");
+  }
+  // A depth list out of order.
+  {
+    const std::string p = dir.file("bad_depth.vdi.h5");
+    std::ofstream(p, std::ios::binary) << bytes;
+    hid_t f = H5Fopen(p.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    hid_t ds = H5Dopen2(f, "depth", H5P_DEFAULT);
+    std::vector<float> depth(vdi.segments.size() * 2);
+    for (std::size_t i = 0; i < vdi.segments.size(); ++i) {
+      depth[2 * i] = vdi.segments[i].t_front;
+      depth[2 * i + 1] = vdi.segments[i].t_back;
+    }
+    std::size_t p0 = 0;
+    while (vdi.counts[p0] < 2) ++p0;
+    std::swap(depth[2 * vdi.offsets[p0]], depth[2 * vdi.offsets[p0] + 2]);
+    std::swap(depth[2 * vdi.offsets[p0] + 1], depth[2 * vdi.offsets[p0] + 3]);
+    ASSERT_GE(H5Dwrite(ds, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, depth.data()), 0);
+    H5Dclose(ds);
+    H5Fclose(f);
+    expect_refused(p, "sorted");
+  }
+}
+
+// ------------------------------------------------------------------ command line
+
+TEST(VdiCli, GenerateAndRender) {
+  test::TempDir dir;
+  const std::string vdi = dir.file("ml.vdi.h5"), stats = dir.file("gen.json");
+  auto r = test::run_tool("vdigen", "'synthetic:marschner-lobb?n=32' -o " + vdi +
+                                        " --orbit 30,20 --size 32x24 --gamma 0.5 --half --device cpu -q --stats " + stats);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(stats);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_GT(j.at("supersegments").get<double>(), 0);
+  EXPECT_EQ(j.at("volume_bytes").get<double>(), 32.0 * 32 * 32 * 4);
+  EXPECT_GT(j.at("vdi_bytes").get<double>(), 32.0 * 24 * 12);
+  EXPECT_GT(j.at("peak_rss_bytes").get<double>(), 0);
+  r = test::run_tool("render", "--vdi " + vdi + " -o " + dir.file("same.pfm") + " --device cpu -q");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  r = test::run_tool("render", "--vdi " + vdi + " --orbit 50,20 --size 40x40 -o " + dir.file("moved.pfm") +
+                                   " --device cpu -q --stats " + dir.file("render.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(test::file_exists(dir.file("render.json")));
+  const Image moved = read_pfm(dir.file("moved.pfm"));
+  EXPECT_EQ(moved.width, 40);
+  // The rendering from the generating view equals render's own raycast.
+  r = test::run_tool("render", "'synthetic:marschner-lobb?n=32' --tf-preset default --orbit 30,20 --size 32x24 -o " +
+                                   dir.file("ray.pfm") + " --device cpu -q");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_LE(compare_images(read_pfm(dir.file("same.pfm")), read_pfm(dir.file("ray.pfm"))).rmse, 1e-3);
+}
+
+TEST(VdiCli, RefusesBadUsage) {
+  test::TempDir dir;
+  const std::string out = " -o " + dir.file("x.vdi.h5") + " -q";
+  auto r = test::run_tool("vdigen", "'synthetic:sphere' --orbit 30,20 --gamma -1" + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--gamma"), std::string::npos) << r.output;
+  r = test::run_tool("vdigen", "'synthetic:sphere' --orbit 30,20 --max-supersegments 0" + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--max-supersegments"), std::string::npos) << r.output;
+  r = test::run_tool("vdigen", "'synthetic:sphere'" + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("camera"), std::string::npos) << r.output;
+  r = test::run_tool("vdigen", "'synthetic:sphere' --orbit 30,20 -o " + dir.file("x.png"));
+  EXPECT_EQ(r.exit_code, 2);
+  r = test::run_tool("vdigen", "'synthetic:sphere' --orbit 30,20 --skip leap" + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_FALSE(test::file_exists(dir.file("x.vdi.h5")));
+
+  const std::string vol = dir.file("vol.h5");
+  save_volume(load_volume("synthetic:sphere?n=16"), vol, ArtifactInfo());
+  r = test::run_tool("render", "--vdi " + vol + " -o " + dir.file("o.pfm") + " -q");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("expected 'hpvkit.vdi/1'"), std::string::npos) << r.output;
+  r = test::run_tool("vdigen", "'synthetic:sphere?n=16' --orbit 30,20 --size 16x16" + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = test::run_tool("render", "--vdi " + dir.file("x.vdi.h5") + " --tf-preset hot -o " + dir.file("o.pfm") + " -q");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--tf-preset"), std::string::npos) << r.output;
+  r = test::run_tool("render", "'synthetic:sphere' --vdi " + dir.file("x.vdi.h5") + " -o " + dir.file("o.pfm") + " -q");
+  EXPECT_EQ(r.exit_code, 2);
+}
+
+// ------------------------------------------------------------------ GPU
+
+#define HPV_VDI_REQUIRE_GPU()                                       \
+  do {                                                              \
+    std::string why_;                                               \
+    if (!gpu_available(&why_)) GTEST_SKIP() << "no GPU: " << why_;  \
+  } while (0)
+
+// CUDA and CPU run the same per-ray code; the compilers may differ in the last bits (FMA, expm1f),
+// which can flip a Gamma decision that sits exactly on the threshold in a few pixels.
+TEST(VdiGpu, GenerationMatchesCpu) {
+  HPV_VDI_REQUIRE_GPU();
+  for (const Scene& s : bench_scenes(96)) {
+    for (Skip skip : {Skip::None, Skip::Macrocell}) {
+      for (bool shading : {false, true}) {
+        const Camera cam = orbit(grid_of(s.vol), 30, 20, 96, 80);
+        RenderOptions o = cpu_options(0.99, shading);
+        o.skip = skip;
+        const Vdi cpu = generate_vdi_cpu(s.vol, s.tf, cam, o, vdi_options(0.5));
+        o.device = Device::Cuda;
+        const Vdi gpu = generate_vdi_gpu(s.vol, s.tf, cam, o, vdi_options(0.5));
+        ASSERT_NO_THROW(validate_vdi(gpu, "gpu"));
+        std::size_t same = 0;
+        for (std::size_t p = 0; p < cpu.pixels(); ++p) same += cpu.counts[p] == gpu.counts[p];
+        EXPECT_GE(double(same), 0.99 * double(cpu.pixels())) << s.name;
+        EXPECT_NEAR(double(gpu.segments.size()), double(cpu.segments.size()), 0.01 * double(cpu.segments.size()));
+        const RenderOptions c = cpu_options();
+        EXPECT_LE(rmse(render_vdi_cpu(gpu, cam, c), render_vdi_cpu(cpu, cam, c)), 1e-4) << s.name;
+      }
+    }
+  }
+}
+
+TEST(VdiGpu, RenderingMatchesCpu) {
+  HPV_VDI_REQUIRE_GPU();
+  for (const Scene& s : bench_scenes(96)) {
+    const Grid& g = grid_of(s.vol);
+    const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, orbit(g, 30, 20, 96, 96), cpu_options(), vdi_options(0.5));
+    for (double az : {30.0, 40.0, 75.0, 210.0}) {
+      const Camera cam = orbit(g, az, 20, 80, 72);
+      RenderOptions o = cpu_options();
+      const Image cpu = render_vdi_cpu(vdi, cam, o);
+      o.device = Device::Cuda;
+      VdiRenderStats st;
+      const Image gpu = render_vdi_gpu(vdi, cam, o, &st);
+      EXPECT_LE(rmse(cpu, gpu), 1e-4) << s.name << " az " << az;
+      EXPECT_GT(st.composited, 0u);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace hpv
