@@ -739,6 +739,24 @@ TEST(LeapIo, RoundTrip) {
   expect_input_error([&] { load_volume(path); }, "is a 'hpvkit.leapvolume/1' artifact, expected 'hpvkit.volume/1'");
 }
 
+TEST(LeapIo, RoundTripOfManyChunks) {
+  // Several 64^3 chunks with partial edge chunks, compressed in parallel outside HDF5's filter
+  // pipeline: HDF5 must read back exactly what was written, smooth and noisy chunks alike.
+  Volume<float> v;
+  v.grid.dims = {130, 67, 70};
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (int k = 0; k < 70; ++k)
+    for (int j = 0; j < 67; ++j)
+      for (int i = 0; i < 130; ++i) v.data.push_back(i < 65 ? (k < 35 ? 0.25f : 0.75f) : u(rng));
+  finalize_volume(v, "t");
+  const LeapVolume lv = build_leap_volume(AnyVolume(v), params(2, 0.0));
+  EXPECT_GT(lv.stats["leap_voxels"].get<double>(), 0);
+  TempDir dir;
+  write_leap_volume(lv, dir.file("big.h5"), ArtifactInfo{});
+  EXPECT_EQ(read_leap_volume(dir.file("big.h5")).data, lv.data);
+}
+
 TEST(LeapIo, RefusesOtherFiles) {
   TempDir dir;
   const std::string vol_path = dir.file("volume.h5");

@@ -27,4 +27,14 @@ void add_reader_options(CLI::App& app, ReaderOptions& opt) {
       ->check([](const std::string& s) { return s.empty() ? std::string("grid name must not be empty") : std::string(); });
 }
 
+nlohmann::json reader_options_json(const ReaderOptions& r) {
+  nlohmann::json j = nlohmann::json::object();
+  if (r.dims[0] > 0) j["dims"] = r.dims;
+  if (!r.dtype.empty()) j["dtype"] = r.dtype;
+  if (!r.dtype.empty() || r.dims[0] > 0) j["endian"] = r.endian;
+  if (r.spacing) j["spacing"] = {r.spacing->x, r.spacing->y, r.spacing->z};
+  if (!r.grid.empty()) j["grid"] = r.grid;
+  return j;
+}
+
 }  // namespace hpv

@@ -30,16 +30,6 @@ struct Args {
   bool quiet = false;
 };
 
-// The reader options that were given, for the artifact's parameters.
-nlohmann::json reader_json(const hpv::ReaderOptions& r) {
-  nlohmann::json j = nlohmann::json::object();
-  if (r.dims[0] > 0) j["dims"] = r.dims;
-  if (!r.dtype.empty()) j["dtype"] = r.dtype;
-  if (!r.dtype.empty() || r.dims[0] > 0) j["endian"] = r.endian;
-  if (r.spacing) j["spacing"] = {r.spacing->x, r.spacing->y, r.spacing->z};
-  if (!r.grid.empty()) j["grid"] = r.grid;
-  return j;
-}
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -92,7 +82,7 @@ int run(int argc, char** argv) {
   info.tool = "leapgen";
   info.parameters = hpv::leap_params_json(a.leap);
   info.parameters["output"] = a.output;
-  info.parameters["reader"] = reader_json(a.reader);
+  info.parameters["reader"] = hpv::reader_options_json(a.reader);
   info.inputs = {a.input};
   lv.stats["seconds"]["load"] = t_load;
   auto t1 = Clock::now();

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <iostream>
 
+#include "common/camera_options.h"
 #include "common/cli.h"
 #include "common/volume_options.h"
 #include "core/camera.h"
@@ -40,7 +41,7 @@ struct Args {
   std::string input;
   std::string output;
   std::string tf_path, tf_preset;
-  std::string camera_path, orbit, size;
+  hpv::CameraOptions camera;
   std::string shading = "off";
   std::string device = "auto";
   std::string skip = "none";
@@ -68,43 +69,6 @@ hpv::TransferFunction pick_tf(const Args& a) {
   return hpv::transfer_function_preset(a.input.empty() ? "band" : "default");
 }
 
-// --orbit AZ,EL[,DIST] in degrees (DIST in bounding-sphere radii).
-hpv::Camera orbit_from(const std::string& spec, const hpv::Grid& g, int w, int h) {
-  std::vector<double> v;
-  std::size_t pos = 0;
-  while (pos <= spec.size()) {
-    std::size_t comma = spec.find(',', pos);
-    std::string part = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    char* end = nullptr;
-    double x = std::strtod(part.c_str(), &end);
-    if (part.empty() || *end != '\0' || !std::isfinite(x)) throw InputError("--orbit: expected AZ,EL[,DIST] (got '" + spec + "')");
-    v.push_back(x);
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  if (v.size() < 2 || v.size() > 3) throw InputError("--orbit: expected AZ,EL[,DIST] (got '" + spec + "')");
-  if (v.size() == 3 && !(v[2] > 1.0)) throw InputError("--orbit: DIST must exceed 1 bounding-sphere radius");
-  return hpv::orbit_camera(g.box_min(), g.box_max(), v[0], v[1], v.size() == 3 ? v[2] : 0.0, w, h);
-}
-
-hpv::Camera pick_camera(const Args& a, const hpv::Grid& g) {
-  if (!a.camera_path.empty() && !a.orbit.empty()) throw InputError("--camera and --orbit exclude each other");
-  int w = 512, h = 512;
-  if (!a.size.empty()) hpv::parse_size(a.size, "--size", &w, &h);
-  hpv::Camera cam;
-  if (!a.camera_path.empty()) {
-    cam = hpv::load_camera(a.camera_path);
-    if (!a.size.empty()) {
-      cam.width = w;
-      cam.height = h;
-    }
-  } else {
-    cam = orbit_from(a.orbit.empty() ? "30,20" : a.orbit, g, w, h);
-  }
-  cam.validate(a.camera_path.empty() ? "--orbit" : a.camera_path);
-  return cam;
-}
-
 nlohmann::json parameters_json(const Args& a, const hpv::RenderOptions& o, const hpv::Camera& cam) {
   return {{"step", o.step},
           {"ert", o.ert},
@@ -125,10 +89,10 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
   const hpv::Vdi vdi = hpv::read_vdi(a.vdi_path);
   const double t_load = std::chrono::duration<double>(Clock::now() - t0).count();
   hpv::Camera cam = vdi.camera;
-  if (!a.camera_path.empty() || !a.orbit.empty())
-    cam = pick_camera(a, vdi.box_grid());
-  else if (!a.size.empty())
-    hpv::parse_size(a.size, "--size", &cam.width, &cam.height);
+  if (!a.camera.camera_path.empty() || !a.camera.orbit.empty())
+    cam = hpv::pick_camera(a.camera, vdi.box_grid(), "30,20");
+  else if (!a.camera.size.empty())
+    hpv::parse_size(a.camera.size, "--size", &cam.width, &cam.height);
   hpv::VdiRenderStats st;
   const hpv::Image img = hpv::render_vdi(vdi, cam, a.opts, &st);
   auto t1 = Clock::now();
@@ -170,9 +134,9 @@ int run(int argc, char** argv) {
   app.add_option("--tf", a.tf_path, "transfer function JSON (hpvkit or ParaView preset)");
   app.add_option("--tf-preset", a.tf_preset, "named transfer function")
       ->check(CLI::IsMember(hpv::transfer_function_preset_names()));
-  app.add_option("--camera", a.camera_path, "camera JSON");
-  app.add_option("--orbit", a.orbit, "AZ,EL[,DIST]: orbit camera around the volume (degrees, radii)");
-  app.add_option("--size", a.size, "image size WxH (default 512x512 or the camera's)");
+  app.add_option("--camera", a.camera.camera_path, "camera JSON");
+  app.add_option("--orbit", a.camera.orbit, "AZ,EL[,DIST]: orbit camera around the volume (degrees, radii)");
+  app.add_option("--size", a.camera.size, "image size WxH (default 512x512 or the camera's)");
   app.add_option("--step", a.opts.step, "step length in reference lengths l = min spacing (default 0.5)");
   app.add_option("--ert", a.opts.ert, "early ray termination opacity, 1 = off (default 0.99)");
   app.add_option("--shading", a.shading, "Blinn-Phong shading")->check(CLI::IsMember({"on", "off"}));
@@ -222,7 +186,7 @@ int run(int argc, char** argv) {
     t_load = std::chrono::duration<double>(Clock::now() - t0).count();
     g = lv.grid;
     volume_info = {{"dims", g.dims}, {"dtype", "leap16"}, {"bytes", lv.data.size() * 2}, {"range", {lv.min_value, lv.max_value}}};
-    img = hpv::render_leap(lv, tf, pick_camera(a, g), a.opts, &st);
+    img = hpv::render_leap(lv, tf, hpv::pick_camera(a.camera, g, "30,20"), a.opts, &st);
   } else {
     hpv::AnyVolume vol = hpv::load_volume(input, a.reader);
     t_load = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -234,14 +198,17 @@ int run(int argc, char** argv) {
       auto tl = Clock::now();
       hpv::LeapParams lp;
       lp.progress = !a.quiet;
+      // Guards at the box faces too: every region is then entered through guards, so a ray never
+      // meets leap voxels without knowing their region's value.
+      lp.guard_box_faces = true;
       hpv::LeapVolume lv = hpv::build_leap_volume(std::move(vol), lp);
       t_leapgen = std::chrono::duration<double>(Clock::now() - tl).count();
-      img = hpv::render_leap(lv, tf, pick_camera(a, g), a.opts, &st);
+      img = hpv::render_leap(lv, tf, hpv::pick_camera(a.camera, g, "30,20"), a.opts, &st);
     } else {
-      img = hpv::render_volume(vol, tf, pick_camera(a, g), a.opts, &st);
+      img = hpv::render_volume(vol, tf, hpv::pick_camera(a.camera, g, "30,20"), a.opts, &st);
     }
   }
-  const hpv::Camera cam = pick_camera(a, g);
+  const hpv::Camera cam = hpv::pick_camera(a.camera, g, "30,20");
   auto t1 = Clock::now();
   hpv::write_image(img, a.output);
   double t_write = std::chrono::duration<double>(Clock::now() - t1).count();

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/camera_options.h"
 #include "common/cli.h"
 #include "common/volume_options.h"
 #include "core/camera.h"
@@ -33,7 +34,7 @@ using Clock = std::chrono::steady_clock;
 struct Args {
   std::string input, output, stats_path;
   std::string tf_path, tf_preset;
-  std::string camera_path, orbit, size;
+  hpv::CameraOptions camera;
   std::string shading = "off", device = "auto", skip = "none";
   int max_supersegments = 0;
   hpv::VdiOptions vdi;
@@ -50,53 +51,6 @@ hpv::TransferFunction pick_tf(const Args& a) {
   return hpv::transfer_function_preset(a.tf_preset.empty() ? "default" : a.tf_preset);
 }
 
-// --orbit AZ,EL[,DIST] as in render (degrees; DIST in bounding-sphere radii, > 1).
-hpv::Camera orbit_from(const std::string& spec, const hpv::Grid& g, int w, int h) {
-  const std::string bad = "--orbit: expected AZ,EL[,DIST] (got '" + spec + "')";
-  std::vector<double> v;
-  std::size_t pos = 0;
-  for (;;) {
-    const std::size_t comma = spec.find(',', pos);
-    const std::string part = spec.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    char* end = nullptr;
-    const double x = std::strtod(part.c_str(), &end);
-    if (part.empty() || *end != '\0' || !std::isfinite(x)) throw InputError(bad);
-    v.push_back(x);
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  if (v.size() < 2 || v.size() > 3) throw InputError(bad);
-  if (v.size() == 3 && !(v[2] > 1.0)) throw InputError("--orbit: DIST must exceed 1 bounding-sphere radius");
-  return hpv::orbit_camera(g.box_min(), g.box_max(), v[0], v[1], v.size() == 3 ? v[2] : 0.0, w, h);
-}
-
-hpv::Camera pick_camera(const Args& a, const hpv::Grid& g) {
-  if (!a.camera_path.empty() && !a.orbit.empty()) throw InputError("--camera and --orbit exclude each other");
-  int w = 512, h = 512;
-  if (!a.size.empty()) hpv::parse_size(a.size, "--size", &w, &h);
-  hpv::Camera cam;
-  if (!a.camera_path.empty()) {
-    cam = hpv::load_camera(a.camera_path);
-    if (!a.size.empty()) {
-      cam.width = w;
-      cam.height = h;
-    }
-  } else {
-    cam = orbit_from(a.orbit, g, w, h);
-  }
-  cam.validate(a.camera_path.empty() ? "--orbit" : a.camera_path);
-  return cam;
-}
-
-nlohmann::json reader_json(const hpv::ReaderOptions& r) {
-  nlohmann::json j = nlohmann::json::object();
-  if (r.dims[0] > 0) j["dims"] = r.dims;
-  if (!r.dtype.empty()) j["dtype"] = r.dtype;
-  if (!r.dtype.empty() || r.dims[0] > 0) j["endian"] = r.endian;
-  if (r.spacing) j["spacing"] = {r.spacing->x, r.spacing->y, r.spacing->z};
-  if (!r.grid.empty()) j["grid"] = r.grid;
-  return j;
-}
 
 std::uint64_t file_size(const std::string& path) {
   struct stat st {};
@@ -108,9 +62,9 @@ int run(int argc, char** argv) {
   CLI::App app{"vdigen: generate a volumetric depth image (supersegment lists, hpvkit.vdi/1)"};
   app.add_option("volume", a.input, "volume file, or synthetic:NAME?k=v")->required();
   app.add_option("-o,--output", a.output, "output VDI (.vdi.h5, .h5 or .hdf5)")->required();
-  app.add_option("--camera", a.camera_path, "generating camera JSON");
-  app.add_option("--orbit", a.orbit, "AZ,EL[,DIST]: generating orbit camera (degrees, radii)");
-  app.add_option("--size", a.size, "image size WxH (default 512x512 or the camera's)");
+  app.add_option("--camera", a.camera.camera_path, "generating camera JSON");
+  app.add_option("--orbit", a.camera.orbit, "AZ,EL[,DIST]: generating orbit camera (degrees, radii)");
+  app.add_option("--size", a.camera.size, "image size WxH (default 512x512 or the camera's)");
   app.add_option("--tf", a.tf_path, "transfer function JSON (hpvkit or ParaView preset)");
   app.add_option("--tf-preset", a.tf_preset, "named transfer function (default: default)")
       ->check(CLI::IsMember(hpv::transfer_function_preset_names()));
@@ -141,7 +95,7 @@ int run(int argc, char** argv) {
   a.opts.skip = hpv::parse_skip(a.skip);
   a.opts.progress = !a.quiet;
   hpv::validate_render_options(a.opts);
-  if (a.camera_path.empty() && a.orbit.empty()) throw InputError("a generating camera is needed: --camera or --orbit");
+  if (a.camera.camera_path.empty() && a.camera.orbit.empty()) throw InputError("a generating camera is needed: --camera or --orbit");
   const std::string ext = hpv::path_extension(a.output);
   if (ext != ".vdi.h5" && ext != ".h5" && ext != ".hdf5")
     throw InputError(a.output + ": unsupported VDI format '" + ext + "' (use .vdi.h5, .h5 or .hdf5)");
@@ -151,7 +105,7 @@ int run(int argc, char** argv) {
   const hpv::AnyVolume vol = hpv::load_volume(a.input, a.reader);
   const double t_load = seconds_since(t0);
   const hpv::Grid& g = hpv::grid_of(vol);
-  const hpv::Camera cam = pick_camera(a, g);
+  const hpv::Camera cam = hpv::pick_camera(a.camera, g, "");
 
   hpv::VdiStats st;
   const hpv::Vdi vdi = hpv::generate_vdi(vol, tf, cam, a.opts, a.vdi, &st);
@@ -162,7 +116,7 @@ int run(int argc, char** argv) {
   info.parameters["device"] = a.device;
   info.parameters["tf"] = a.tf_path.empty() ? "preset:" + (a.tf_preset.empty() ? std::string("default") : a.tf_preset)
                                             : a.tf_path;
-  info.parameters["reader"] = reader_json(a.reader);
+  info.parameters["reader"] = hpv::reader_options_json(a.reader);
   info.inputs = {a.input};
   auto t1 = Clock::now();
   hpv::write_vdi(vdi, a.output, info);

@@ -27,16 +27,6 @@ struct Args {
   bool quiet = false;
 };
 
-// The reader options that were given, for the artifact's parameters.
-nlohmann::json reader_json(const hpv::ReaderOptions& r) {
-  nlohmann::json j = nlohmann::json::object();
-  if (r.dims[0] > 0) j["dims"] = r.dims;
-  if (!r.dtype.empty()) j["dtype"] = r.dtype;
-  if (!r.dtype.empty() || r.dims[0] > 0) j["endian"] = r.endian;
-  if (r.spacing) j["spacing"] = {r.spacing->x, r.spacing->y, r.spacing->z};
-  if (!r.grid.empty()) j["grid"] = r.grid;
-  return j;
-}
 
 int run(int argc, char** argv) {
   Args a;
@@ -60,7 +50,7 @@ int run(int argc, char** argv) {
   hpv::ArtifactInfo info;
   info.format = hpv::kVolumeFormat;
   info.tool = "volconv";
-  info.parameters = {{"output", a.output}, {"reader", reader_json(a.reader)}};
+  info.parameters = {{"output", a.output}, {"reader", hpv::reader_options_json(a.reader)}};
   info.inputs = {a.input};
 
   auto t1 = Clock::now();
