@@ -8,7 +8,8 @@
 #   (with /.bundle/ and /build-vdi-cuda/ in .git/info/exclude)
 # Then one device call:   run(command="bash bench/gpu_vdi.sh", carry=[".bundle"])
 #
-# What it does (everything lands in $OUT; a summary table is printed last):
+# What it does (JSON stats and logs land in $OUT, images in /tmp/gpu_vdi_img; a summary table is
+# printed last and kept in $OUT/summary.txt):
 #   1. nvidia-smi: card, driver, clocks (read only).
 #   2. hpv_tests --gtest_filter='Vdi*': the VDI suite, VdiGpu.* included (CUDA against CPU
 #      generation and rendering).
@@ -22,7 +23,8 @@
 # Tool calls go through .bundle/run; HPV_GPU_TESTS_EXE names another test executable of the bundle.
 set -uo pipefail
 OUT=${OUT:-/tmp/gpu_vdi_out}
-mkdir -p "$OUT"
+IMG=/tmp/gpu_vdi_img  # images stay on the GPU machine (75 MB); only JSON and logs come back
+mkdir -p "$OUT" "$IMG"
 TESTS=${HPV_GPU_TESTS_EXE:-hpv_tests}
 VOL='synthetic:marschner-lobb?n=512'
 FRAME=(--size 512x512 --step 0.5 --ert 0.99 --tf-preset default)
@@ -46,7 +48,7 @@ echo "== raycasts (cuda)"
 step .bundle/run render "$VOL" "${FRAME[@]}" --orbit $AZ0,$EL --device cuda -q -o /tmp/warm.pfm
 for a in "${ANGLES[@]}"; do
   step .bundle/run render "$VOL" "${FRAME[@]}" --orbit $((AZ0 + a)),$EL --device cuda -q \
-    -o "$OUT/ray_$a.pfm" --stats "$OUT/ray_$a.json"
+    -o "$IMG/ray_$a.pfm" --stats "$OUT/ray_$a.json"
 done
 
 echo "== vdigen + render --vdi (cuda)"
@@ -55,7 +57,7 @@ for g in "${GAMMAS[@]}"; do
     -o "/tmp/ml512_g$g.vdi.h5" --stats "$OUT/gen_cuda_g$g.json"
   for a in "${ANGLES[@]}"; do
     step .bundle/run render --vdi "/tmp/ml512_g$g.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
-      --device cuda -q -o "$OUT/vdi_g${g}_$a.pfm" --stats "$OUT/vdi_cuda_g${g}_$a.json"
+      --device cuda -q -o "$IMG/vdi_g${g}_$a.pfm" --stats "$OUT/vdi_cuda_g${g}_$a.json"
   done
 done
 
@@ -70,9 +72,9 @@ done
 
 echo "== summary"
 grep -E "^\[ *(OK|FAILED|SKIPPED|PASSED) *\]" "$OUT/tests.log" | tail -30
-OUT="$OUT" python3 - "${GAMMAS[@]}" <<'PY'
+OUT="$OUT" IMG="$IMG" python3 - "${GAMMAS[@]}" <<'PY' | tee "$OUT/summary.txt"
 import array, json, math, os, sys
-out = os.environ["OUT"]
+out, img = os.environ["OUT"], os.environ["IMG"]
 angles = [0, 5, 10, 45, 90]
 
 def pfm(path):
@@ -114,7 +116,7 @@ for g in sys.argv[1:]:
     cells = []
     for a in angles:
         v = load(f"vdi_cuda_g{g}_{a}.json")
-        e = rmse(os.path.join(out, f"vdi_g{g}_{a}.pfm"), os.path.join(out, f"ray_{a}.pfm")) if v else float("nan")
+        e = rmse(os.path.join(img, f"vdi_g{g}_{a}.pfm"), os.path.join(img, f"ray_{a}.pfm")) if v else float("nan")
         cells.append(f"{v['seconds']['render'] if v else float('nan'):9.5f} {e:7.4f}")
     print(f"{g:>5} {gen['supersegments']:10d} {gen['vdi_bytes'] / 2**20:7.1f} {gen['seconds']['generate']:8.5f} "
           f"{100 * ovh:5.0f}%  " + "  ".join(cells))

@@ -34,16 +34,17 @@ AZ0, EL0 = 30.0, 20.0
 STEP, ERT = 0.5, 0.99
 
 # Scenes: (volume spec, reader options, TF, label, base resolution). TF is a preset name or
-# SOFT_TF. The full run takes Marschner-Lobb 128^3 (the default scene's size) and the CT head at
-# 512^2, and Shepp-Logan 512^3 (as the issue asks) at 256^2: at 512^2 its nine raycasts and
-# generations alone (~1500 samples a ray, the soft TF rarely terminates a ray) would take longer
-# than the whole 10-minute budget on 2 cores. Synthetic volumes are converted once to .raw with
-# volconv (when it is built), so that each of the ~30 tool calls per scene loads in a second
-# instead of re-synthesizing (14 s for Shepp-Logan 512^3).
+# SOFT_TF. The full run takes Marschner-Lobb 128^3 (the default scene's size), Shepp-Logan 512^3
+# (as the issue asks) and the CT head, all at 512^2 (the thesis's resolution); the resolution sweep
+# (256^2 .. 1024^2) runs on Marschner-Lobb and the head only, because Shepp-Logan 512^3 at 1024^2
+# would take a third of the 10-minute budget by itself on 2 cores. Synthetic volumes are converted
+# once to .raw with volconv (when it is built), so that each of the ~30 tool calls per scene loads
+# in a second instead of re-synthesizing (14 s for Shepp-Logan 512^3). --quick: 64^3 / 256^3 / the
+# head at 256^2 or 128^2, sweep 256^2 and 512^2 on the head.
 HEAD = ("headsq_64x64x93_int16le.raw.gz", ["--dims", "64x64x93", "--dtype", "i16", "--spacing", "3.2,3.2,1.5"])
 SIZES = {
     "scenes": [("synthetic:marschner-lobb?n=128", [], "default", "marschner-lobb 128^3", 512),
-               ("synthetic:shepp-logan?n=512", [], "SOFT_TF", "shepp-logan 512^3", 256),
+               ("synthetic:shepp-logan?n=512", [], "SOFT_TF", "shepp-logan 512^3", 512),
                ("HEAD", HEAD[1], "ct-bone", "ct-head 64x64x93", 512)],
     "resolutions": [256, 512, 1024],
     "sweep_scenes": ["marschner-lobb 128^3", "ct-head 64x64x93"],
@@ -159,7 +160,7 @@ class Bench:
         return read_pfm(img), json.load(open(st))
 
     def generate(self, vol, reader, tf, gamma, size):
-        out = os.path.join(self.tmp, f"g{self.n + 1}.vdi.h5")
+        out = os.path.join(self.tmp, f"g{self.n + 1}.vdi.h5")  # kept until the caller removes it
         _, st = self._files("gen")
         run([self.vdigen, vol, *reader, *tf, "--orbit", f"{AZ0},{EL0}", "--size", f"{size}x{size}",
              "--step", str(STEP), "--ert", str(ERT), "--gamma", str(gamma), "--device", "cpu", "-q", "-o", out,
@@ -173,22 +174,30 @@ class Bench:
         return read_pfm(img), json.load(open(st))
 
 
-def scene_rows(b, vol, reader, tf, label, size):
+def best_of(n, fn):
+    """Runs fn() n times; returns the result of the fastest run (timings on a shared machine are
+    noisy: the minimum is the least disturbed)."""
+    runs = [fn() for _ in range(n)]
+    return min(runs, key=lambda r: r[1]["seconds"].get("render", r[1]["seconds"].get("generate")))
+
+
+def scene_rows(b, vol, reader, tf, label, size, repeat):
     """Fig. 5.3/5.4 and Table 5.1: every gamma at the base resolution, every angle."""
     log(f"{label}: raycasts at {len(ANGLES)} angles, {size}^2")
     truth = {}
     for ang in ANGLES:
-        truth[ang] = b.raycast(vol, reader, tf, AZ0 + ang, size)
+        truth[ang] = best_of(repeat if ang == 0 else 1, lambda: b.raycast(vol, reader, tf, AZ0 + ang, size))
     rows = []
     for gamma in GAMMAS:
-        path, gst = b.generate(vol, reader, tf, gamma, size)
+        path, gst = best_of(repeat, lambda: b.generate(vol, reader, tf, gamma, size))
         ray_s = truth[0][1]["seconds"]["render"]
         row = {"scene": label, "gamma": gamma, "resolution": size, "supersegments": gst["supersegments"],
                "lists": gst["lists"], "longest_list": gst["longest_list"], "vdi_bytes": gst["vdi_bytes"],
                "file_bytes": gst["file_bytes"], "volume_bytes": gst["volume_bytes"],
                "vdi_to_volume": gst["vdi_to_volume"], "generate_seconds": gst["seconds"]["generate"],
                "raycast_seconds": ray_s, "generation_overhead": gst["seconds"]["generate"] / ray_s - 1.0,
-               "vdigen_peak_rss_bytes": gst["peak_rss_bytes"], "angles": []}
+               "vdigen_peak_rss_bytes": gst["peak_rss_bytes"], "raycast_peak_rss_bytes": truth[0][1]["peak_rss_bytes"],
+               "angles": []}
         for ang in ANGLES:
             img, rst = b.render_vdi(path, AZ0 + ang, size)
             ref, ref_st = truth[ang]
@@ -198,7 +207,8 @@ def scene_rows(b, vol, reader, tf, label, size):
                                   "speedup": ref_st["seconds"]["render"] / max(rst["seconds"]["render"], 1e-9),
                                   "cells": rst["cells"], "composited": rst["composited"],
                                   "render_peak_rss_bytes": rst["peak_rss_bytes"]})
-        os.remove(path)
+        for f in set(os.path.join(b.tmp, x) for x in os.listdir(b.tmp) if x.endswith(".vdi.h5")):
+            os.remove(f)
         a45 = next(a for a in row["angles"] if a["angle"] == 45)
         log(f"  gamma {gamma}: {row['supersegments']} supersegments, {row['vdi_to_volume']:.3f} of the volume, "
             f"overhead {100 * row['generation_overhead']:.0f}%, 45 deg RMSE {a45['rmse']:.4f} SSIM {a45['ssim']:.3f}")
@@ -246,16 +256,13 @@ def plot(rows, path):
     fig.savefig(path, dpi=110)
 
 
-def machine():
-    info = {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+def machine(load_at_start):
+    info = {"loadavg_at_start": load_at_start, "loadavg_at_end": os.getloadavg(), "platform": platform.platform(),
+            "cpus": os.cpu_count(), "python": platform.python_version()}
     try:
         with open("/proc/cpuinfo") as f:
             info["cpu"] = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
     except (OSError, StopIteration):
-        pass
-    try:
-        info["loadavg_at_start"] = os.getloadavg()
-    except OSError:
         pass
     return info
 
@@ -277,11 +284,14 @@ def main():
     ap.add_argument("--out", required=True, help="output directory for vdi.json and vdi.png")
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true", help="smaller volumes and resolutions (a few minutes)")
+    ap.add_argument("--repeat", type=int, default=None,
+                    help="runs of each generation and of the generating-view raycast, fastest kept (default 2, quick 1)")
     a = ap.parse_args()
+    repeat = a.repeat or (1 if a.quick else 2)
     sizes = QUICK_SIZES if a.quick else SIZES
     os.makedirs(a.out, exist_ok=True)
     head = os.path.join(a.data, "volumes", HEAD[0])
-    t_start = time.time()
+    t_start, load_at_start = time.time(), os.getloadavg()
     rows, sweep = [], []
     with tempfile.TemporaryDirectory(prefix="vdi_bench.") as tmp:
         soft_tf = os.path.join(tmp, "soft_tf.json")
@@ -296,15 +306,15 @@ def main():
                 vol = head
             tf_args = ["--tf", soft_tf] if tf == "SOFT_TF" else ["--tf-preset", tf]
             path = cached_volume(a.build, vol, tmp)
-            rows += scene_rows(b, path, reader, tf_args, label, base)
+            rows += scene_rows(b, path, reader, tf_args, label, base, repeat)
             if label in sizes["sweep_scenes"]:
                 sweep += sweep_rows(b, path, reader, tf_args, label, sizes["resolutions"])
             if path != vol:
                 os.remove(path)
                 os.remove(path + ".json")
-    result = {"benchmark": "vdi", "quick": a.quick, "machine": machine(), "seconds": time.time() - t_start,
+    result = {"benchmark": "vdi", "quick": a.quick, "machine": machine(load_at_start), "seconds": time.time() - t_start,
               "settings": {"gammas": GAMMAS, "angles_deg": ANGLES, "generating_orbit": [AZ0, EL0], "step": STEP,
-                           "ert": ERT, "device": "cpu", "resolutions": sizes["resolutions"],
+                           "ert": ERT, "device": "cpu", "resolutions": sizes["resolutions"], "repeat": repeat,
                            "scenes": [{"label": s[3], "volume": s[0], "tf": s[2], "base_resolution": s[4]}
                                       for s in sizes["scenes"]], "soft_tf": SOFT_TF},
               "rows": rows, "resolution_sweep": sweep}
@@ -316,12 +326,12 @@ def main():
 
 
 def print_table(rows, sweep):
-    print(f"{'scene':24} {'gamma':>5} {'supersegs':>10} {'vdi/vol':>8} {'gen ovh':>8} "
+    print(f"{'scene':24} {'gamma':>5} {'supersegs':>10} {'vdi/vol':>8} {'gen ovh':>8} {'RSS MiB':>8} "
           + " ".join(f"{'rmse' + str(a):>8}" for a in ANGLES) + f" {'ssim45':>7} {'t45 vdi/ray':>12}")
     for r in rows:
         a45 = next(a for a in r["angles"] if a["angle"] == 45)
         print(f"{r['scene']:24} {r['gamma']:5} {r['supersegments']:10d} {r['vdi_to_volume']:8.3f} "
-              f"{100 * r['generation_overhead']:7.0f}% " + " ".join(f"{a['rmse']:8.4f}" for a in r["angles"])
+              f"{100 * r['generation_overhead']:7.0f}% {r['vdigen_peak_rss_bytes'] / 2**20:8.0f} " + " ".join(f"{a['rmse']:8.4f}" for a in r["angles"])
               + f" {a45['ssim']:7.3f} {a45['vdi_render_seconds']:5.3f}/{a45['raycast_seconds']:5.3f}")
     for r in sweep:
         print(f"{r['scene']:24} {r['resolution']:5}^2 lists {r['lists']:8d} supersegs {r['supersegments']:9d} "

@@ -311,6 +311,29 @@ TEST(VdiRender, ConstantBoxMatchesTheAnalyticChord) {
   }
 }
 
+// A ball of constant density through a perspective generating camera: the frustums' planar caps
+// only approximate the curved surface and the lists' lateral resolution limits the rest, so the
+// error at a 20 degree rotation must shrink about linearly as the generating resolution grows
+// (measured: 0.0168, 0.0087, 0.0041 at 48^2, 96^2, 192^2). Catches any systematic error of the
+// perspective cell walk, which would not go away with resolution.
+TEST(VdiRender, PerspectiveViewsConvergeWithResolution) {
+  const AnyVolume vol = load_volume("synthetic:sphere?n=64");
+  const Grid& g = grid_of(vol);
+  TransferFunction tf;  // a ball of radius 0.6: value 1 - |p| > 0.4, i.e. x > 0.654 over the range
+  tf.points = {{0, 1, 1, 1, 0}, {0.64, 1, 1, 1, 0}, {0.66, 0.9, 0.6, 0.3, 0.1}, {1, 0.9, 0.6, 0.3, 0.1}};
+  const RenderOptions o = cpu_options(1.0);
+  const Camera moved = orbit(g, 50, 20, 96, 96);
+  const Image truth = render_cpu(vol, tf, moved, o);
+  std::vector<double> errs;
+  for (int res : {48, 96, 192}) {
+    const Vdi vdi = generate_vdi_cpu(vol, tf, orbit(g, 30, 20, res, res), o, vdi_options(0.05));
+    errs.push_back(rmse(render_vdi_cpu(vdi, moved, o), truth));
+  }
+  EXPECT_LT(errs[1], 0.65 * errs[0]);
+  EXPECT_LT(errs[2], 0.65 * errs[1]);
+  EXPECT_LT(errs[2], 0.006);
+}
+
 // Two layers of different colours, the VDI made from above: seen from below, the lists must be
 // composited in reverse, giving the bottom layer's colour in front. gamma 0.05 splits at both
 // samples of the interface (at 0.15 the fainter one merges into the next layer's supersegment,
