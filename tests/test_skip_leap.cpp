@@ -6,6 +6,7 @@
 #include "leap/leap_volume.h"
 #include "render/render.h"
 #include "support/run_tool.h"
+#include "support/scenes.h"
 
 namespace hpv {
 namespace {
@@ -18,37 +19,13 @@ TransferFunction soft_tf() {
   return tf;
 }
 
-std::vector<Camera> cameras(const Grid& g, int w, int h) {
-  std::vector<Camera> cams;
-  for (auto ae : {std::pair{30.0, 20.0}, {0.0, 0.0}, {90.0, 0.0}, {-60.0, 70.0}, {135.0, -25.0}})
-    cams.push_back(orbit_camera(g.box_min(), g.box_max(), ae.first, ae.second, 0, w, h));
-  // Orthographic rays exactly along x graze region boundaries that are axis-aligned planes.
-  Camera c;
-  c.projection = Projection::Orthographic;
-  c.center = (g.box_min() + g.box_max()) * 0.5;
-  c.eye = c.center + Vec3d(4 * g.extent().x, 0, 0);
-  c.up = Vec3d(0, 0, 1);
-  c.ortho_height = g.extent().z;
-  c.width = w;
-  c.height = h;
-  cams.push_back(c);
-  // A camera inside the volume (the ray starts inside a region, before any guard).
-  Camera in;
-  in.eye = (g.box_min() + g.box_max()) * 0.5 + Vec3d(0.01, 0.02, 0.03) * g.extent().x;
-  in.center = in.eye + Vec3d(0.3, 1, 0.2);
-  in.fovy_deg = 60;
-  in.width = w;
-  in.height = h;
-  cams.push_back(in);
-  return cams;
-}
 
 void expect_leap_matches_plain(const AnyVolume& vol, bool shading, double ert, const char* what) {
   LeapParams lp;  // --range 0
   LeapVolume lv = build_leap_volume(vol, lp);
   TransferFunction tf = soft_tf();
   std::uint64_t leaps = 0;
-  for (const Camera& cam : cameras(grid_of(vol), 48, 40)) {
+  for (const Camera& cam : test::comparison_cameras(grid_of(vol), 48, 40, true)) {
     RenderOptions o;
     o.device = Device::Cpu;
     o.shading = shading;

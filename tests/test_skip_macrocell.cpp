@@ -6,6 +6,7 @@
 #include "render/macrocell.h"
 #include "render/render.h"
 #include "support/run_tool.h"
+#include "support/scenes.h"
 
 namespace hpv {
 namespace {
@@ -17,27 +18,11 @@ TransferFunction window_tf() {
   return tf;
 }
 
-std::vector<Camera> test_cameras(const Grid& g, int w, int h) {
-  std::vector<Camera> cams;
-  for (auto ae : {std::pair{30.0, 20.0}, {0.0, 0.0}, {90.0, 0.0}, {45.0, 89.9}, {-120.0, -35.0}, {180.0, 45.0}})
-    cams.push_back(orbit_camera(g.box_min(), g.box_max(), ae.first, ae.second, 0, w, h));
-  // Grazing an axis-aligned face of the box and of the bricks: orthographic, exactly along x.
-  Camera c;
-  c.projection = Projection::Orthographic;
-  c.center = (g.box_min() + g.box_max()) * 0.5;
-  c.eye = c.center + Vec3d(5 * g.extent().x, 0, 0);
-  c.up = Vec3d(0, 0, 1);
-  c.ortho_height = g.extent().z;
-  c.width = w;
-  c.height = h;
-  cams.push_back(c);
-  return cams;
-}
 
 void expect_equal_to_plain(const AnyVolume& vol, const TransferFunction& tf, bool shading, double ert,
                            const char* what) {
   const Grid& g = grid_of(vol);
-  for (const Camera& cam : test_cameras(g, 48, 40)) {
+  for (const Camera& cam : test::comparison_cameras(g, 48, 40, false)) {
     RenderOptions o;
     o.device = Device::Cpu;
     o.shading = shading;

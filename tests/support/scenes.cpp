@@ -45,4 +45,29 @@ Camera ortho_z_camera(const Grid& g, int w, int h, bool from_top) {
   return cam;
 }
 
+std::vector<Camera> comparison_cameras(const Grid& g, int w, int h, bool with_inside) {
+  std::vector<Camera> cams;
+  for (auto ae : {std::pair{30.0, 20.0}, {0.0, 0.0}, {90.0, 0.0}, {45.0, 89.9}, {-60.0, 70.0}, {135.0, -25.0}})
+    cams.push_back(orbit_camera(g.box_min(), g.box_max(), ae.first, ae.second, 0, w, h));
+  Camera c;
+  c.projection = Projection::Orthographic;
+  c.center = (g.box_min() + g.box_max()) * 0.5;
+  c.eye = c.center + Vec3d(4 * g.extent().x, 0, 0);
+  c.up = Vec3d(0, 0, 1);
+  c.ortho_height = g.extent().z;
+  c.width = w;
+  c.height = h;
+  cams.push_back(c);
+  if (with_inside) {  // the rays start inside a region, before any guard
+    Camera in;
+    in.eye = (g.box_min() + g.box_max()) * 0.5 + Vec3d(0.01, 0.02, 0.03) * g.extent().x;
+    in.center = in.eye + Vec3d(0.3, 1, 0.2);
+    in.fovy_deg = 60;
+    in.width = w;
+    in.height = h;
+    cams.push_back(in);
+  }
+  return cams;
+}
+
 }  // namespace hpv::test
