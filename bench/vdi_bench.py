@@ -174,28 +174,29 @@ class Bench:
         return read_pfm(img), json.load(open(st))
 
 
-def best_of(n, fn):
-    """Runs fn() n times; returns the result of the fastest run (timings on a shared machine are
-    noisy: the minimum is the least disturbed)."""
-    runs = [fn() for _ in range(n)]
-    return min(runs, key=lambda r: r[1]["seconds"].get("render", r[1]["seconds"].get("generate")))
-
-
 def scene_rows(b, vol, reader, tf, label, size, repeat):
     """Fig. 5.3/5.4 and Table 5.1: every gamma at the base resolution, every angle."""
     log(f"{label}: raycasts at {len(ANGLES)} angles, {size}^2")
     truth = {}
     for ang in ANGLES:
-        truth[ang] = best_of(repeat if ang == 0 else 1, lambda: b.raycast(vol, reader, tf, AZ0 + ang, size))
+        truth[ang] = b.raycast(vol, reader, tf, AZ0 + ang, size)
     rows = []
+    ray0_times = [truth[0][1]["seconds"]["render"]]
     for gamma in GAMMAS:
-        path, gst = best_of(repeat, lambda: b.generate(vol, reader, tf, gamma, size))
-        ray_s = truth[0][1]["seconds"]["render"]
+        # Generation interleaved with raycasts of the same frame, so that both meet the same load
+        # on a shared machine; the fastest of each is kept (the overhead is their ratio).
+        gens = []
+        for _ in range(repeat):
+            gens.append(b.generate(vol, reader, tf, gamma, size))
+            ray0_times.append(b.raycast(vol, reader, tf, AZ0, size)[1]["seconds"]["render"])
+        path, gst = min(gens, key=lambda g: g[1]["seconds"]["generate"])
+        ray_s = min(ray0_times)
         row = {"scene": label, "gamma": gamma, "resolution": size, "supersegments": gst["supersegments"],
                "lists": gst["lists"], "longest_list": gst["longest_list"], "vdi_bytes": gst["vdi_bytes"],
                "file_bytes": gst["file_bytes"], "volume_bytes": gst["volume_bytes"],
                "vdi_to_volume": gst["vdi_to_volume"], "generate_seconds": gst["seconds"]["generate"],
                "raycast_seconds": ray_s, "generation_overhead": gst["seconds"]["generate"] / ray_s - 1.0,
+               "generate_seconds_all": [g[1]["seconds"]["generate"] for g in gens],
                "vdigen_peak_rss_bytes": gst["peak_rss_bytes"], "raycast_peak_rss_bytes": truth[0][1]["peak_rss_bytes"],
                "angles": []}
         for ang in ANGLES:
@@ -285,7 +286,8 @@ def main():
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true", help="smaller volumes and resolutions (a few minutes)")
     ap.add_argument("--repeat", type=int, default=None,
-                    help="runs of each generation and of the generating-view raycast, fastest kept (default 2, quick 1)")
+                    help="runs of each generation (each followed by a raycast of the same frame), fastest kept "
+                         "(default 2, quick 1)")
     a = ap.parse_args()
     repeat = a.repeat or (1 if a.quick else 2)
     sizes = QUICK_SIZES if a.quick else SIZES

@@ -31,7 +31,7 @@ struct Supersegment {
 };
 
 struct SupersegmentParams {
-  double gamma = 1.0;  // sensitivity of Gamma; 0 splits wherever anything changes
+  double gamma = 0.5;  // sensitivity of Gamma (>= 0); 0 splits wherever anything changes
   int max_count = 0;   // at most this many per ray (the last one absorbs the tail); 0: unlimited
 };
 

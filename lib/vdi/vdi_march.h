@@ -27,9 +27,9 @@
 // raycast (tests: RMSE < 1e-4 for every gamma). The price: a ray's cost grows with the number of
 // cells it crosses (the rotation angle times the VDI's resolution), not with the supersegment
 // count. Measured (bench/vdi_bench.py, 2 shared cores, gamma 1, bench/out/vdi.json): at 512^2,
-// 0.03-0.05 s at 0 deg against 0.4-0.5 s for the raycast; at 45 deg 0.44 s against 0.38 s
-// (Marschner-Lobb 128^3), 0.35 s against 0.45 s (CT head) and 0.30 s against 2.67 s (Shepp-Logan
-// 512^3, which a ray crosses 512 voxels deep); at 1024^2 and 45 deg 4.6 s against 1.5 s on
+// 0.03-0.04 s at 0 deg against 0.4 s for the raycast; at 45 deg 0.43 s against 0.42 s
+// (Marschner-Lobb 128^3), 0.28 s against 0.38 s (CT head) and 0.28 s against 2.2 s (Shepp-Logan
+// 512^3, which a ray crosses 512 voxels deep); at 1024^2 and 45 deg 3.6 s against 1.5 s on
 // Marschner-Lobb 128^3. So it pays off for volumes with more voxels along a ray than the VDI has
 // pixels across it, which is where VDIs are meant to be used.
 #pragma once
