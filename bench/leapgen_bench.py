@@ -27,6 +27,9 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from render_bench import host_info  # noqa: E402
+
 RANGES = [0.0, 0.01, 0.03, 0.1, 0.2]
 # The method comparison: the centre approximation's cost grows with P * candidates * (Q * S)^3,
 # so it is timed where it finishes in reasonable time (256^3 / 128^3 with --quick).
@@ -51,26 +54,7 @@ def run(cmd):
 
 
 def machine_info(leapgen):
-    model = ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    mem = None
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemTotal"):
-                    mem = int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    info = {"nproc": os.cpu_count(), "nproc_available": len(os.sched_getaffinity(0)), "cpu_model": model,
-            "mem_total_bytes": mem, "kernel": platform.release(), "python": platform.python_version(),
-            "loadavg_start": list(os.getloadavg()), "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    info = host_info()
     info["leapgen_version"] = run([leapgen, "--version"])["output"].strip()
     return info
 

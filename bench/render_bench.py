@@ -238,7 +238,8 @@ def orbit_camera(bmin, bmax, w, h, az=CAM_AZ, el=CAM_EL, fovy=CAM_FOVY):
 # ------------------------------------------------------------------------------------- machine
 
 
-def machine_info(render_bin):
+def host_info():
+    """CPU model, cores, memory, kernel, load: the machine a benchmark ran on (shared by the bench scripts)."""
     model = ""
     try:
         with open("/proc/cpuinfo") as f:
@@ -260,6 +261,11 @@ def machine_info(render_bin):
             "mem_total_bytes": mem, "kernel": platform.release(), "python": platform.python_version(),
             "numpy": np.__version__, "loadavg_start": list(os.getloadavg()),
             "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    return info
+
+
+def machine_info(render_bin):
+    info = host_info()
     info["render_version"] = run([render_bin, "--version"], check=False)["stdout"].strip()
     v = run(["vdb_render", "-version"], check=False)
     info["vdb_render_version"] = " ".join(v["stdout"].split())

@@ -28,6 +28,9 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from render_bench import read_pfm  # noqa: E402
+
 GAMMAS = [1.5, 1.0, 0.5, 0.15]
 ANGLES = [0, 5, 10, 45, 90]
 AZ0, EL0 = 30.0, 20.0
@@ -63,25 +66,6 @@ SOFT_TF = {"points": [[0, 0, 0, 0, 0], [0.15, 0.2, 0.3, 0.8, 0], [0.22, 0.3, 0.5
                       [0.32, 0.95, 0.6, 0.2, 0.15], [0.5, 0.9, 0.8, 0.6, 0.06], [1, 1, 1, 1, 0.04]]}
 
 # ------------------------------------------------------------------------------------- images
-
-
-def read_pfm(path):
-    """PFM colour or grey: rows bottom to top, little endian if scale < 0. float64 (H, W, C)."""
-    with open(path, "rb") as f:
-        data = f.read()
-    tokens, pos = [], 0
-    while len(tokens) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        start = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        tokens.append(data[start:pos].decode("ascii"))
-    pos += 1
-    magic, w, h, scale = tokens[0], int(tokens[1]), int(tokens[2]), float(tokens[3])
-    channels = 3 if magic == "PF" else 1
-    img = np.frombuffer(data, dtype="<f4" if scale < 0 else ">f4", count=w * h * channels, offset=pos)
-    return img.reshape(h, w, channels)[::-1].astype(np.float64)
 
 
 def gaussian_blur(a, sigma=1.5, radius=5):
