@@ -13,6 +13,7 @@
 //  - Samples are summed with a warp shuffle reduction, a shared-memory atomic per warp and one
 //    global 64-bit atomicAdd per block.
 #include "cuda/raycast_kernel.h"
+#include "cuda/cuda_check.cuh"
 
 #include <cuda_runtime.h>
 
@@ -24,21 +25,6 @@
 namespace hpv::gpu {
 
 static constexpr int kMaxThreadsPerBlock = 256;
-
-static const char* short_path(const char* file) {
-  const char* p = std::strstr(file, "lib/cuda/");
-  return p ? p : file;
-}
-
-// Checks a CUDA runtime call; on failure clears the (non-sticky) error state and throws
-// hpv::Error "CUDA error at lib/cuda/raycast_kernel.cu:LINE in CALL: MESSAGE (NAME)".
-static void check_cuda(cudaError_t e, const char* call, const char* file, int line) {
-  if (e == cudaSuccess) return;
-  cudaGetLastError();  // reset so that a later cudaGetLastError() does not report this again
-  throw Error(std::string("CUDA error at ") + short_path(file) + ":" + std::to_string(line) + " in " + call +
-              ": " + cudaGetErrorString(e) + " (" + cudaGetErrorName(e) + ")");
-}
-#define HPV_CUDA_CHECK(call) ::hpv::gpu::check_cuda((call), #call, __FILE__, __LINE__)
 
 static std::string mib(std::size_t bytes) {
   char buf[64];
@@ -155,15 +141,7 @@ __global__ void __launch_bounds__(kMaxThreadsPerBlock)
 
 namespace {
 
-struct Event {
-  cudaEvent_t e = nullptr;
-  Event() { HPV_CUDA_CHECK(cudaEventCreate(&e)); }
-  ~Event() {
-    if (e) cudaEventDestroy(e);
-  }
-  Event(const Event&) = delete;
-  Event& operator=(const Event&) = delete;
-};
+using Event = CudaEvent;
 
 int current_device() {
   int dev = 0;

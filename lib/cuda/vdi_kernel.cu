@@ -3,6 +3,7 @@
 // raycast_kernel.cu (16x8 blocks: a warp covers 16x2 neighbouring pixels whose rays read
 // neighbouring voxels).
 #include "cuda/vdi_kernel.h"
+#include "cuda/cuda_check.cuh"
 
 #include <cuda_runtime.h>
 
@@ -18,30 +19,7 @@ namespace {
 
 constexpr int kBlockX = 16, kBlockY = 8;
 
-const char* short_path(const char* file) {
-  const char* p = std::strstr(file, "lib/cuda/");
-  return p ? p : file;
-}
-
-// Checks a CUDA runtime call; on failure clears the (non-sticky) error state and throws
-// hpv::Error "CUDA error at lib/cuda/vdi_kernel.cu:LINE in CALL: MESSAGE (NAME)".
-void check_cuda(cudaError_t e, const char* call, const char* file, int line) {
-  if (e == cudaSuccess) return;
-  cudaGetLastError();
-  throw Error(std::string("CUDA error at ") + short_path(file) + ":" + std::to_string(line) + " in " + call + ": " +
-              cudaGetErrorString(e) + " (" + cudaGetErrorName(e) + ")");
-}
-#define HPV_VDI_CHECK(call) check_cuda((call), #call, __FILE__, __LINE__)
-
-struct Event {
-  cudaEvent_t e = nullptr;
-  Event() { HPV_VDI_CHECK(cudaEventCreate(&e)); }
-  ~Event() {
-    if (e) cudaEventDestroy(e);
-  }
-  Event(const Event&) = delete;
-  Event& operator=(const Event&) = delete;
-};
+using Event = CudaEvent;
 
 // Count pass: only the list length.
 struct CountSink {
@@ -132,18 +110,18 @@ dim3 grid_for(int width, int height) {
 // Runs launch() between two events; returns the kernel seconds and the two counters.
 template <class Launch>
 double timed(const Launch& launch, void* counters, std::uint64_t* c0, std::uint64_t* c1) {
-  HPV_VDI_CHECK(cudaMemset(counters, 0, kCounterBytes));
+  HPV_CUDA_CHECK(cudaMemset(counters, 0, kCounterBytes));
   Event start, stop;
-  HPV_VDI_CHECK(cudaEventRecord(start.e));
+  HPV_CUDA_CHECK(cudaEventRecord(start.e));
   launch();
-  HPV_VDI_CHECK(cudaGetLastError());
-  HPV_VDI_CHECK(cudaEventRecord(stop.e));
-  HPV_VDI_CHECK(cudaEventSynchronize(stop.e));  // reports errors raised while the kernel ran
+  HPV_CUDA_CHECK(cudaGetLastError());
+  HPV_CUDA_CHECK(cudaEventRecord(stop.e));
+  HPV_CUDA_CHECK(cudaEventSynchronize(stop.e));  // reports errors raised while the kernel ran
   float ms = 0;
-  HPV_VDI_CHECK(cudaEventElapsedTime(&ms, start.e, stop.e));
+  HPV_CUDA_CHECK(cudaEventElapsedTime(&ms, start.e, stop.e));
   std::uint64_t c[4] = {0, 0, 0, 0};
   static_assert(sizeof c == kCounterBytes, "counter layout");
-  HPV_VDI_CHECK(cudaMemcpy(c, counters, sizeof c, cudaMemcpyDeviceToHost));
+  HPV_CUDA_CHECK(cudaMemcpy(c, counters, sizeof c, cudaMemcpyDeviceToHost));
   *c0 = c[0];
   *c1 = c[1];
   return double(ms) * 1e-3;
@@ -156,13 +134,13 @@ VdiGenResult launch_gen(const VolumeView<T, float>& view, const TFLutView& tf, c
   auto kernel = vdi_gen_kernel<VolumeView<T, float>, kFill, kShade>;
   const std::size_t smem = std::size_t(tf.n) * sizeof(float4);
   int dev = 0, max_optin = 0;
-  HPV_VDI_CHECK(cudaGetDevice(&dev));
-  HPV_VDI_CHECK(cudaDeviceGetAttribute(&max_optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, dev));
+  HPV_CUDA_CHECK(cudaGetDevice(&dev));
+  HPV_CUDA_CHECK(cudaDeviceGetAttribute(&max_optin, cudaDevAttrMaxSharedMemoryPerBlockOptin, dev));
   if (smem > std::size_t(max_optin))
     throw Error("CUDA: the " + std::to_string(smem) + "-byte TF table does not fit in shared memory (" +
                 std::to_string(max_optin) + " bytes per block)");
   // Also loads the module (lazy loading), so that the events time the kernel alone.
-  HPV_VDI_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)));
+  HPV_CUDA_CHECK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, int(smem)));
   const MacrocellView mcv = mc ? *mc : MacrocellView();
   const bool use_mc = mc != nullptr;
   VdiGenResult r;
