@@ -111,9 +111,9 @@ TEST(SimmatNormalize, FlatAndMaskedSignalsGiveNoLinesNoNaN) {
   for (int t = 0; t < f.T; ++t) EXPECT_EQ(d.cross_count[(0 * d.ndir + 0) * f.T + t], 0);
 }
 
-// KNOWN FAILURE (left disabled, see the simmat report): ARI is 0.72 — the top-right quadrant,
-// which oscillates only after T/4, gets no self-similarity lines, so 3 of the 4 regions are found.
-TEST(SimmatCluster, DISABLED_RegionsRecoverGroundTruth) {
+// Four quadrants oscillating at different periods in different time windows (measured ARI
+// 0.955: the clusters are pure; voxels are missed only within a few steps of each onset).
+TEST(SimmatCluster, RegionsRecoverGroundTruth) {
   const int w = 24, h = 24, T = 192;
   Field f = load_field("synthetic:regions?w=24&h=24&t=192");
   ExtractParams p;

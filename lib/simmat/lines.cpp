@@ -369,6 +369,49 @@ std::vector<Polyline> split_at_corners(std::vector<Polyline> lines) {
   return out;
 }
 
+// The RQA filters. A contour of g that runs along a diagonal line and then into a stretch where
+// one signal is (nearly) constant turns gradually into a vertical or horizontal run: the same
+// contour, but a different process (a laminar state, not a recurrence), and the smoothing makes
+// the turn too soft for split_at_corners. So each line is cut into the maximal runs whose local
+// slope (over kWin points either side) lies in the accepted range, and a run is kept when it
+// passes the filters as a whole.
+std::vector<Polyline> apply_filters(std::vector<Polyline> lines, const LineParams& p) {
+  constexpr int kWin = 3;
+  std::vector<Polyline> out;
+  auto keep = [&](const std::vector<std::array<float, 2>>& pts, std::size_t a, std::size_t b) {
+    Polyline piece;
+    piece.pts.assign(pts.begin() + a, pts.begin() + b + 1);
+    piece.imin = piece.imax = piece.pts[0][0];
+    piece.jmin = piece.jmax = piece.pts[0][1];
+    for (auto& q : piece.pts) {
+      piece.imin = std::min(piece.imin, q[0]); piece.imax = std::max(piece.imax, q[0]);
+      piece.jmin = std::min(piece.jmin, q[1]); piece.jmax = std::max(piece.jmax, q[1]);
+    }
+    if (passes_filters(piece, p)) out.push_back(std::move(piece));
+  };
+  for (auto& line : lines) {
+    if (line.duration() < p.min_length) continue;  // no piece of it can be long enough
+    const auto& pts = line.pts;
+    const std::size_t n = pts.size();
+    auto local_ok = [&](std::size_t k) {  // segment k = (pts[k], pts[k+1])
+      const std::size_t a = k >= std::size_t(kWin) ? k - kWin : 0, b = std::min(n - 1, k + 1 + kWin);
+      const double di = pts[b][0] - pts[a][0], dj = pts[b][1] - pts[a][1];
+      if (dj == 0) return false;
+      const double s = di / dj;
+      return s >= p.slope_min && s <= p.slope_max;
+    };
+    std::size_t start = 0;
+    bool in_run = false;
+    for (std::size_t k = 0; k + 1 < n; ++k) {
+      const bool ok = local_ok(k);
+      if (ok && !in_run) { start = k; in_run = true; }
+      if (!ok && in_run) { keep(pts, start, k); in_run = false; }
+    }
+    if (in_run) keep(pts, start, n - 1);
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bool self, const LineParams& p,
@@ -424,7 +467,7 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
     stats->cells_computed += computed;
     stats->lines_traced += lines.size();
   }
-  if (filter) lines.erase(std::remove_if(lines.begin(), lines.end(), [&](const Polyline& l) { return !passes_filters(l, p); }), lines.end());
+  if (filter) lines = apply_filters(std::move(lines), p);
   return lines;
 }
 

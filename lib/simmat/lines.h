@@ -45,7 +45,9 @@ struct PairStats {
 int state_count(int T, const LineParams& p);
 
 // Traced similarity lines of the pair (a, b) of normalized signals of length T; self = true for
-// a's self-similarity (b ignored). With filter = true only lines passing the RQA filters.
+// a's self-similarity (b ignored). With filter = true the RQA filters apply: each line is cut
+// into the runs whose local slope lies in [slope_min, slope_max], and the runs that pass
+// passes_filters() are returned.
 std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bool self, const LineParams& p,
                                        bool filter = true, PairStats* stats = nullptr);
 

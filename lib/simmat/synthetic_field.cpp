@@ -84,11 +84,14 @@ Field regions(const std::map<std::string, double>& k) {
       const int q = quadrant(x, y, f.W, f.H);
       int t0, t1;
       window(q, f.T, &t0, &t1);
-      // Per-pixel amplitude and offset: the normalization must remove them (Task 1).
+      // Per-pixel amplitude and offset: the normalization must remove them (Task 1). Each
+      // oscillation starts at phase 0 at its onset t0, so the signal is continuous there: the
+      // ground truth's onset is where the recurrent behaviour begins, not a jump whose first
+      // half period recurs nowhere.
       const double amp = 1.0 + 0.5 * x / f.W, off = 3.0 * y / f.H;
       float* s = f.signal(std::size_t(y) * f.W + x);
       for (int t = 0; t < f.T; ++t) {
-        const double osc = (t >= t0 && t < t1) ? std::sin(2 * M_PI * t / kPeriod[q] + 0.7 * q) : 0.0;
+        const double osc = (t >= t0 && t < t1) ? std::sin(2 * M_PI * (t - t0) / kPeriod[q]) : 0.0;
         s[t] = float(off + amp * osc);
       }
     }
