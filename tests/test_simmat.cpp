@@ -73,6 +73,40 @@ TEST(SimmatLines, TransitionNodesKeepCrossingLinesLong) {
   EXPECT_GE(lw, 2 * lp + 5) << "with transition nodes " << lw << ", plain Marching Squares " << lp;
 }
 
+// Skipping blocks by their lower bound must not change the lines: the same pairs with one block
+// covering the whole matrix (nothing can be skipped) give identical coverage.
+TEST(SimmatLines, BlockSkippingChangesNothing) {
+  // Slow oscillations (periods of a few hundred steps), so that 32-step blocks cover only part
+  // of the value range and many blocks are skipped.
+  Field f = load_field("synthetic:chirp-pair?t=900&dx=0.02");
+  ExtractParams p;
+  std::uint64_t computed_skipping = 0, computed_dense = 0;
+  for (int m : {1, 2}) {
+    p.lines.embed_m = m;
+    p.lines.embed_tau = 5;
+    p.lines.min_length = 10;
+    p.lines.slope_min = 0.05;
+    p.lines.slope_max = 100;
+    LineParams whole = p.lines;
+    whole.block = 1 << 20;
+    auto a = normalized(f, 0, p), b = normalized(f, 1, p);
+    for (bool self : {true, false}) {
+      PairStats skipped, dense;
+      auto x = similarity_lines(a.data(), b.data(), f.T, self, p.lines, true, &skipped);
+      auto y = similarity_lines(a.data(), b.data(), f.T, self, whole, true, &dense);
+      std::vector<std::uint16_t> cx(f.T, 0), cy(f.T, 0);
+      add_coverage(x, cx);
+      add_coverage(y, cy);
+      EXPECT_EQ(cx, cy) << "m " << m << (self ? " self" : " cross");
+      EXPECT_EQ(x.size(), y.size());
+      EXPECT_GT(y.size(), 0u);
+      computed_skipping += skipped.cells_computed;
+      computed_dense += dense.cells_computed;
+    }
+  }
+  EXPECT_LT(computed_skipping, computed_dense * 0.8) << "the test must exercise skipped blocks";
+}
+
 TEST(SimmatNormalize, OffsetAndAmplitudeInvariant) {
   Field f = load_field("synthetic:chirp-pair");
   Field g = f;

@@ -1,5 +1,7 @@
 #include "simmat/lines.h"
 
+#include <emmintrin.h>  // SSE2: part of every x86-64 target
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -55,6 +57,48 @@ struct Segment {
   End e[2];
 };
 
+// The signs of g over whole rows of the state grid, as bits (bit j of row r: g(r, j) >= 0, i.e.
+// a[r] >= b[j]; for finite floats a - b >= 0 exactly when a >= b), for a window of kRows
+// consecutive rows. The scan and the transition rule, which looks up to two rows away, test
+// signs many times per node: this computes each row once, four nodes per SSE2 compare.
+class RowSigns {
+ public:
+  static constexpr int kRows = 8;  // > the 6 rows (i-2 .. i+3) that scanning row i reads
+  RowSigns(const float* a, const float* b, int n)
+      : a_(a), words_((n + 63) / 64), bpad_(std::size_t(words_) * 64, std::numeric_limits<float>::infinity()),
+        bits_(std::size_t(kRows) * words_, 0), held_(kRows, -1) {
+    std::copy(b, b + n, bpad_.begin());  // padding +inf: a >= inf is false, so no bit is set
+  }
+  int words() const { return words_; }
+  // Makes row r available and returns its words.
+  const std::uint64_t* load(int r) {
+    const int slot = r % kRows;
+    std::uint64_t* out = bits_.data() + std::size_t(slot) * words_;
+    if (held_[slot] == r) return out;
+    const __m128 va = _mm_set1_ps(a_[r]);
+    for (int w = 0; w < words_; ++w) {
+      std::uint64_t word = 0;
+      const float* bw = bpad_.data() + std::size_t(w) * 64;
+      for (int k = 0; k < 16; ++k)
+        word |= std::uint64_t(_mm_movemask_ps(_mm_cmpge_ps(va, _mm_loadu_ps(bw + 4 * k)))) << (4 * k);
+      out[w] = word;
+    }
+    held_[slot] = r;
+    return out;
+  }
+  // Precondition: row r was loaded and not yet evicted.
+  bool pos(int r, int j) const {
+    return (bits_[std::size_t(r % kRows) * words_ + (j >> 6)] >> (j & 63)) & 1;
+  }
+
+ private:
+  const float* a_;
+  int words_;
+  std::vector<float> bpad_;
+  std::vector<std::uint64_t> bits_;
+  std::vector<int> held_;
+};
+
 // Evaluation of one pair: nodes (i, j) of the n x n state grid.
 struct PairGrid {
   const float* a;
@@ -62,9 +106,10 @@ struct PairGrid {
   int n;
   bool self;
   const LineParams& p;
+  const RowSigns& signs;  // rows i-2 .. i+3 of the row being scanned are loaded
 
   float g(int i, int j) const { return a[i] - b[j]; }
-  bool pos(int i, int j) const { return g(i, j) >= 0.f; }
+  bool pos(int i, int j) const { return signs.pos(i, j); }
   // A transition candidate: both horizontal (or both vertical) neighbours have the other sign.
   bool candidate(int i, int j) const {
     const bool s = pos(i, j);
@@ -419,47 +464,55 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
   const int n = state_count(T, p);
   if (self) b = a;
   if (n < 2) return {};
-  PairGrid G{a, b, n, self, p};
+  RowSigns signs(a, b, n);
+  PairGrid G{a, b, n, self, p, signs};
   const int nb = (n - 1 + p.block - 1) / p.block;  // blocks of cells
   Bounds A = block_bounds(a, n, p, nb), B = self ? A : block_bounds(b, n, p, nb);
+  const int words = signs.words();
+  std::vector<std::uint64_t> allow(words);
   std::vector<Segment> segs;
   std::uint64_t computed = 0;
-  for (int bi = 0; bi < nb; ++bi)
+  for (int bi = 0; bi < nb; ++bi) {
+    // The cells of this block row that lie in blocks which may hold lines, as bits.
+    std::fill(allow.begin(), allow.end(), 0);
+    bool any = false;
     for (int bj = 0; bj < (self ? bi + 1 : nb); ++bj) {
       if (!block_may_hold_lines(A, bi, B, bj, p)) continue;
-      const int i0 = bi * p.block, i1 = std::min(i0 + p.block, n - 1);
       const int j0 = bj * p.block, j1 = std::min(j0 + p.block, n - 1);
-      // A cell whose four corners have one sign yields no segment (with or without transition
-      // corners), so only the cells where the sign of g changes are looked at: per row, the
-      // signs of g over up to 64 nodes are packed into a word and the mixed cells found by bit
-      // operations. Cells are visited in the same raster order as a plain double loop.
-      for (int i = i0; i < i1; ++i) {
-        const int jlim = self ? std::min(j1, i - 1 - p.theiler) : j1;  // cells j < jlim count
-        if (jlim <= j0) continue;
-        computed += std::uint64_t(jlim - j0);
-        const float ai = a[i], ai1 = a[i + 1];
-        for (int c0 = j0; c0 < jlim; c0 += 63) {
-          const int c1 = std::min(c0 + 63, jlim);  // cells c0..c1-1, nodes c0..c1
-          std::uint64_t r0 = 0, r1 = 0;
-          for (int j = c0; j <= c1; ++j) {
-            const std::uint64_t bit = std::uint64_t(1) << (j - c0);
-            const float bj = b[j];
-            r0 |= (ai - bj >= 0.f) ? bit : 0;
-            r1 |= (ai1 - bj >= 0.f) ? bit : 0;
-          }
-          const std::uint64_t allp = r0 & (r0 >> 1) & r1 & (r1 >> 1);
-          const std::uint64_t alln = ~(r0 | (r0 >> 1) | r1 | (r1 >> 1));
-          std::uint64_t mixed = ~(allp | alln) & ((std::uint64_t(1) << (c1 - c0)) - 1);
-          while (mixed) {
-            const int j = c0 + __builtin_ctzll(mixed);
-            mixed &= mixed - 1;
-            const std::size_t before = segs.size();
-            cell_segments(G, i, j, segs);
-            if (segs.size() != before && !cell_is_similar(G, i, j)) segs.resize(before);
-          }
+      for (int j = j0; j < j1; ++j) allow[j >> 6] |= std::uint64_t(1) << (j & 63);
+      any = true;
+    }
+    if (!any) continue;
+    const int i0 = bi * p.block, i1 = std::min(i0 + p.block, n - 1);
+    // A cell whose four corners have one sign yields no segment (with or without transition
+    // corners), so only the cells where the sign of g changes are looked at, found by bit
+    // operations on the row signs; cells are visited in raster order within the block row.
+    for (int i = i0; i < i1; ++i) {
+      const int jlim = self ? i - 1 - p.theiler : n - 1;  // cells j < jlim count
+      if (jlim <= 0) continue;
+      for (int r = std::max(0, i - 2); r <= std::min(n - 1, i + 3); ++r) signs.load(r);
+      const std::uint64_t* r0 = signs.load(i);
+      const std::uint64_t* r1 = signs.load(i + 1);
+      for (int w = 0; w <= (jlim - 1) >> 6; ++w) {
+        std::uint64_t cells = allow[w];
+        if (((jlim - 1) >> 6) == w && (jlim & 63)) cells &= (std::uint64_t(1) << (jlim & 63)) - 1;
+        if (!cells) continue;
+        computed += std::uint64_t(__builtin_popcountll(cells));
+        // bit j of n0/n1: the sign at node j + 1
+        const std::uint64_t n0 = (r0[w] >> 1) | (w + 1 < words ? r0[w + 1] << 63 : 0);
+        const std::uint64_t n1 = (r1[w] >> 1) | (w + 1 < words ? r1[w + 1] << 63 : 0);
+        const std::uint64_t allp = r0[w] & n0 & r1[w] & n1, alln = ~(r0[w] | n0 | r1[w] | n1);
+        std::uint64_t mixed = ~(allp | alln) & cells;
+        while (mixed) {
+          const int j = w * 64 + __builtin_ctzll(mixed);
+          mixed &= mixed - 1;
+          const std::size_t before = segs.size();
+          cell_segments(G, i, j, segs);
+          if (segs.size() != before && !cell_is_similar(G, i, j)) segs.resize(before);
         }
       }
     }
+  }
   std::vector<Polyline> lines = split_at_corners(trace(segs));
   if (stats) {
     const std::uint64_t m = std::uint64_t(n - 1);
