@@ -158,6 +158,17 @@ TEST(SimmatCluster, RegionsRecoverGroundTruth) {
   EXPECT_GE(ari, 0.9) << c.size.size() << " clusters";
   EXPECT_EQ(c.size.size(), 4u);
   EXPECT_EQ(c.link_weight.size(), 6u);
+  // Links among the two largest clusters only: one pair, with the weight of the all-pairs run.
+  ClusterParams two;
+  two.link_clusters = 2;
+  Clusters c2 = cluster(d, p, two);
+  ASSERT_EQ(c2.link_pairs.size(), 1u);
+  std::vector<std::uint32_t> by_size = {1, 2, 3, 4};
+  std::stable_sort(by_size.begin(), by_size.end(), [&](std::uint32_t x, std::uint32_t y) { return c.size[x - 1] > c.size[y - 1]; });
+  const std::array<std::uint32_t, 2> want = {std::min(by_size[0], by_size[1]), std::max(by_size[0], by_size[1])};
+  EXPECT_EQ(c2.link_pairs[0], want);
+  for (std::size_t k = 0; k < c.link_pairs.size(); ++k)
+    if (c.link_pairs[k] == want) EXPECT_EQ(c2.link_weight[0], c.link_weight[k]);
 }
 
 TEST(SimmatCluster, AdjustedRandIndexBasics) {

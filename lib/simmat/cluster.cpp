@@ -86,19 +86,31 @@ Clusters cluster(const SimData& d, const ExtractParams& ep, const ClusterParams&
                           std::int32_t(t)};
     }
   }
-  // Task 7: links between the masters' signals.
+  // Task 7: links between the masters' signals, among the link_clusters largest clusters (ties:
+  // the lower label), in parallel over pairs; each pair's weight lands in its own slot, so the
+  // result does not depend on the thread count.
+  std::vector<std::uint32_t> linked(C);
+  std::iota(linked.begin(), linked.end(), 0u);
+  if (cp.link_clusters > 0 && C > std::size_t(cp.link_clusters)) {
+    std::stable_sort(linked.begin(), linked.end(), [&](std::uint32_t x, std::uint32_t y) { return c.size[x] > c.size[y]; });
+    linked.resize(std::size_t(cp.link_clusters));
+    std::sort(linked.begin(), linked.end());
+  }
   auto signal_of = [&](std::size_t k) {
     const auto& m = c.masters[k];
     return d.normalized.data() + ((std::uint64_t(m[2]) * d.H + m[1]) * d.W + m[0]) * T;
   };
-  for (std::size_t a = 0; a < C; ++a)
-    for (std::size_t b = a + 1; b < C; ++b) {
-      auto lines = similarity_lines(signal_of(a), signal_of(b), d.T, false, ep.lines, true);
-      float w = 0;
-      for (auto& l : lines) w = std::max(w, float(l.duration()));
-      c.link_pairs.push_back({std::uint32_t(a + 1), std::uint32_t(b + 1)});
-      c.link_weight.push_back(w);
-    }
+  for (std::size_t x = 0; x < linked.size(); ++x)
+    for (std::size_t y = x + 1; y < linked.size(); ++y) c.link_pairs.push_back({linked[x] + 1, linked[y] + 1});
+  c.link_weight.assign(c.link_pairs.size(), 0.f);
+#pragma omp parallel for schedule(dynamic, 4)
+  for (std::int64_t k = 0; k < std::int64_t(c.link_pairs.size()); ++k) {
+    const auto& pr = c.link_pairs[k];
+    auto lines = similarity_lines(signal_of(pr[0] - 1), signal_of(pr[1] - 1), d.T, false, ep.lines, true);
+    float w = 0;
+    for (auto& l : lines) w = std::max(w, float(l.duration()));
+    c.link_weight[k] = w;
+  }
   return c;
 }
 

@@ -8,8 +8,11 @@
 //   Task 6: the master is the voxel with the largest connection to its six space-time
 //           neighbours in the cluster (cross line count to spatial ones, min of the two self
 //           counts to temporal ones); ties go to the earlier voxel.
-//   Task 7: for every pair of clusters, the cross-similarity matrix of the masters' normalized
-//           signals; the link weight is the duration of its longest filtered line.
+//   Task 7: for every pair of the link_clusters largest clusters (0: all), the cross-similarity
+//           matrix of the masters' normalized signals; the link weight is the duration of its
+//           longest filtered line. All pairs grow quadratically: 513 clusters of a 151x51x400
+//           Karman street gave 131k pairs and 200 s on one core, so the default links the 100
+//           largest (4950 pairs) and `--link-clusters 0` asks for every pair.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -22,6 +25,7 @@ namespace hpv::simmat {
 struct ClusterParams {
   int min_lines = 1;   // --min-lines
   int min_size = 20;   // --min-size (voxels)
+  int link_clusters = 100;  // --link-clusters: Task 7 among this many largest clusters (0 = all)
 };
 
 struct Clusters {

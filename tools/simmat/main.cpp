@@ -163,7 +163,8 @@ void write_clusters(const std::string& path, const Clusters& c, const SimHeader&
     info.format = "hpvkit.clusters/1";
     info.tool = "simmat";
     info.inputs = {h.source};
-    info.parameters = {{"extract", params_json(h.params)}, {"min_lines", a.cp.min_lines}, {"min_size", a.cp.min_size}};
+    info.parameters = {{"extract", params_json(h.params)}, {"min_lines", a.cp.min_lines}, {"min_size", a.cp.min_size},
+                       {"link_clusters", a.cp.link_clusters}};
     hpv::write_artifact_attributes(file.get(), info);
     const hsize_t C = c.size.size(), L = c.link_weight.size();
     write_ds(file.get(), "/labels", c.labels, {hsize_t(c.T), hsize_t(c.D), hsize_t(c.H), hsize_t(c.W)}, H5T_NATIVE_UINT32, path);
@@ -315,6 +316,9 @@ int run(int argc, char** argv) {
   for (auto* c : {cl, ru}) {
     c->add_option("--min-lines", a.cp.min_lines, "lines a voxel needs to be clustered (default 1)");
     c->add_option("--min-size", a.cp.min_size, "smallest cluster in voxels (default 20)");
+    c->add_option("--link-clusters", a.cp.link_clusters,
+                  "Task 7 links among this many largest clusters, 0 = all pairs (default 100)")
+        ->check(CLI::NonNegativeNumber);
     c->add_option("--labels-volume", a.labels_volume, "write the labels as an (x, y, t) volume (.h5/.vdb/.raw)");
     c->add_option("--field-volume", a.field_volume, "write the normalized field as an (x, y, t) volume");
     c->add_option("--labels-tf", a.labels_tf, "write a transfer function JSON for the labels volume");
