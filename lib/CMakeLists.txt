@@ -62,6 +62,12 @@ if(HPV_HAVE_CUDA)
   set_target_properties(hpv_cuda PROPERTIES CUDA_SEPARABLE_COMPILATION OFF CUDA_RUNTIME_LIBRARY Static)
   target_compile_options(hpv_cuda PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr -lineinfo>)
   target_link_libraries(hpv_cuda PUBLIC CUDA::cudart_static)
+  # The VDI march picks a generating pixel cell by comparing projected coordinates with cell
+  # boundaries; new rays through the generating eye can lie exactly on a boundary, and a fused
+  # multiply-add there picks the other cell than the CPU twin (measured on the H100: RMSE 0.024
+  # against the CPU at the generating direction with another image size). Without contraction
+  # the kernel does the same IEEE arithmetic as the CPU build (x86-64 baseline, no FMA).
+  set_source_files_properties(cuda/vdi_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
   target_link_libraries(hpv PUBLIC hpv_cuda)
   target_compile_definitions(hpv PUBLIC HPV_HAVE_CUDA=1)
   file(GLOB HPV_CUDA_HOST CONFIGURE_DEPENDS cuda/*_cuda.cpp)
