@@ -24,6 +24,7 @@ set(HPV_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Directory of t
 # ---------------------------------------------------------------- required
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)  # lccvd: .bz2 particle dumps
 find_package(HDF5 REQUIRED COMPONENTS C CXX HL)
 find_package(nlohmann_json 3.2 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)

@@ -23,7 +23,7 @@ add_library(hpv STATIC ${HPV_CORE_SOURCES} ${HPV_IO_SOURCES} ${HPV_RENDER_SOURCE
 target_include_directories(hpv PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(hpv PUBLIC HPV_VERSION="${PROJECT_VERSION}")
 target_link_libraries(hpv PUBLIC OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json
-                      ZLIB::ZLIB Threads::Threads)
+                      ZLIB::ZLIB BZip2::BZip2 Threads::Threads)
 target_include_directories(hpv PUBLIC ${HDF5_INCLUDE_DIRS})
 target_link_libraries(hpv PUBLIC ${HDF5_LIBRARIES} ${HDF5_HL_LIBRARIES})
 target_compile_definitions(hpv PUBLIC ${HDF5_DEFINITIONS})

@@ -54,9 +54,9 @@ std::string join(const std::vector<std::string>& items) {
   return s;
 }
 
-std::vector<std::string> key_names(const DataSet& d) {
+std::vector<std::string> key_names(const std::vector<Key>& keys) {
   std::vector<std::string> names;
-  for (const Key& k : d.keys) names.push_back(k.name);
+  for (const Key& k : keys) names.push_back(k.name);
   return names;
 }
 
@@ -95,15 +95,21 @@ const DataSet& find_data_set(const std::string& name, const std::string& where) 
                    join(synthetic_names()) + ")");
 }
 
-const Key& find_key(const DataSet& d, const std::string& name, const std::string& where) {
-  for (const Key& k : d.keys)
+const Key& find_key(const std::string& set, const std::vector<Key>& keys, const std::string& name,
+                    const std::string& where) {
+  for (const Key& k : keys)
     if (k.name == name) return k;
-  throw InputError(where + ": unknown key '" + name + "' for " + d.name + " (valid keys: " +
-                   join(key_names(d)) + ")");
+  throw InputError(where + ": unknown key '" + name + "' for " + set + " (valid keys: " + join(key_names(keys)) +
+                   ")");
 }
 
-// Parses the query "key=value&key=value" against the data set's keys; defaults fill the rest.
-Args parse_query(const DataSet& d, const std::string& query, const std::string& where) {
+}  // namespace
+
+namespace synthetic {
+
+// Parses the query "key=value&key=value" against the keys of data set `set`; defaults fill the rest.
+Args parse_query(const std::string& set, const std::vector<Key>& keys, const std::string& query,
+                 const std::string& where) {
   Args args;
   std::set<std::string> seen;
   std::size_t pos = 0;
@@ -113,10 +119,9 @@ Args parse_query(const DataSet& d, const std::string& query, const std::string& 
     pos = amp == std::string::npos ? query.size() + 1 : amp + 1;
     std::size_t eq = item.find('=');
     require(eq != std::string::npos && eq > 0, where,
-            "expected key=value, got '" + item + "' (valid keys for " + d.name + ": " +
-                join(key_names(d)) + ")");
+            "expected key=value, got '" + item + "' (valid keys for " + set + ": " + join(key_names(keys)) + ")");
     std::string name = item.substr(0, eq), text = item.substr(eq + 1);
-    const Key& key = find_key(d, name, where);
+    const Key& key = find_key(set, keys, name, where);
     require(seen.insert(name).second, where, "key '" + name + "' given twice");
     double x = 0;
     require(parse_number(text, &x), where,
@@ -126,10 +131,14 @@ Args parse_query(const DataSet& d, const std::string& query, const std::string& 
             name + "=" + text + ": " + name + " must be " + rule_text(key) + " (" + key.meaning + ")");
     args[name] = x;
   }
-  for (const Key& k : d.keys) args.emplace(k.name, k.default_value);
+  for (const Key& k : keys) args.emplace(k.name, k.default_value);
   return args;
 }
 
+}  // namespace synthetic
+
+namespace {
+using synthetic::parse_query;
 }  // namespace
 
 AnyVolume make_synthetic(const std::string& spec) {
@@ -138,7 +147,7 @@ AnyVolume make_synthetic(const std::string& spec) {
   std::string name = spec.substr(0, q);
   std::string query = q == std::string::npos ? std::string() : spec.substr(q + 1);
   const DataSet& d = find_data_set(name, where);
-  Args args = parse_query(d, query, where);
+  Args args = parse_query(d.name, d.keys, query, where);
   Volume<float> v;
   try {
     v = d.make(args);

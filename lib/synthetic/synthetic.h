@@ -66,6 +66,12 @@ struct DataSet {
   Volume<float> (*make)(const Args& args);
 };
 
+// Parses "key=value&key=value" against the keys of data set `set` (unknown or repeated keys,
+// non-finite values and values outside a key's range throw InputError naming `where`);
+// defaults fill the keys not given. Shared with other spec-addressed generators (lccvd).
+Args parse_query(const std::string& set, const std::vector<Key>& keys, const std::string& query,
+                 const std::string& where);
+
 // The key `n` that every data set shares: n voxels per axis, 2 <= n <= 2048.
 Key size_key(int default_n);
 

@@ -1,0 +1,89 @@
+// The state the phases work on (internal to lib/lccvd): per site its points ("slots", each a
+// copy of the coordinates and the point's index, contiguous per site so that scanning a site's
+// points is a linear pass), the coordinate sum, the position (the mean), a bound on the
+// distance to its farthest point (bounding-sphere pruning) and a version that changes whenever
+// its point set changes (stability pruning).
+// On periodic axes a site's slots hold the image of each point nearest to the site, so all
+// arithmetic inside a site is plain Euclidean; points are re-imaged when they change site.
+#pragma once
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "lccvd/geometry.h"
+#include "lccvd/lccvd.h"
+
+namespace hpv::lccvd {
+
+template <int D>
+struct Slot {
+  float x[D];
+  std::uint32_t id;
+};
+
+// A pair (site, other) found stable: no exchange at the versions recorded.
+struct StableRecord {
+  std::uint32_t other, version_self, version_other;
+};
+
+template <int D>
+struct Diagram {
+  using Pos = std::array<double, D>;
+  Geometry geo;
+  std::uint32_t cmin = 1, cmax = 1;
+  std::vector<std::vector<Slot<D>>> pts;
+  std::vector<Pos> site, sum;
+  std::vector<double> radius;
+  std::vector<std::uint32_t> version;
+  std::vector<std::vector<StableRecord>> stable;  // kept by the lower site index of a pair
+
+  std::size_t sites() const { return site.size(); }
+  void resize(std::size_t S) {
+    pts.assign(S, {});
+    site.assign(S, Pos{});
+    sum.assign(S, Pos{});
+    radius.assign(S, 0.0);
+    version.assign(S, 0);
+    stable.assign(S, {});
+  }
+  void set_position_from_sum(std::uint32_t i) {
+    const double n = double(pts[i].size());
+    for (int a = 0; a < D; ++a) site[i][a] = n > 0 ? sum[i][a] / n : site[i][a];
+  }
+};
+
+// Exact sums, positions, radii and energies of every site (in parallel, deterministic);
+// re-centres sites that left a periodic box. Returns the total energy sum |x - s|^2, summed in
+// site order.
+template <int D>
+double refresh_sites(Diagram<D>& g);
+
+// (A) Initialization of frame `pos` (N points): random sites, c_min nearest unassigned points
+// each, the rest to the nearest site below c_max.
+template <int D>
+void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed);
+
+// Frames after the first: the previous assignment with the new coordinates.
+template <int D>
+void carry_over(Diagram<D>& g, const float* pos, std::size_t n);
+
+// (B) Point exchange until convergence; fills iterations/exchanges/pruning and the energy history.
+template <int D>
+void exchange(Diagram<D>& g, const Params& p, StepStats* st);
+
+// (C) One round of temporary c_min relaxation; returns the number of bad sites treated.
+template <int D>
+std::uint32_t relax_round(Diagram<D>& g, double z);
+
+// One pair of sites: point-for-point swaps and point-for-free-slot moves that respect
+// [c_min, c_max] and strictly lower the energy; returns the number of points that changed site.
+template <int D>
+std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j);
+
+// Moves the point in slot k of site `from` to site `to` (re-imaged for `to`), updating sums,
+// positions and versions; O(1) (the last slot fills the gap).
+template <int D>
+void move_point(Diagram<D>& g, std::uint32_t from, std::size_t k, std::uint32_t to);
+
+}  // namespace hpv::lccvd

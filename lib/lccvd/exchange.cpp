@@ -1,0 +1,386 @@
+// (B) Point exchange (thesis Sec. 3.2.2 B, Fig. 3.13). Per iteration: exact site state
+// (refresh_sites), the partition into groups (groups.cpp), then every group independently (in
+// parallel with OpenMP): its candidate pairs, pruned by the bounding-sphere and stability
+// criteria, ordered by the swap network, each pair exchanging points (exchange_pair).
+// Groups own disjoint sites and a pair's stability record lives with its lower site, so a
+// group reads and writes only its own sites: the result is the same for any thread count.
+//
+// Exchange of a pair (i, j) with the sites fixed: with u the unit vector from s_i to s_j and
+// D = |s_j - s_i|, a point x of i has d_x = |x - s_i|^2 - |x - s_j|^2 = 2 D p_x - D^2,
+// p_x = (x - s_i) . u, and a point y of j likewise with q_y = (y - s_j) . (-u). Swapping x and y
+// lowers the energy by d_x + d_y = 2D (p_x + q_y - D); moving x alone (a point for a free slot)
+// by 2D (p_x - D/2). The best k swaps pair the k largest p with the k largest q, so both sides'
+// candidates are sorted and swapped while p_k + q_k > D; then, capacities permitting, points
+// with p > D/2 (or q > D/2) move. Both steps strictly lower the energy with the sites fixed, and
+// moving the sites to their new means lowers it again: the energy never increases.
+// Bounding sphere: p_x <= r_i and q_y <= r_j, so no swap is possible when D >= r_i + r_j and no
+// move from i when D >= 2 r_i (the thesis's criterion, made exact for loose capacities).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "core/progress.h"
+#include "lccvd/diagram.h"
+#include "lccvd/groups.h"
+
+namespace hpv::lccvd {
+
+namespace {
+
+// Relative margin an exchange must gain (in units of D^2): far above double rounding, so an
+// exchange cannot be undone by rounding and the iteration cannot cycle.
+constexpr double kGainEps = 1e-9;
+
+struct Candidate {
+  double p;
+  std::uint32_t slot;
+  bool operator<(const Candidate& o) const { return p > o.p || (p == o.p && slot < o.slot); }  // descending
+};
+
+template <int D>
+struct PairFrame {
+  double u[D], dist;
+  double shift[D];  // frame of i -> frame of j: add shift (a multiple of the box on periodic axes)
+};
+
+template <int D>
+bool pair_frame(const Diagram<D>& g, std::uint32_t i, std::uint32_t j, PairFrame<D>* f) {
+  double d2 = 0, delta[D];
+  for (int a = 0; a < D; ++a) {
+    const double raw = g.site[j][a] - g.site[i][a];
+    delta[a] = g.geo.delta(a, g.site[i][a], g.site[j][a]);
+    f->shift[a] = raw - delta[a];
+    d2 += delta[a] * delta[a];
+  }
+  f->dist = std::sqrt(d2);
+  if (!(f->dist > 0)) return false;
+  for (int a = 0; a < D; ++a) f->u[a] = delta[a] / f->dist;
+  return true;
+}
+
+// Scans the points of site s: largest projection onto dir (sign +1 or -1 of u) and exact radius.
+template <int D>
+void scan_site(const Diagram<D>& g, std::uint32_t s, const double* u, double sign, double* pmax, double* r2max) {
+  double P = -std::numeric_limits<double>::infinity(), R = 0;
+  const auto& c = g.site[s];
+  for (const Slot<D>& x : g.pts[s]) {
+    double p = 0, r2 = 0;
+    for (int a = 0; a < D; ++a) {
+      const double v = double(x.x[a]) - c[a];
+      p += v * u[a];
+      r2 += v * v;
+    }
+    P = std::max(P, sign * p);
+    R = std::max(R, r2);
+  }
+  *pmax = P;
+  *r2max = R;
+}
+
+template <int D>
+void collect(const Diagram<D>& g, std::uint32_t s, const double* u, double sign, double threshold,
+             std::vector<Candidate>* out) {
+  out->clear();
+  const auto& c = g.site[s];
+  const auto& v = g.pts[s];
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    double p = 0;
+    for (int a = 0; a < D; ++a) p += (double(v[k].x[a]) - c[a]) * u[a];
+    p *= sign;
+    if (p > threshold) out->push_back({p, std::uint32_t(k)});
+  }
+  std::sort(out->begin(), out->end());
+}
+
+template <int D>
+Slot<D> shifted(Slot<D> x, const double* shift, double sign) {
+  for (int a = 0; a < D; ++a)
+    if (shift[a] != 0) x.x[a] = float(double(x.x[a]) + sign * shift[a]);
+  return x;
+}
+
+template <int D>
+double distance_to(const Slot<D>& x, const std::array<double, D>& s) {
+  double d2 = 0;
+  for (int a = 0; a < D; ++a) {
+    const double v = double(x.x[a]) - s[a];
+    d2 += v * v;
+  }
+  return std::sqrt(d2);
+}
+
+// Bounding-sphere test with the current radius bounds: can (i, j) exchange anything?
+template <int D>
+bool may_exchange(const Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
+  double d2 = 0;
+  for (int a = 0; a < D; ++a) {
+    const double d = g.geo.delta(a, g.site[i][a], g.site[j][a]);
+    d2 += d * d;
+  }
+  const double dist = std::sqrt(d2);
+  const double ri = g.radius[i], rj = g.radius[j];
+  if (dist < (ri + rj) * (1 + 1e-12)) return true;
+  const std::size_t ni = g.pts[i].size(), nj = g.pts[j].size();
+  if (ni > g.cmin && nj < g.cmax && 2 * ri > dist) return true;
+  if (nj > g.cmin && ni < g.cmax && 2 * rj > dist) return true;
+  return false;
+}
+
+StableRecord* find_record(std::vector<StableRecord>& v, std::uint32_t other) {
+  for (auto& r : v)
+    if (r.other == other) return &r;
+  return nullptr;
+}
+
+}  // namespace
+
+template <int D>
+double refresh_sites(Diagram<D>& g) {
+  const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+  std::vector<double> energy(std::size_t(S), 0.0);
+#pragma omp parallel for schedule(dynamic, 64)
+  for (std::ptrdiff_t si = 0; si < S; ++si) {
+    const std::size_t s = std::size_t(si);
+    auto& v = g.pts[s];
+    if (v.empty()) { g.radius[s] = 0; continue; }
+    std::array<double, D> sum{};
+    for (const auto& x : v)
+      for (int a = 0; a < D; ++a) sum[a] += x.x[a];
+    // A site that left a periodic box is moved back by whole box lengths, with its points.
+    for (int a = 0; a < D; ++a) {
+      const double c = sum[a] / double(v.size());
+      const double w = g.geo.wrap(a, c);
+      if (w != c) {
+        const double shift = w - c;
+        sum[a] = 0;
+        for (auto& x : v) { x.x[a] = float(double(x.x[a]) + shift); sum[a] += x.x[a]; }
+      }
+    }
+    g.sum[s] = sum;
+    g.set_position_from_sum(std::uint32_t(s));
+    double e = 0, r2 = 0;
+    for (const auto& x : v) {
+      double d2 = 0;
+      for (int a = 0; a < D; ++a) {
+        const double d = double(x.x[a]) - g.site[s][a];
+        d2 += d * d;
+      }
+      e += d2;
+      r2 = std::max(r2, d2);
+    }
+    energy[s] = e;
+    g.radius[s] = std::sqrt(r2);
+  }
+  double total = 0;
+  for (double e : energy) total += e;
+  return total;
+}
+
+template <int D>
+void move_point(Diagram<D>& g, std::uint32_t from, std::size_t k, std::uint32_t to) {
+  PairFrame<D> f;
+  for (int a = 0; a < D; ++a) f.shift[a] = (g.site[to][a] - g.site[from][a]) - g.geo.delta(a, g.site[from][a], g.site[to][a]);
+  const Slot<D> x = shifted(g.pts[from][k], f.shift, 1.0);
+  for (int a = 0; a < D; ++a) {
+    g.sum[from][a] -= g.pts[from][k].x[a];
+    g.sum[to][a] += x.x[a];
+  }
+  g.pts[from][k] = g.pts[from].back();
+  g.pts[from].pop_back();
+  g.pts[to].push_back(x);
+  const auto old_to = g.site[to], old_from = g.site[from];
+  g.set_position_from_sum(from);
+  g.set_position_from_sum(to);
+  double mt = 0, mf = 0;
+  for (int a = 0; a < D; ++a) {
+    mt += (g.site[to][a] - old_to[a]) * (g.site[to][a] - old_to[a]);
+    mf += (g.site[from][a] - old_from[a]) * (g.site[from][a] - old_from[a]);
+  }
+  // Conservative radius bounds: the old farthest point moved by at most the site's motion.
+  g.radius[to] = std::max(g.radius[to], distance_to<D>(x, old_to)) + std::sqrt(mt);
+  g.radius[from] += std::sqrt(mf);
+  ++g.version[from];
+  ++g.version[to];
+}
+
+template <int D>
+std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
+  PairFrame<D> f;
+  if (!pair_frame(g, i, j, &f)) return 0;  // coincident sites: no exchange can gain with sites fixed
+  const double dist = f.dist, tol = kGainEps * dist;
+  double P, Q, ri2, rj2;
+  scan_site(g, i, f.u, 1.0, &P, &ri2);
+  scan_site(g, j, f.u, -1.0, &Q, &rj2);
+  g.radius[i] = std::sqrt(ri2);
+  g.radius[j] = std::sqrt(rj2);
+  const std::size_t ni = g.pts[i].size(), nj = g.pts[j].size();
+  const bool free_ij = ni > g.cmin && nj < g.cmax, free_ji = nj > g.cmin && ni < g.cmax;
+  const bool can_swap = ni > 0 && nj > 0 && P + Q > dist + tol;
+  const bool can_ij = free_ij && P > 0.5 * dist + tol, can_ji = free_ji && Q > 0.5 * dist + tol;
+  if (!can_swap && !can_ij && !can_ji) return 0;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double thr_i = std::min(can_swap ? dist - Q + tol : inf, can_ij ? 0.5 * dist + tol : inf);
+  const double thr_j = std::min(can_swap ? dist - P + tol : inf, can_ji ? 0.5 * dist + tol : inf);
+  thread_local std::vector<Candidate> ci, cj;
+  collect(g, i, f.u, 1.0, thr_i, &ci);
+  collect(g, j, f.u, -1.0, thr_j, &cj);
+  std::size_t k = 0;
+  while (k < ci.size() && k < cj.size() && ci[k].p + cj[k].p > dist + tol) ++k;
+  // Free-slot moves with what is left; at most one direction can still gain (else it would swap).
+  std::size_t mi = 0, mj = 0;
+  while (k + mi < ci.size() && ci[k + mi].p > 0.5 * dist + tol && ni - mi > g.cmin && nj + mi < g.cmax) ++mi;
+  if (mi == 0)
+    while (k + mj < cj.size() && cj[k + mj].p > 0.5 * dist + tol && nj - mj > g.cmin && ni + mj < g.cmax) ++mj;
+  const std::uint32_t changed = std::uint32_t(2 * k + mi + mj);
+  if (changed == 0) return 0;
+  const auto old_i = g.site[i], old_j = g.site[j];
+  double in_i = 0, in_j = 0;  // farthest incoming point from the old positions
+  for (std::size_t t = 0; t < k; ++t) {
+    Slot<D>& x = g.pts[i][ci[t].slot];
+    Slot<D>& y = g.pts[j][cj[t].slot];
+    const Slot<D> x2 = shifted(x, f.shift, 1.0), y2 = shifted(y, f.shift, -1.0);
+    for (int a = 0; a < D; ++a) {
+      g.sum[i][a] += double(y2.x[a]) - double(x.x[a]);
+      g.sum[j][a] += double(x2.x[a]) - double(y.x[a]);
+    }
+    x = y2;
+    y = x2;
+    in_i = std::max(in_i, distance_to<D>(y2, old_i));
+    in_j = std::max(in_j, distance_to<D>(x2, old_j));
+  }
+  // Moves: remove from the highest slot down, so the swap-with-last keeps pending slots valid.
+  auto move_side = [&](std::uint32_t from, std::uint32_t to, std::vector<Candidate>& c, std::size_t m, double sign,
+                       double* in_to) {
+    if (m == 0) return;
+    std::vector<std::uint32_t> slots;
+    for (std::size_t t = k; t < k + m; ++t) slots.push_back(c[t].slot);
+    std::sort(slots.rbegin(), slots.rend());
+    auto& src = g.pts[from];
+    const auto& old_to = to == i ? old_i : old_j;
+    for (std::uint32_t s : slots) {
+      const Slot<D> x2 = shifted(src[s], f.shift, sign);
+      for (int a = 0; a < D; ++a) {
+        g.sum[from][a] -= src[s].x[a];
+        g.sum[to][a] += x2.x[a];
+      }
+      *in_to = std::max(*in_to, distance_to<D>(x2, old_to));
+      g.pts[to].push_back(x2);
+      src[s] = src.back();
+      src.pop_back();
+    }
+  };
+  move_side(i, j, ci, mi, 1.0, &in_j);
+  move_side(j, i, cj, mj, -1.0, &in_i);
+  g.set_position_from_sum(i);
+  g.set_position_from_sum(j);
+  double mvi = 0, mvj = 0;
+  for (int a = 0; a < D; ++a) {
+    mvi += (g.site[i][a] - old_i[a]) * (g.site[i][a] - old_i[a]);
+    mvj += (g.site[j][a] - old_j[a]) * (g.site[j][a] - old_j[a]);
+  }
+  g.radius[i] = std::max(g.radius[i], in_i) + std::sqrt(mvi);
+  g.radius[j] = std::max(g.radius[j], in_j) + std::sqrt(mvj);
+  ++g.version[i];
+  ++g.version[j];
+  return changed;
+}
+
+namespace {
+
+struct GroupStats {
+  std::uint64_t exchanged = 0, checked = 0, pruned = 0, stable = 0;
+};
+
+// One group: candidate pairs (all pairs of its sites, pruned), swap network, passes in order.
+template <int D>
+GroupStats process_group(Diagram<D>& g, const std::vector<std::uint32_t>& sites) {
+  GroupStats st;
+  std::vector<SitePair> pairs;  // local indices into `sites`
+  const std::uint32_t n = std::uint32_t(sites.size());
+  for (std::uint32_t a = 0; a < n; ++a)
+    for (std::uint32_t b = a + 1; b < n; ++b) {
+      if (!may_exchange(g, sites[a], sites[b])) { ++st.pruned; continue; }
+      pairs.push_back({a, b});
+    }
+  for (const auto& pass : swap_network(pairs))
+    for (const auto& [a, b] : pass) {
+      const std::uint32_t i = sites[a], j = sites[b];  // i < j: groups list sites in index order
+      StableRecord* rec = find_record(g.stable[i], j);
+      if (rec && rec->version_self == g.version[i] && rec->version_other == g.version[j]) { ++st.stable; continue; }
+      if (!may_exchange(g, i, j)) { ++st.pruned; continue; }
+      ++st.checked;
+      const std::uint32_t changed = exchange_pair(g, i, j);
+      st.exchanged += changed;
+      if (changed == 0) {
+        if (rec) *rec = {j, g.version[i], g.version[j]};
+        else g.stable[i].push_back({j, g.version[i], g.version[j]});
+      }
+    }
+  // Forget records of pairs whose sites changed since (they would never match again).
+  for (std::uint32_t s : sites) {
+    auto& v = g.stable[s];
+    v.erase(std::remove_if(v.begin(), v.end(), [&](const StableRecord& r) { return r.version_self != g.version[s]; }),
+            v.end());
+  }
+  return st;
+}
+
+}  // namespace
+
+template <int D>
+void exchange(Diagram<D>& g, const Params& p, StepStats* st) {
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  const int cycle = displacement_cycle(D);
+  double energy = refresh_sites(g);
+  if (st->energy_history.empty()) st->energy_history.push_back(energy);
+  std::vector<double> cycle_start_energy;
+  int quiet = 0;  // consecutive iterations without an exchange
+  Progress progress("lccvd exchange", std::uint64_t(p.max_iterations), p.progress);
+  st->stop_reason = "iterations";
+  for (int it = 0; it < p.max_iterations; ++it) {
+    if (g.sites() < 2) { st->stop_reason = "converged"; break; }
+    const auto groups = site_groups(g, p.group_size, int(st->iterations));
+    std::vector<GroupStats> gs(groups.size());
+#pragma omp parallel for schedule(dynamic, 1)
+    for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k) gs[k] = process_group(g, groups[k]);
+    std::uint64_t changed = 0;
+    for (const auto& s : gs) {  // in group order: deterministic totals
+      changed += s.exchanged;
+      st->pairs_checked += s.checked;
+      st->pairs_pruned += s.pruned;
+      st->pairs_stable += s.stable;
+    }
+    st->exchanged += changed;
+    ++st->iterations;
+    energy = refresh_sites(g);
+    st->energy_history.push_back(energy);
+    progress.advance();
+    quiet = changed == 0 ? quiet + 1 : 0;
+    // Converged: a whole cycle of partitions without an exchange, so every pair of sites that
+    // share a group in some partition of the cycle is stable.
+    if (quiet >= cycle) { st->stop_reason = "converged"; break; }
+    const std::size_t h = st->energy_history.size();
+    if (p.tolerance > 0 && h > std::size_t(cycle)) {
+      const double before = st->energy_history[h - 1 - cycle];
+      if (before - energy <= p.tolerance * before) { st->stop_reason = "tolerance"; break; }
+    }
+    if (p.time_limit > 0 && std::chrono::duration<double>(Clock::now() - t0).count() > p.time_limit) {
+      st->stop_reason = "time";
+      break;
+    }
+  }
+  st->energy = energy;
+}
+
+template double refresh_sites<2>(Diagram<2>&);
+template double refresh_sites<3>(Diagram<3>&);
+template void move_point<2>(Diagram<2>&, std::uint32_t, std::size_t, std::uint32_t);
+template void move_point<3>(Diagram<3>&, std::uint32_t, std::size_t, std::uint32_t);
+template std::uint32_t exchange_pair<2>(Diagram<2>&, std::uint32_t, std::uint32_t);
+template std::uint32_t exchange_pair<3>(Diagram<3>&, std::uint32_t, std::uint32_t);
+template void exchange<2>(Diagram<2>&, const Params&, StepStats*);
+template void exchange<3>(Diagram<3>&, const Params&, StepStats*);
+
+}  // namespace hpv::lccvd

@@ -1,0 +1,144 @@
+#include "lccvd/groups.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+namespace hpv::lccvd {
+
+int displacement_cycle(int dim) { return dim == 2 ? 5 : 8; }
+
+namespace {
+
+// Unit direction number k of the cycle (k = 0: no displacement).
+template <int D>
+std::array<double, D> direction(int k) {
+  std::array<double, D> d{};
+  if (k == 0) return d;
+  if (k <= D) {
+    d[k - 1] = 1;
+    return d;
+  }
+  // Diagonals: 2-D (1,1), (1,-1); 3-D (1,1,1), (1,1,-1), (1,-1,1), (-1,1,1).
+  const int j = k - D - 1;
+  for (int a = 0; a < D; ++a) d[a] = 1;
+  if (D == 2 && j == 1) d[1] = -1;
+  if (D == 3 && j > 0) d[3 - j] = -1;
+  const double s = 1.0 / std::sqrt(double(D));
+  for (int a = 0; a < D; ++a) d[a] *= s;
+  return d;
+}
+
+template <int D>
+struct SiteTree {
+  struct Node {
+    int axis = -1;          // -1: leaf
+    double split = 0;
+    int left = -1, right = -1;
+    std::array<double, D> extent{};  // leaves: bounding-box extent of their sites
+  };
+  std::vector<Node> nodes;
+  std::vector<int> leaf_of_site;
+
+  int build(const Diagram<D>& g, std::vector<std::uint32_t>& ids, std::size_t b, std::size_t e, int group_size) {
+    const int id = int(nodes.size());
+    nodes.emplace_back();
+    std::array<double, D> lo, hi;
+    lo.fill(std::numeric_limits<double>::max());
+    hi.fill(-std::numeric_limits<double>::max());
+    for (std::size_t k = b; k < e; ++k)
+      for (int a = 0; a < D; ++a) {
+        const double x = g.geo.wrap(a, g.site[ids[k]][a]);
+        lo[a] = std::min(lo[a], x);
+        hi[a] = std::max(hi[a], x);
+      }
+    if (e - b <= std::size_t(group_size)) {
+      for (int a = 0; a < D; ++a) nodes[id].extent[a] = e > b ? hi[a] - lo[a] : 0;
+      for (std::size_t k = b; k < e; ++k) leaf_of_site[ids[k]] = id;
+      return id;
+    }
+    int axis = 0;
+    for (int a = 1; a < D; ++a)
+      if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
+    const std::size_t mid = b + (e - b) / 2;
+    auto key = [&](std::uint32_t s) { return g.geo.wrap(axis, g.site[s][axis]); };
+    std::nth_element(ids.begin() + b, ids.begin() + mid, ids.begin() + e, [&](std::uint32_t x, std::uint32_t y) {
+      const double kx = key(x), ky = key(y);
+      return kx < ky || (kx == ky && x < y);
+    });
+    const double split = key(ids[mid]);
+    const int l = build(g, ids, b, mid, group_size);
+    const int r = build(g, ids, mid, e, group_size);
+    nodes[id].axis = axis;
+    nodes[id].split = split;
+    nodes[id].left = l;
+    nodes[id].right = r;
+    return id;
+  }
+
+  int descend(const std::array<double, D>& p) const {
+    int n = 0;
+    while (nodes[n].axis >= 0) n = p[nodes[n].axis] < nodes[n].split ? nodes[n].left : nodes[n].right;
+    return n;
+  }
+};
+
+}  // namespace
+
+template <int D>
+std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it) {
+  const std::size_t S = g.sites();
+  SiteTree<D> tree;
+  tree.leaf_of_site.assign(S, 0);
+  std::vector<std::uint32_t> ids(S);
+  std::iota(ids.begin(), ids.end(), 0u);
+  tree.nodes.reserve(4 * (S / std::max(1, group_size)) + 2);
+  if (S > 0) tree.build(g, ids, 0, S, group_size);
+  const auto dir = direction<D>(it % displacement_cycle(D));
+  std::vector<int> leaf(S);
+  for (std::uint32_t s = 0; s < S; ++s) {
+    const auto& ext = tree.nodes[tree.leaf_of_site[s]].extent;
+    std::array<double, D> p;
+    for (int a = 0; a < D; ++a) p[a] = g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
+    leaf[s] = tree.descend(p);
+  }
+  // Leaves in node order; empty leaves (every site displaced away) drop out.
+  std::vector<int> rank(tree.nodes.size(), -1);
+  int count = 0;
+  for (std::size_t n = 0; n < tree.nodes.size(); ++n)
+    if (tree.nodes[n].axis < 0) rank[n] = count++;
+  std::vector<std::vector<std::uint32_t>> groups(count);
+  for (std::uint32_t s = 0; s < S; ++s) groups[rank[leaf[s]]].push_back(s);
+  groups.erase(std::remove_if(groups.begin(), groups.end(), [](const auto& v) { return v.empty(); }), groups.end());
+  return groups;
+}
+
+std::vector<std::vector<SitePair>> swap_network(const std::vector<SitePair>& pairs) {
+  std::vector<std::vector<SitePair>> passes;
+  std::vector<SitePair> todo = pairs, later;
+  std::vector<std::uint32_t> used_in;  // pass number + 1 that last used a site
+  std::uint32_t max_site = 0;
+  for (const auto& p : pairs) max_site = std::max({max_site, p.first, p.second});
+  used_in.assign(pairs.empty() ? 0 : max_site + 1, 0);
+  while (!todo.empty()) {
+    const std::uint32_t pass = std::uint32_t(passes.size()) + 1;
+    passes.emplace_back();
+    later.clear();
+    for (const auto& p : todo) {
+      if (used_in[p.first] == pass || used_in[p.second] == pass) {
+        later.push_back(p);
+        continue;
+      }
+      used_in[p.first] = used_in[p.second] = pass;
+      passes.back().push_back(p);
+    }
+    todo.swap(later);
+  }
+  return passes;
+}
+
+template std::vector<std::vector<std::uint32_t>> site_groups<2>(const Diagram<2>&, int, int);
+template std::vector<std::vector<std::uint32_t>> site_groups<3>(const Diagram<3>&, int, int);
+
+}  // namespace hpv::lccvd

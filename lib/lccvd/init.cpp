@@ -1,0 +1,105 @@
+// (A) Site initialization (thesis Sec. 3.2.2 A): sites at S distinct random points; in site
+// order each takes its c_min nearest unassigned points (k-d tree with removal); the points left
+// go, in index order, to the nearest site (at its initial position) that is below c_max, full
+// sites leaving the tree. Frames after the first carry the assignment over instead.
+#include <numeric>
+#include <random>
+
+#include "core/error.h"
+#include "lccvd/diagram.h"
+#include "lccvd/kdtree.h"
+
+namespace hpv::lccvd {
+
+namespace {
+
+// Point k's coordinates, imaged nearest to `near` on periodic axes.
+template <int D>
+Slot<D> slot_near(const Geometry& geo, const float* pos, std::uint32_t k, const double* near) {
+  Slot<D> s;
+  s.id = k;
+  for (int a = 0; a < D; ++a) {
+    const double x = pos[std::size_t(k) * D + a];
+    s.x[a] = float(near[a] + geo.delta(a, near[a], x));
+  }
+  return s;
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> random_points(std::size_t n, std::size_t S, std::uint64_t seed) {
+  std::vector<std::uint32_t> idx(n);
+  std::iota(idx.begin(), idx.end(), 0u);
+  std::mt19937_64 rng(seed);
+  for (std::size_t k = 0; k < S; ++k) {
+    std::uniform_int_distribution<std::size_t> pick(k, n - 1);
+    std::swap(idx[k], idx[pick(rng)]);
+  }
+  idx.resize(S);
+  return idx;
+}
+
+template <int D>
+void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
+  const std::size_t S = g.sites();
+  require(S >= 1 && n >= S && std::size_t(g.cmin) * S <= n && std::size_t(g.cmax) * S >= n, "lccvd",
+          "inconsistent capacities");
+  const auto seeds = random_points(n, S, seed);
+  std::vector<float> start(S * D);
+  for (std::size_t s = 0; s < S; ++s) {
+    for (int a = 0; a < D; ++a) {
+      g.site[s][a] = pos[std::size_t(seeds[s]) * D + a];
+      start[s * D + a] = pos[std::size_t(seeds[s]) * D + a];
+    }
+    g.pts[s].clear();
+    g.pts[s].reserve(g.cmin);
+    g.version[s] = 0;
+    g.stable[s].clear();
+  }
+  KdTree<D> points(pos, n);
+  std::vector<std::uint32_t> near;
+  for (std::size_t s = 0; s < S; ++s) {
+    points.nearest(g.site[s].data(), g.cmin, &near);
+    for (std::uint32_t k : near) {
+      g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
+      points.remove(k);
+    }
+  }
+  if (points.alive_count() > 0) {
+    KdTree<D> open_sites(start.data(), S);
+    for (std::size_t s = 0; s < S; ++s)
+      if (g.pts[s].size() >= g.cmax) open_sites.remove(std::uint32_t(s));
+    double q[D];
+    for (std::uint32_t k = 0; k < n; ++k) {
+      if (!points.alive(k)) continue;
+      for (int a = 0; a < D; ++a) q[a] = pos[std::size_t(k) * D + a];
+      open_sites.nearest(q, 1, &near);
+      const std::uint32_t s = near.at(0);  // S * c_max >= N: an open site remains
+      g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
+      if (g.pts[s].size() >= g.cmax) open_sites.remove(s);
+    }
+  }
+  refresh_sites(g);
+}
+
+template <int D>
+void carry_over(Diagram<D>& g, const float* pos, std::size_t n) {
+  const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+#pragma omp parallel for schedule(dynamic, 64)
+  for (std::ptrdiff_t s = 0; s < S; ++s) {
+    for (auto& x : g.pts[s]) {
+      require(x.id < n, "lccvd", "frame size changed");
+      x = slot_near<D>(g.geo, pos, x.id, g.site[s].data());
+    }
+    ++g.version[s];
+    g.stable[s].clear();
+  }
+  refresh_sites(g);
+}
+
+template void initialize<2>(Diagram<2>&, const float*, std::size_t, std::uint64_t);
+template void initialize<3>(Diagram<3>&, const float*, std::size_t, std::uint64_t);
+template void carry_over<2>(Diagram<2>&, const float*, std::size_t);
+template void carry_over<3>(Diagram<3>&, const float*, std::size_t);
+
+}  // namespace hpv::lccvd

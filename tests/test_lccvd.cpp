@@ -1,0 +1,315 @@
+// lccvd: loose capacity-constrained Voronoi reduction (lib/lccvd, tools/lccvd). Capacities and
+// energy are checked exactly, k-means against a reference Lloyd iteration from the same start,
+// the metrics against a hexagonal lattice and random sampling, and the CLI on real files.
+#include <gtest/gtest.h>
+#include <hdf5.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <random>
+
+#include "core/error.h"
+#include "lccvd/lccvd.h"
+#include "lccvd/metrics.h"
+#include "lccvd/particles.h"
+#include "lccvd/sites_io.h"
+#include "support/run_tool.h"
+
+namespace hpv::lccvd {
+namespace {
+
+using test::run_tool;
+using test::TempDir;
+
+Particles generate(const std::string& spec) { return read_particles("synthetic:" + spec, ReadOptions{}); }
+
+Params params(std::uint32_t m, double looseness, int threads = 0) {
+  Params p;
+  p.points_per_site = m;
+  p.looseness = looseness;
+  p.threads = threads;
+  return p;
+}
+
+void expect_monotone(const std::vector<double>& e) {
+  ASSERT_GE(e.size(), 2u);
+  for (std::size_t k = 1; k < e.size(); ++k) EXPECT_LE(e[k], e[k - 1] * (1 + 1e-12)) << "iteration " << k;
+}
+
+// Writes points as a .npy [N, D] float32 file.
+void write_npy(const std::string& path, const std::vector<float>& pts, int dim) {
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + std::to_string(pts.size() / dim) + ", " +
+                       std::to_string(dim) + "), }";
+  while ((10 + header.size() + 1) % 64) header += ' ';
+  header += '\n';
+  std::ofstream out(path, std::ios::binary);
+  out.write("\x93NUMPY\x01\x00", 8);
+  const std::uint16_t len = std::uint16_t(header.size());
+  out.write(reinterpret_cast<const char*>(&len), 2);
+  out << header;
+  out.write(reinterpret_cast<const char*>(pts.data()), std::streamsize(pts.size() * 4));
+}
+
+TEST(LccvdCapacity, IntervalFromLooseness) {
+  Params p = params(1024, 0.0);
+  Capacity c = capacity_for(1024 * 1024, p);
+  EXPECT_EQ(c.sites, 1024u);
+  EXPECT_EQ(c.cmin, 1024u);
+  EXPECT_EQ(c.cmax, 1024u);
+  p.looseness = 0.2;
+  c = capacity_for(1024 * 1024, p);
+  EXPECT_EQ(c.cmin, 819u);  // floor(1024 * 0.8) = 819.2 -> 819
+  EXPECT_EQ(c.cmax, 1229u);
+  p.looseness = 5;
+  c = capacity_for(1000, p);
+  EXPECT_EQ(c.cmin, 1u);
+  EXPECT_EQ(c.cmax, 1000u * 6 / c.sites);
+  c = capacity_for(10, params(64, 0));  // fewer points than M: one site holds them all
+  EXPECT_EQ(c.sites, 1u);
+  EXPECT_EQ(c.cmin, 10u);
+  EXPECT_EQ(c.cmax, 10u);
+}
+
+TEST(LccvdExchange, StrictCapacitiesAndMonotoneEnergy) {
+  const Particles pts = generate("balzer-constant?n=16384&seed=3");
+  Solver solver(pts, params(64, 0.0));
+  const StepResult r = solver.step(0);
+  ASSERT_EQ(r.capacity.size(), 256u);
+  for (auto c : r.capacity) EXPECT_EQ(c, 64u);
+  EXPECT_EQ(r.stats.stop_reason, "converged");
+  expect_monotone(r.stats.energy_history);
+  EXPECT_LT(r.stats.energy, r.stats.energy_initial);
+  // The assignment agrees with the capacities and the sites are the means of their points.
+  std::vector<std::uint32_t> count(256, 0);
+  std::vector<double> mean(512, 0.0);
+  for (std::size_t k = 0; k < r.assignment.size(); ++k) {
+    ++count[r.assignment[k]];
+    for (int a = 0; a < 2; ++a) mean[r.assignment[k] * 2 + a] += pts.frames[0].pos[k * 2 + a];
+  }
+  for (std::size_t s = 0; s < 256; ++s) {
+    EXPECT_EQ(count[s], 64u);
+    for (int a = 0; a < 2; ++a) EXPECT_NEAR(mean[s * 2 + a] / 64.0, r.sites[s * 2 + a], 1e-9);
+  }
+}
+
+TEST(LccvdExchange, LooseCapacitiesWithinInterval) {
+  const Particles pts = generate("balzer-rho?n=20000&seed=5");
+  for (bool relax : {false, true}) {
+    Params p = params(100, 0.2);
+    p.relax = relax;
+    Solver solver(pts, p);
+    const Capacity cap = solver.capacity();
+    EXPECT_EQ(cap.cmin, 80u);
+    EXPECT_EQ(cap.cmax, 120u);
+    const StepResult r = solver.step(0);
+    std::size_t total = 0;
+    for (auto c : r.capacity) {
+      EXPECT_GE(c, cap.cmin);
+      EXPECT_LE(c, cap.cmax);
+      total += c;
+    }
+    EXPECT_EQ(total, 20000u);
+    if (!relax) expect_monotone(r.stats.energy_history);
+  }
+}
+
+// Lloyd's algorithm from the same initial sites as (A) in kmeans mode (which assigns every point
+// to its nearest initial site), run to convergence.
+double lloyd_energy(const std::vector<float>& pts, int dim, std::size_t S, std::uint64_t seed) {
+  const std::size_t N = pts.size() / dim;
+  const auto seeds = random_points(N, S, seed);
+  std::vector<double> site(S * dim);
+  for (std::size_t s = 0; s < S; ++s)
+    for (int a = 0; a < dim; ++a) site[s * dim + a] = pts[seeds[s] * dim + a];
+  double energy = 0;
+  for (int it = 0; it < 500; ++it) {
+    std::vector<double> sum(S * dim, 0.0);
+    std::vector<std::size_t> cnt(S, 0);
+    energy = 0;
+    for (std::size_t k = 0; k < N; ++k) {
+      double best = INFINITY;
+      std::size_t bs = 0;
+      for (std::size_t s = 0; s < S; ++s) {
+        double d2 = 0;
+        for (int a = 0; a < dim; ++a) d2 += (pts[k * dim + a] - site[s * dim + a]) * (pts[k * dim + a] - site[s * dim + a]);
+        if (d2 < best) { best = d2; bs = s; }
+      }
+      energy += best;
+      ++cnt[bs];
+      for (int a = 0; a < dim; ++a) sum[bs * dim + a] += pts[k * dim + a];
+    }
+    double moved = 0;
+    for (std::size_t s = 0; s < S; ++s)
+      for (int a = 0; a < dim; ++a) {
+        const double v = cnt[s] ? sum[s * dim + a] / cnt[s] : site[s * dim + a];
+        moved = std::max(moved, std::fabs(v - site[s * dim + a]));
+        site[s * dim + a] = v;
+      }
+    if (moved == 0) break;
+  }
+  return energy;
+}
+
+TEST(LccvdKmeans, MatchesLloydEnergyWithinOnePercent) {
+  const Particles pts = generate("balzer-rho?n=8192&seed=11");
+  Params p = params(128, 0.0);
+  p.mode = Mode::kKmeans;
+  p.seed = 4;
+  Solver solver(pts, p);
+  const StepResult r = solver.step(0);
+  const double lloyd = lloyd_energy(pts.frames[0].pos, 2, 64, 4);
+  EXPECT_NEAR(r.stats.energy / lloyd, 1.0, 0.01) << "kmeans " << r.stats.energy << " Lloyd " << lloyd;
+}
+
+TEST(LccvdDeterminism, SameSeedSameSitesForOneAndTwoThreads) {
+  const Particles pts = generate("balzer-rho?n=30000&seed=2");
+  std::vector<double> first;
+  for (int threads : {1, 2, 1}) {
+    Params p = params(50, 0.2, threads);
+    p.group_size = 32;  // many groups: the parallel schedule really varies
+    Solver solver(pts, p);
+    const StepResult r = solver.step(0);
+    if (first.empty()) first = r.sites;
+    else EXPECT_EQ(first, r.sites) << threads << " threads";
+  }
+}
+
+TEST(LccvdMetrics, HexagonalLatticeHasAlphaOne) {
+  // 32 x 32 hexagonal lattice of spacing a in a periodic box that fits it exactly.
+  const int nx = 32, ny = 32;
+  const double a = 0.1, h = a * std::sqrt(3.0) / 2;
+  std::vector<double> sites;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      sites.push_back((i + 0.5 * (j % 2)) * a);
+      sites.push_back(j * h);
+    }
+  Box box;
+  box.known = true;
+  box.hi = {nx * a, ny * h, 0};
+  box.periodic = {true, true, false};
+  const double alpha = normalized_radius(sites, 2, box, {});
+  EXPECT_NEAR(alpha, 1.0, 1e-9);
+}
+
+TEST(LccvdMetrics, RandomSamplingQualityAndLccvdHigher) {
+  const Particles pts = generate("balzer-rho?n=65536&seed=9");
+  const auto& P = pts.frames[0].pos;
+  double q_random = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) q_random += coverage_quality(random_sample_sites(P, 2, 512, seed), 2, P) / 4;
+  EXPECT_GE(q_random, 0.60);
+  EXPECT_LE(q_random, 0.66);
+  Solver solver(pts, params(128, 0.2));
+  const StepResult r = solver.step(0);
+  const double q = coverage_quality(r.sites, 2, P);
+  EXPECT_GT(q, q_random + 0.15) << "LCCVD q " << q << " random " << q_random;
+}
+
+TEST(LccvdEdgeCases, DuplicateAndIdenticalPointsConverge) {
+  Particles p;
+  p.dim = 3;
+  Frame f;
+  f.pos.assign(3 * 1000, 0.5f);  // all identical
+  p.frames.push_back(f);
+  finalize_particles(p, "identical");
+  Solver solver(p, params(10, 0.0));
+  const StepResult r = solver.step(0);
+  for (auto c : r.capacity) EXPECT_EQ(c, 10u);
+  EXPECT_EQ(r.stats.stop_reason, "converged");
+  EXPECT_EQ(r.stats.energy, 0.0);
+  // Every point twice.
+  const Particles q0 = generate("balzer-constant?n=2000&seed=1");
+  Particles q = q0;
+  q.frames[0].pos.insert(q.frames[0].pos.end(), q0.frames[0].pos.begin(), q0.frames[0].pos.end());
+  Solver s2(q, params(40, 0.0));
+  const StepResult r2 = s2.step(0);
+  for (auto c : r2.capacity) EXPECT_EQ(c, 40u);
+}
+
+TEST(LccvdEdgeCases, FewerPointsThanMGiveOneSite) {
+  const Particles pts = generate("balzer-constant?n=10");
+  Solver solver(pts, params(64, 0.0));
+  const StepResult r = solver.step(0);
+  ASSERT_EQ(r.capacity.size(), 1u);
+  EXPECT_EQ(r.capacity[0], 10u);
+}
+
+TEST(LccvdEdgeCases, NaNAndEmptyFramesAreClearErrors) {
+  TempDir dir;
+  std::vector<float> pts = {0, 0, 1, 1, NAN, 2, 3, 3};
+  write_npy(dir.file("nan.npy"), pts, 2);
+  auto r = run_tool("lccvd", dir.file("nan.npy") + " -o " + dir.file("o.h5") + " -m 2 -q");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("particle 2: non-finite coordinate"), std::string::npos) << r.output;
+  EXPECT_FALSE(test::file_exists(dir.file("o.h5")));
+  write_npy(dir.file("empty.npy"), {}, 3);
+  r = run_tool("lccvd", dir.file("empty.npy") + " -o " + dir.file("o.h5") + " -m 2 -q");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("has no particles"), std::string::npos) << r.output;
+  r = run_tool("lccvd", dir.file("nan.npy") + " -o " + dir.file("o.h5") + " -q");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("points-per-site"), std::string::npos) << r.output;
+}
+
+TEST(LccvdCli, WritesH5mdSitesAndMetrics) {
+  TempDir dir;
+  const std::string out = dir.file("s.h5");
+  auto r = run_tool("lccvd", "'synthetic:balzer-rho?n=20000' -o " + out + " -m 100 -l 0.2 -q --assignment --stats " + dir.file("st.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const SitesFile sf = read_sites(out);
+  EXPECT_EQ(sf.frames, 1u);
+  EXPECT_EQ(sf.sites, 200u);
+  EXPECT_EQ(sf.dim, 2);
+  EXPECT_EQ(sf.info.tool, "lccvd");
+  EXPECT_EQ(sf.info.parameters.at("looseness").get<double>(), 0.2);
+  r = run_tool("lccvd", "metrics " + out + " --points 'synthetic:balzer-rho?n=20000' --random --json " + dir.file("m.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(dir.file("m.json"));
+  const auto j = nlohmann::json::parse(in);
+  const double q = j["frames"][0]["q"].get<double>(), qr = j["frames"][0]["random"]["q"].get<double>();
+  EXPECT_GT(q, qr + 0.1);
+}
+
+TEST(LccvdReaders, RealParticleFiles) {
+  const std::string cu = test::shared_data("particles/cu.h5md");
+  const std::string halo = test::shared_data("particles/halo_low_res.npy");
+  const std::string spce = test::shared_data("particles/spce_all_coords.lammpstrj.bz2");
+  if (!test::file_exists(cu) || !test::file_exists(halo) || !test::file_exists(spce))
+    GTEST_SKIP() << "particle files missing under " << test::shared_data("particles");
+  const Particles c = read_particles(cu, ReadOptions{});
+  EXPECT_EQ(c.frames.size(), 20u);
+  EXPECT_EQ(c.count(0), 108u);
+  EXPECT_TRUE(c.box.known);
+  EXPECT_TRUE(c.box.periodic[0] && c.box.periodic[1] && c.box.periodic[2]);
+  EXPECT_NEAR(c.box.hi[0] - c.box.lo[0], 10.83, 1e-9);
+  const Particles h = read_particles(halo, ReadOptions{});
+  EXPECT_EQ(h.frames.size(), 1u);
+  EXPECT_EQ(h.count(0), 32314u);
+  ReadOptions two;
+  parse_steps("9:11", &two);
+  const Particles w = read_particles(spce, two);
+  ASSERT_EQ(w.frames.size(), 2u);
+  EXPECT_EQ(w.count(0), 4500u);
+  EXPECT_EQ(w.frames[1].step, 1000);
+  EXPECT_TRUE(w.box.periodic[2]);
+  // A periodic time series through the CLI: 20 frames of 9 sites, 12 atoms each.
+  TempDir dir;
+  auto r = run_tool("lccvd", cu + " -o " + dir.file("cu.h5") + " -m 12 -q");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const SitesFile sf = read_sites(dir.file("cu.h5"));
+  EXPECT_EQ(sf.frames, 20u);
+  EXPECT_EQ(sf.sites, 9u);
+  for (const auto& cap : sf.capacity)
+    for (auto v : cap) EXPECT_EQ(v, 12u);
+  for (const auto& pos : sf.position)
+    for (std::size_t k = 0; k < pos.size(); ++k) {
+      EXPECT_GE(pos[k], c.box.lo[k % 3]);
+      EXPECT_LT(pos[k], c.box.hi[k % 3]);
+    }
+  r = run_tool("lccvd", halo + " -o " + dir.file("halo.h5") + " -m 64 -l 0.2 --relax -q");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+}  // namespace
+}  // namespace hpv::lccvd
