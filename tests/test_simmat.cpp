@@ -107,6 +107,27 @@ TEST(SimmatLines, BlockSkippingChangesNothing) {
   EXPECT_LT(computed_skipping, computed_dense * 0.8) << "the test must exercise skipped blocks";
 }
 
+// The scan evaluates the transition rule for whole rows with bit operations; it must agree with
+// the scalar rule node by node. Persistence-normalized signals hit 0 and 1 exactly at their kept
+// extrema, so zero saddles occur as well as ordinary candidates.
+TEST(SimmatLines, WordParallelTransitionRuleEqualsScalarRule) {
+  Field f = load_field("synthetic:regions?w=6&h=6&t=150");
+  Field c = load_field("synthetic:chirp-pair?t=300");
+  ExtractParams p;
+  int pairs = 0;
+  for (std::uint64_t s = 0; s + 1 < f.signals(); s += 4) {
+    auto a = normalized(f, s, p), b = normalized(f, s + 1, p);
+    EXPECT_EQ(transition_rule_mismatches(a.data(), b.data(), f.T, p.lines), 0) << "regions signal " << s;
+    EXPECT_EQ(transition_rule_mismatches(a.data(), a.data(), f.T, p.lines), 0) << "regions self " << s;
+    pairs += 2;
+  }
+  auto a = normalized(c, 0, p), b = normalized(c, 1, p);
+  EXPECT_EQ(transition_rule_mismatches(a.data(), b.data(), c.T, p.lines), 0) << "chirp pair";
+  p.lines.embed_m = 3;
+  EXPECT_EQ(transition_rule_mismatches(a.data(), b.data(), c.T, p.lines), 0) << "chirp pair, embedding";
+  EXPECT_GT(pairs, 10);
+}
+
 TEST(SimmatNormalize, OffsetAndAmplitudeInvariant) {
   Field f = load_field("synthetic:chirp-pair");
   Field g = f;

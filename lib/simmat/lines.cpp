@@ -65,27 +65,36 @@ class RowSigns {
  public:
   static constexpr int kRows = 8;  // > the 6 rows (i-2 .. i+3) that scanning row i reads
   RowSigns(const float* a, const float* b, int n)
-      : a_(a), words_((n + 63) / 64), bpad_(std::size_t(words_) * 64, std::numeric_limits<float>::infinity()),
-        bits_(std::size_t(kRows) * words_, 0), held_(kRows, -1) {
+      : a_(a), n_(n), words_((n + 63) / 64), bpad_(std::size_t(words_) * 64, std::numeric_limits<float>::infinity()),
+        bits_(std::size_t(kRows) * words_, 0), eq_(std::size_t(kRows) * words_, 0), held_(kRows, -1) {
     std::copy(b, b + n, bpad_.begin());  // padding +inf: a >= inf is false, so no bit is set
   }
+  int n() const { return n_; }
   int words() const { return words_; }
   // Makes row r available and returns its words.
   const std::uint64_t* load(int r) {
     const int slot = r % kRows;
     std::uint64_t* out = bits_.data() + std::size_t(slot) * words_;
     if (held_[slot] == r) return out;
+    std::uint64_t* eq = eq_.data() + std::size_t(slot) * words_;
     const __m128 va = _mm_set1_ps(a_[r]);
     for (int w = 0; w < words_; ++w) {
-      std::uint64_t word = 0;
+      std::uint64_t word = 0, same = 0;
       const float* bw = bpad_.data() + std::size_t(w) * 64;
-      for (int k = 0; k < 16; ++k)
-        word |= std::uint64_t(_mm_movemask_ps(_mm_cmpge_ps(va, _mm_loadu_ps(bw + 4 * k)))) << (4 * k);
+      for (int k = 0; k < 16; ++k) {
+        const __m128 vb = _mm_loadu_ps(bw + 4 * k);
+        word |= std::uint64_t(_mm_movemask_ps(_mm_cmpge_ps(va, vb))) << (4 * k);
+        same |= std::uint64_t(_mm_movemask_ps(_mm_cmpeq_ps(va, vb))) << (4 * k);
+      }
       out[w] = word;
+      eq[w] = same;
     }
     held_[slot] = r;
     return out;
   }
+  // Bits of g(r, j) == 0 (a[r] == b[j]); row r must be loaded.
+  const std::uint64_t* zeros(int r) const { return eq_.data() + std::size_t(r % kRows) * words_; }
+  const std::uint64_t* row(int r) const { return bits_.data() + std::size_t(r % kRows) * words_; }
   // Precondition: row r was loaded and not yet evicted.
   bool pos(int r, int j) const {
     return (bits_[std::size_t(r % kRows) * words_ + (j >> 6)] >> (j & 63)) & 1;
@@ -93,10 +102,90 @@ class RowSigns {
 
  private:
   const float* a_;
-  int words_;
+  int n_, words_;
   std::vector<float> bpad_;
-  std::vector<std::uint64_t> bits_;
+  std::vector<std::uint64_t> bits_, eq_;
   std::vector<int> held_;
+};
+
+// Word-parallel shifts of a row of bits: bit j of the result is bit j-1 (from_left) or j+1
+// (from_right) of the row, 0 beyond its ends.
+inline std::uint64_t from_left(const std::uint64_t* x, int w) { return (x[w] << 1) | (w > 0 ? x[w - 1] >> 63 : 0); }
+inline std::uint64_t from_right(const std::uint64_t* x, int w, int words) {
+  return (x[w] >> 1) | (w + 1 < words ? x[w + 1] << 63 : 0);
+}
+
+// The transition rule of PairGrid (candidates, zero saddles, transition nodes) for whole rows at
+// once, from the row signs: the scan looks the rule up for every corner of every mixed cell, and
+// the scalar rule reads some twenty signs per corner. Rows are computed once, in a window.
+class TransitionRows {
+ public:
+  static constexpr int kRows = 6;
+  TransitionRows(RowSigns& signs, bool enabled)
+      : s_(signs), enabled_(enabled), words_(signs.words()), interior_(std::size_t(words_), 0),
+        cand_(std::size_t(kRows) * words_), zero_(std::size_t(kRows) * words_), tr_(std::size_t(kRows) * words_),
+        held_cz_(kRows, -1), held_t_(kRows, -1) {
+    for (int j = 1; j + 1 < signs.n(); ++j) interior_[j >> 6] |= std::uint64_t(1) << (j & 63);
+  }
+  // Transition bits of row r; rows r-2 .. r+2 of the signs must be loaded.
+  const std::uint64_t* transitions(int r) {
+    std::uint64_t* t = tr_.data() + std::size_t(r % kRows) * words_;
+    if (held_t_[r % kRows] == r) return t;
+    held_t_[r % kRows] = r;
+    if (!enabled_) { std::fill(t, t + words_, 0); return t; }
+    const std::uint64_t *cu = cand(r - 1), *zu = zero(r - 1), *zd = zero(r + 1);
+    const std::uint64_t *c = cand(r), *z = zero(r);
+    for (int w = 0; w < words_; ++w) {
+      const std::uint64_t zl = from_left(z, w), zr = from_right(z, w, words_), cl = from_left(c, w);
+      // A zero saddle (z) or candidate (c) node is not a transition when a zero saddle lies above
+      // or to its left, or (unless it is a zero saddle itself) to its right or below, or an
+      // ordinary candidate lies above or to its left.
+      const std::uint64_t blocked = zu[w] | zl | (~z[w] & (zr | zd[w])) | (~z[w] & ((~zu[w] & cu[w]) | (~zl & cl)));
+      t[w] = (z[w] | c[w]) & ~blocked;
+    }
+    return t;
+  }
+
+ private:
+  // Candidate and zero-saddle bits of row r (0 outside the grid).
+  void compute(int r) {
+    const int slot = r % kRows;
+    std::uint64_t* c = cand_.data() + std::size_t(slot) * words_;
+    std::uint64_t* z = zero_.data() + std::size_t(slot) * words_;
+    held_cz_[slot] = r;
+    const int n = s_.n();
+    const std::uint64_t* x = s_.row(r);
+    const bool inner = r > 0 && r + 1 < n;
+    const std::uint64_t* up = inner ? s_.row(r - 1) : nullptr;
+    const std::uint64_t* down = inner ? s_.row(r + 1) : nullptr;
+    const std::uint64_t* eq = s_.zeros(r);
+    for (int w = 0; w < words_; ++w) {
+      const std::uint64_t l = from_left(x, w), rt = from_right(x, w, words_);
+      std::uint64_t cw = (x[w] ^ l) & (x[w] ^ rt) & interior_[w];  // both horizontal neighbours differ
+      std::uint64_t zw = 0;
+      if (inner) {
+        cw |= (x[w] ^ up[w]) & (x[w] ^ down[w]);  // both vertical neighbours differ
+        // g = 0 here, the horizontal neighbours on one side (h = the left one's sign), the
+        // vertical ones on the other.
+        zw = eq[w] & interior_[w] & ~(l ^ rt) & (up[w] ^ l) & (down[w] ^ l);
+      }
+      c[w] = cw;
+      z[w] = zw;
+    }
+  }
+  const std::uint64_t* cand(int r) { return slot_cz(r, cand_); }
+  const std::uint64_t* zero(int r) { return slot_cz(r, zero_); }
+  const std::uint64_t* slot_cz(int r, const std::vector<std::uint64_t>& v) {
+    if (r < 0 || r >= s_.n()) { none_.assign(std::size_t(words_), 0); return none_.data(); }
+    if (held_cz_[r % kRows] != r) compute(r);
+    return v.data() + std::size_t(r % kRows) * words_;
+  }
+
+  RowSigns& s_;
+  bool enabled_;
+  int words_;
+  std::vector<std::uint64_t> interior_, cand_, zero_, tr_, none_;
+  std::vector<int> held_cz_, held_t_;
 };
 
 // Evaluation of one pair: nodes (i, j) of the n x n state grid.
@@ -159,13 +248,16 @@ End crossing(const PairGrid& G, int pi, int pj, int qi, int qj) {
 // The Marching Squares cases of cell (i, j) (corners c0=(i,j), c1=(i,j+1), c2=(i+1,j+1),
 // c3=(i+1,j)), with the extra cases for transition corners: a transition node lies on the
 // contour itself, so its edges carry no crossing and a segment ends in the node.
-void cell_segments(const PairGrid& G, int i, int j, std::vector<Segment>& out) {
+// tr_i and tr_i1: the transition bits of rows i and i + 1 (TransitionRows).
+void cell_segments(const PairGrid& G, int i, int j, const std::uint64_t* tr_i, const std::uint64_t* tr_i1,
+                   std::vector<Segment>& out) {
   const int ci[4] = {i, i, i + 1, i + 1}, cj[4] = {j, j + 1, j + 1, j};
   bool s[4], tr[4];
   bool any_tr = false;
   for (int k = 0; k < 4; ++k) {
     s[k] = G.pos(ci[k], cj[k]);
-    tr[k] = G.transition(ci[k], cj[k]);
+    const std::uint64_t* t = ci[k] == i ? tr_i : tr_i1;
+    tr[k] = (t[cj[k] >> 6] >> (cj[k] & 63)) & 1;
     any_tr |= tr[k];
   }
   if (!any_tr) {
@@ -465,6 +557,7 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
   if (self) b = a;
   if (n < 2) return {};
   RowSigns signs(a, b, n);
+  TransitionRows transitions(signs, p.transition_nodes);
   PairGrid G{a, b, n, self, p, signs};
   const int nb = (n - 1 + p.block - 1) / p.block;  // blocks of cells
   Bounds A = block_bounds(a, n, p, nb), B = self ? A : block_bounds(b, n, p, nb);
@@ -493,6 +586,8 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
       for (int r = std::max(0, i - 2); r <= std::min(n - 1, i + 3); ++r) signs.load(r);
       const std::uint64_t* r0 = signs.load(i);
       const std::uint64_t* r1 = signs.load(i + 1);
+      const std::uint64_t* t0 = transitions.transitions(i);
+      const std::uint64_t* t1 = transitions.transitions(i + 1);
       for (int w = 0; w <= (jlim - 1) >> 6; ++w) {
         std::uint64_t cells = allow[w];
         if (((jlim - 1) >> 6) == w && (jlim & 63)) cells &= (std::uint64_t(1) << (jlim & 63)) - 1;
@@ -507,7 +602,7 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
           const int j = w * 64 + __builtin_ctzll(mixed);
           mixed &= mixed - 1;
           const std::size_t before = segs.size();
-          cell_segments(G, i, j, segs);
+          cell_segments(G, i, j, t0, t1, segs);
           if (segs.size() != before && !cell_is_similar(G, i, j)) segs.resize(before);
         }
       }
@@ -522,6 +617,21 @@ std::vector<Polyline> similarity_lines(const float* a, const float* b, int T, bo
   }
   if (filter) lines = apply_filters(std::move(lines), p);
   return lines;
+}
+
+int transition_rule_mismatches(const float* a, const float* b, int T, const LineParams& p) {
+  const int n = state_count(T, p);
+  if (n < 2) return 0;
+  RowSigns signs(a, b, n);
+  TransitionRows rows(signs, p.transition_nodes);
+  PairGrid G{a, b, n, false, p, signs};
+  int bad = 0;
+  for (int i = 0; i < n; ++i) {
+    for (int r = std::max(0, i - 2); r <= std::min(n - 1, i + 2); ++r) signs.load(r);
+    const std::uint64_t* t = rows.transitions(i);
+    for (int j = 0; j < n; ++j) bad += G.transition(i, j) != bool((t[j >> 6] >> (j & 63)) & 1);
+  }
+  return bad;
 }
 
 }  // namespace hpv::simmat

@@ -58,6 +58,10 @@ bool passes_filters(const Polyline& line, const LineParams& p);
 // and step), saturating at 65535.
 void add_coverage(const std::vector<Polyline>& lines, std::vector<std::uint16_t>& count);
 
+// Self-check of the scan's word-parallel transition rule against the scalar rule it implements
+// (nodes of the pair (a, b) where they disagree; 0 expected). For tests.
+int transition_rule_mismatches(const float* a, const float* b, int T, const LineParams& p);
+
 // d(i, j) as above (for plots and tests).
 double state_distance(const float* a, const float* b, int i, int j, const LineParams& p);
 
