@@ -93,6 +93,29 @@ TEST(LccvdExchange, StrictCapacitiesAndMonotoneEnergy) {
   }
 }
 
+// Balzer et al.'s initialization: every site gets exactly its share at L = 0 and at L > 0, and
+// the exchange then runs as after the thesis's.
+TEST(LccvdExchange, BalzerInitializationKeepsCapacities) {
+  for (double L : {0.0, 0.3}) {
+    const Particles pts = generate("balzer-rho?n=10075&seed=4");  // N/M not an integer
+    Params p = params(50, L);
+    p.init = Init::kBalzer;
+    Solver solver(pts, p);
+    const Capacity cap = solver.capacity();
+    const StepResult r = solver.step(0);
+    std::size_t total = 0;
+    for (auto c : r.capacity) {
+      EXPECT_GE(c, cap.cmin);
+      EXPECT_LE(c, cap.cmax);
+      total += c;
+    }
+    EXPECT_EQ(total, 10075u);
+    EXPECT_EQ(r.stats.stop_reason, "converged");
+    expect_monotone(r.stats.energy_history);
+    EXPECT_LT(r.stats.energy, r.stats.energy_initial);
+  }
+}
+
 TEST(LccvdExchange, LooseCapacitiesWithinInterval) {
   const Particles pts = generate("balzer-rho?n=20000&seed=5");
   for (bool relax : {false, true}) {

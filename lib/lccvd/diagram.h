@@ -64,6 +64,12 @@ double refresh_sites(Diagram<D>& g);
 template <int D>
 void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed);
 
+// (A) as Balzer et al. 2009: random sites; the points in a random order, each to the nearest
+// site (at its initial position) that holds fewer than its share (N/S, split into integers
+// within [c_min, c_max]).
+template <int D>
+void initialize_balzer(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed);
+
 // Frames after the first: the previous assignment with the new coordinates.
 template <int D>
 void carry_over(Diagram<D>& g, const float* pos, std::size_t n);

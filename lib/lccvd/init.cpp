@@ -83,6 +83,48 @@ void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t se
 }
 
 template <int D>
+void initialize_balzer(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
+  const std::size_t S = g.sites();
+  require(S >= 1 && n >= S && std::size_t(g.cmin) * S <= n && std::size_t(g.cmax) * S >= n, "lccvd",
+          "inconsistent capacities");
+  const auto seeds = random_points(n, S, seed);
+  std::vector<float> start(S * D);
+  std::vector<std::uint32_t> share(S);
+  std::size_t left = n;
+  for (std::size_t s = 0; s < S; ++s) {
+    for (int a = 0; a < D; ++a) {
+      g.site[s][a] = pos[std::size_t(seeds[s]) * D + a];
+      start[s * D + a] = pos[std::size_t(seeds[s]) * D + a];
+    }
+    share[s] = std::uint32_t(left / (S - s));  // floor(N/S) or ceil(N/S): within [c_min, c_max]
+    left -= share[s];
+    g.pts[s].clear();
+    g.pts[s].reserve(share[s]);
+    g.version[s] = 0;
+    g.stable[s].clear();
+  }
+  // The visiting order: a seeded permutation of the points (a different stream than the sites').
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ull);
+  for (std::size_t k = n; k > 1; --k) {
+    std::uniform_int_distribution<std::size_t> pick(0, k - 1);
+    std::swap(order[k - 1], order[pick(rng)]);
+  }
+  KdTree<D> open_sites(start.data(), S);
+  std::vector<std::uint32_t> near;
+  double q[D];
+  for (std::uint32_t k : order) {
+    for (int a = 0; a < D; ++a) q[a] = pos[std::size_t(k) * D + a];
+    open_sites.nearest(q, 1, &near);
+    const std::uint32_t s = near.at(0);  // the shares sum to N: an open site remains
+    g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
+    if (g.pts[s].size() >= share[s]) open_sites.remove(s);
+  }
+  refresh_sites(g);
+}
+
+template <int D>
 void carry_over(Diagram<D>& g, const float* pos, std::size_t n) {
   const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
 #pragma omp parallel for schedule(dynamic, 64)
@@ -99,6 +141,8 @@ void carry_over(Diagram<D>& g, const float* pos, std::size_t n) {
 
 template void initialize<2>(Diagram<2>&, const float*, std::size_t, std::uint64_t);
 template void initialize<3>(Diagram<3>&, const float*, std::size_t, std::uint64_t);
+template void initialize_balzer<2>(Diagram<2>&, const float*, std::size_t, std::uint64_t);
+template void initialize_balzer<3>(Diagram<3>&, const float*, std::size_t, std::uint64_t);
 template void carry_over<2>(Diagram<2>&, const float*, std::size_t);
 template void carry_over<3>(Diagram<3>&, const float*, std::size_t);
 

@@ -18,11 +18,16 @@
 namespace hpv::lccvd {
 
 enum class Mode { kLccvd, kKmeans };
+// (A) variants: kThesis, the thesis's (each site in turn takes its c_min nearest unassigned
+// points); kBalzer, Balzer et al. 2009's (the points in random order, each to the nearest site
+// that still has room for its share m of the points).
+enum class Init { kThesis, kBalzer };
 
 struct Params {
   std::uint32_t points_per_site = 1024;  // M
   double looseness = 0.0;                // L
   Mode mode = Mode::kLccvd;
+  Init init = Init::kThesis;
   bool relax = false;       // (C), z = relax_z, at most relax_rounds per frame
   double relax_z = 0.85;
   int relax_rounds = 5;

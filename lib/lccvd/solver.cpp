@@ -44,7 +44,8 @@ void validate_params(const Params& p) {
 
 nlohmann::json params_json(const Params& p) {
   return {{"points_per_site", p.points_per_site}, {"looseness", p.looseness},
-          {"mode", p.mode == Mode::kKmeans ? "kmeans" : "lccvd"}, {"relax", p.relax},
+          {"mode", p.mode == Mode::kKmeans ? "kmeans" : "lccvd"},
+          {"init", p.init == Init::kBalzer ? "balzer" : "thesis"}, {"relax", p.relax},
           {"relax_z", p.relax_z}, {"relax_rounds", p.relax_rounds}, {"seed", p.seed},
           {"group_size", p.group_size}, {"max_iterations", p.max_iterations},
           {"time_limit", p.time_limit}, {"tolerance", p.tolerance}};
@@ -84,7 +85,8 @@ struct Solver::Impl {
       g.cmin = cap.cmin;
       g.cmax = cap.cmax;
       g.resize(cap.sites);
-      initialize(g, f.pos.data(), n, params.seed);
+      if (params.init == Init::kBalzer) initialize_balzer(g, f.pos.data(), n, params.seed);
+      else initialize(g, f.pos.data(), n, params.seed);
       started = true;
     } else {
       carry_over(g, f.pos.data(), n);

@@ -1,5 +1,5 @@
 // lccvd: loose capacity-constrained Voronoi reduction of particle data (thesis Sec. 3.2; README "lccvd").
-//   lccvd PARTICLES -o sites.h5 --points-per-site M [--looseness L] [--mode lccvd|kmeans] [--relax]
+//   lccvd PARTICLES -o sites.h5 --points-per-site M [--looseness L] [--mode lccvd|kmeans] [--init thesis|balzer] [--relax]
 //         [--steps A:B] [--seed S] [--device auto|cpu|cuda] [--assignment] [--threads N]
 //         [--stats FILE.json] [-q]
 //   lccvd metrics sites.h5 --points PARTICLES [--steps A:B] [--random-seed S] [--json FILE]
@@ -41,7 +41,7 @@ ReadOptions read_options(const std::string& steps, const std::string& group) {
 }
 
 int run_reduce(int argc, char** argv) {
-  std::string input, output, stats_path, steps, group, mode = "lccvd", device = "auto";
+  std::string input, output, stats_path, steps, group, mode = "lccvd", init = "thesis", device = "auto";
   Params p;
   bool quiet = false, assignment = false;
   CLI::App app{"lccvd: loose capacity-constrained Voronoi reduction of particle data (hpvkit.sites/1)\n"
@@ -53,6 +53,8 @@ int run_reduce(int argc, char** argv) {
   app.add_option("-m,--points-per-site", p.points_per_site, "M: average number of points per site")->required();
   app.add_option("-l,--looseness", p.looseness, "L: capacities in [max(M(1-L),1), M(1+L)] (default 0: strict CCVD)");
   app.add_option("--mode", mode, "lccvd (default) or kmeans (no capacity constraints)");
+  app.add_option("--init", init, "initialization (A): thesis (default: each site takes its nearest points) or "
+                                 "balzer (points in random order to the nearest site with room)");
   app.add_flag("--relax", p.relax, "temporary c_min relaxation of bad sites (z = 0.85, at most 5 rounds per frame)");
   app.add_option("--relax-z", p.relax_z, "bad-site ratio z of --relax (default 0.85)");
   app.add_option("--seed", p.seed, "seed of the initial sites (default 1)");
@@ -71,6 +73,8 @@ int run_reduce(int argc, char** argv) {
 
   const auto t_start = Clock::now();
   const std::uint64_t baseline_rss = hpv::current_rss_bytes();
+  if (init == "balzer") p.init = Init::kBalzer;
+  else if (init != "thesis") throw InputError("--init: expected thesis or balzer (got '" + init + "')");
   if (mode == "kmeans") p.mode = Mode::kKmeans;
   else if (mode != "lccvd") throw InputError("--mode: expected lccvd or kmeans (got '" + mode + "')");
   if (app.count("--threads") && p.threads < 1) throw InputError("--threads: must be in [1, 4096]");
