@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "common/cli.h"
+#include "core/camera_path.h"
 #include "core/error.h"
 
 namespace hpv {
@@ -32,12 +33,41 @@ Camera orbit_from(const std::string& spec, const Grid& g, int w, int h) {
 
 }  // namespace
 
+double frame_time(const std::string& frame, double t0, double t1) {
+  const std::string bad = "--frame: expected K/N with integers 1 <= K <= N (got '" + frame + "')";
+  // Digits only (no sign, space or exponent), at most 9 each so that they fit a long exactly.
+  const std::size_t slash = frame.find('/');
+  auto digits = [](const std::string& s) {
+    return !s.empty() && s.size() <= 9 && s.find_first_not_of("0123456789") == std::string::npos;
+  };
+  if (slash == std::string::npos || !digits(frame.substr(0, slash)) || !digits(frame.substr(slash + 1)))
+    throw InputError(bad);
+  const long k = std::atol(frame.substr(0, slash).c_str()), n = std::atol(frame.substr(slash + 1).c_str());
+  if (n < 1 || k < 1 || k > n) throw InputError(bad);
+  if (n == 1) return t0;
+  // As CameraPath::sample: the last frame is t1 itself, not a rounded t0 + (t1 - t0) * 1.
+  if (k == n) return t1;
+  return t0 + (t1 - t0) * (double(k - 1) / double(n - 1));
+}
+
 Camera pick_camera(const CameraOptions& o, const Grid& g, const std::string& default_orbit) {
   if (!o.camera_path.empty() && !o.orbit.empty()) throw InputError("--camera and --orbit exclude each other");
+  if (!o.path.empty() && (!o.camera_path.empty() || !o.orbit.empty()))
+    throw InputError("--path excludes --camera and --orbit");
+  if (!o.path.empty() && o.frame.empty()) throw InputError("--path needs --frame K/N (frame K of N, K = 1..N)");
+  if (o.path.empty() && !o.frame.empty()) throw InputError("--frame needs --path PATH.json");
   int w = 512, h = 512;
   if (!o.size.empty()) parse_size(o.size, "--size", &w, &h);
   Camera cam;
-  if (!o.camera_path.empty()) {
+  if (!o.path.empty()) {
+    frame_time(o.frame, 0, 1);  // a bad --frame is reported before the path file is read
+    const CameraPath path = CameraPath::load(o.path);
+    cam = path.at(frame_time(o.frame, path.t_begin(), path.t_end()));
+    if (!o.size.empty()) {
+      cam.width = w;
+      cam.height = h;
+    }
+  } else if (!o.camera_path.empty()) {
     cam = load_camera(o.camera_path);
     if (!o.size.empty()) {
       cam.width = w;
@@ -47,7 +77,7 @@ Camera pick_camera(const CameraOptions& o, const Grid& g, const std::string& def
     if (o.orbit.empty() && default_orbit.empty()) throw InputError("give --camera CAM.json or --orbit AZ,EL[,DIST]");
     cam = orbit_from(o.orbit.empty() ? default_orbit : o.orbit, g, w, h);
   }
-  cam.validate(o.camera_path.empty() ? "--orbit" : o.camera_path);
+  cam.validate(!o.path.empty() ? o.path : o.camera_path.empty() ? "--orbit" : o.camera_path);
   return cam;
 }
 

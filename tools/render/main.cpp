@@ -89,7 +89,7 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
   const hpv::Vdi vdi = hpv::read_vdi(a.vdi_path);
   const double t_load = std::chrono::duration<double>(Clock::now() - t0).count();
   hpv::Camera cam = vdi.camera;
-  if (!a.camera.camera_path.empty() || !a.camera.orbit.empty())
+  if (!a.camera.camera_path.empty() || !a.camera.orbit.empty() || !a.camera.path.empty() || !a.camera.frame.empty())
     cam = hpv::pick_camera(a.camera, vdi.box_grid(), "30,20");
   else if (!a.camera.size.empty())
     hpv::parse_size(a.camera.size, "--size", &cam.width, &cam.height);
@@ -136,6 +136,8 @@ int run(int argc, char** argv) {
       ->check(CLI::IsMember(hpv::transfer_function_preset_names()));
   app.add_option("--camera", a.camera.camera_path, "camera JSON");
   app.add_option("--orbit", a.camera.orbit, "AZ,EL[,DIST]: orbit camera around the volume (degrees, radii)");
+  app.add_option("--path", a.camera.path, "camera path JSON (keyframes); with --frame K/N");
+  app.add_option("--frame", a.camera.frame, "K/N: render frame K (1..N) of N evenly spaced over the path's time range");
   app.add_option("--size", a.camera.size, "image size WxH (default 512x512 or the camera's)");
   app.add_option("--step", a.opts.step, "step length in reference lengths l = min spacing (default 0.5)");
   app.add_option("--ert", a.opts.ert, "early ray termination opacity, 1 = off (default 0.99)");
