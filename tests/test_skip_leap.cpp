@@ -55,6 +55,29 @@ TEST(SkipLeap, RangeZeroEqualsPlainOnRealVolume) {
   expect_leap_matches_plain(load_volume(path), false, 1.0, "nucleon");
 }
 
+// A leap volume without leap voxels (noise leaves no region wide enough) goes to the plain path:
+// the same image as the leap integrator (which could not leap either) and as the source volume.
+TEST(SkipLeap, NoLeapVoxelsRenderOnThePlainPath) {
+  AnyVolume vol = load_volume("synthetic:shepp-logan?n=40&noise=0.05");
+  LeapVolume lv = build_leap_volume(vol, LeapParams{});
+  ASSERT_FALSE(has_leap_voxels(lv)) << "the scene must have no leap voxel";
+  const Grid& g = grid_of(vol);
+  Camera cam = orbit_camera(g.box_min(), g.box_max(), 30, 20, 0, 40, 36);
+  RenderOptions o;
+  o.device = Device::Cpu;
+  o.skip = Skip::Leap;
+  RenderStats s_leap, s_int;
+  Image fallback = render_leap(lv, soft_tf(), cam, o, &s_leap);
+  EXPECT_EQ(s_leap.skip, "leap (no leap voxels: plain path)");
+  Image integrator = render_leap_cpu(lv, soft_tf(), cam, o, &s_int);
+  EXPECT_EQ(s_int.leaps, 0u);
+  ImageError e = compare_images(integrator, fallback, true);
+  EXPECT_LE(e.rmse, 1e-6);
+  EXPECT_LE(e.max_abs, 1e-5);
+  o.skip = Skip::None;
+  EXPECT_LE(compare_images(render_cpu(vol, soft_tf(), cam, o), fallback, true).rmse, 1e-3);  // 15-bit quantization
+}
+
 // Larger steps than the guards were designed for: the ray may step over the guard band, and
 // must still find the region's value (by substitution or the look-ahead) instead of garbage.
 TEST(SkipLeap, LargeStepsStayCorrect) {

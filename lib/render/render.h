@@ -33,6 +33,10 @@ Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera&
 
 // The integrated leap volume (leapgen's output) with --skip leap.
 struct LeapVolume;
+// True if any voxel of the leap volume is a leap voxel.
+bool has_leap_voxels(const LeapVolume& lv);
+// The 15-bit densities of a leap volume as a plain volume (physical values as the leap volume's).
+Volume<std::uint16_t> density_volume(const LeapVolume& lv);
 Image render_leap(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                   RenderStats* stats = nullptr);
 Image render_leap_cpu(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam,

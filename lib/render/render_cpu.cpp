@@ -4,6 +4,7 @@
 // CUDA kernels call.
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 
 #include "core/error.h"
@@ -170,8 +171,36 @@ Image render_volume(const AnyVolume& vol, const TransferFunction& tf, const Came
   return render_cpu(vol, tf, cam, o, stats);
 }
 
+bool has_leap_voxels(const LeapVolume& lv) {
+  return std::any_of(lv.data.begin(), lv.data.end(), [](std::uint16_t q) { return (q & kLeapBit) != 0; });
+}
+
+Volume<std::uint16_t> density_volume(const LeapVolume& lv) {
+  Volume<std::uint16_t> v;
+  v.grid = lv.grid;
+  v.data = lv.data;
+  v.value_scale = lv.quant_scale;
+  v.value_offset = lv.quant_offset;
+  v.min_value = lv.min_value;  // the TF domain defaults to the source's range, as on the leap path
+  v.max_value = lv.max_value;
+  return v;
+}
+
 Image render_leap(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                   RenderStats* stats) {
+  // Without leap voxels (noisy data; no region that is wide enough) the leap integrator cannot
+  // leap and would only pay for its voxel-kind tests: measured on the H100, 1.33x the plain
+  // kernel's time on Shepp-Logan 512^3 with noise 0.01. The volume is then the plain 15-bit
+  // density volume it encodes (no guard voxels either), rendered on the plain path.
+  if (!has_leap_voxels(vol)) {
+    RenderOptions plain = o;
+    plain.skip = Skip::None;
+    RenderStats local;
+    RenderStats* s = stats ? stats : &local;
+    Image img = render_volume(AnyVolume(density_volume(vol)), tf, cam, plain, s);
+    s->skip = "leap (no leap voxels: plain path)";
+    return img;
+  }
   if (o.device == Device::Cuda) return render_leap_gpu(vol, tf, cam, o, stats);
   if (o.device == Device::Auto && gpu_available()) return render_leap_gpu(vol, tf, cam, o, stats);
   return render_leap_cpu(vol, tf, cam, o, stats);
