@@ -12,10 +12,13 @@ for noise in 0 0.01; do
   src="synthetic:shepp-logan?n=512&noise=$noise"
   .bundle/run leapgen "$src" -q -o "$OUT/leap.h5" --stats "$OUT/leapgen_$noise.json" || exit 1
   for dev in cuda cpu; do
-    for skip in none macrocell; do
+    # macrocell with bricks of 8^3 (the default), 16^3 and 32^3: fewer DDA steps per ray
+    for cfg in none:8 macrocell:8 macrocell:16 macrocell:32; do
+      skip=${cfg%%:*} brick=${cfg##*:}
       [ "$dev" = cpu ] && [ "$skip" = macrocell ] && continue
-      .bundle/run render "$src" "${FRAME[@]}" --device $dev --skip $skip -o "$OUT/${skip}_$dev.pfm" --stats "$OUT/${skip}_${dev}_$noise.json"
-      .bundle/run render "$src" "${FRAME[@]}" --device $dev --skip $skip -o "$OUT/${skip}_$dev.pfm" --stats "$OUT/${skip}_${dev}_$noise.json"
+      tag=$skip; [ "$skip" = macrocell ] && [ "$brick" != 8 ] && tag=macrocell$brick
+      .bundle/run render "$src" "${FRAME[@]}" --device $dev --skip $skip --brick $brick -o "$OUT/${tag}_$dev.pfm" --stats "$OUT/${tag}_${dev}_$noise.json"
+      .bundle/run render "$src" "${FRAME[@]}" --device $dev --skip $skip --brick $brick -o "$OUT/${tag}_$dev.pfm" --stats "$OUT/${tag}_${dev}_$noise.json"
     done
     .bundle/run render "$OUT/leap.h5" "${FRAME[@]}" --device $dev -o "$OUT/leap_$dev.pfm" --stats "$OUT/leap_${dev}_$noise.json"
     .bundle/run render "$OUT/leap.h5" "${FRAME[@]}" --device $dev -o "$OUT/leap_$dev.pfm" --stats "$OUT/leap_${dev}_$noise.json"

@@ -38,7 +38,8 @@ nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm,clocks.mem,me
   --format=csv 2>&1 | tee "$OUT/gpu.txt"
 
 echo "== tests"
-.bundle/run "$TESTS" --gtest_filter='Vdi*' 2>&1 | tee "$OUT/tests.log"
+# VdiCli* run the tools through the build tree's bin/ path, which the bundle does not have.
+.bundle/run "$TESTS" --gtest_filter='Vdi*:-VdiCli*' 2>&1 | tee "$OUT/tests.log"
 tests_rc=${PIPESTATUS[0]}
 
 tools_rc=0

@@ -292,6 +292,14 @@ TEST(LccvdCli, WritesH5mdSitesAndMetrics) {
   const auto j = nlohmann::json::parse(in);
   const double q = j["frames"][0]["q"].get<double>(), qr = j["frames"][0]["random"]["q"].get<double>();
   EXPECT_GT(q, qr + 0.1);
+  // The same run with one thread writes the same file: every dataset and attribute (h5diff),
+  // the root's write time aside.
+  const std::string one = dir.file("s1.h5");
+  r = run_tool("lccvd", "'synthetic:balzer-rho?n=20000' -o " + one + " -m 100 -l 0.2 -q --assignment --threads 1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(std::system(("h5diff --exclude-attribute / " + out + " " + one).c_str()), 0);
+  const SitesFile s1 = read_sites(one);
+  EXPECT_EQ(s1.info.parameters.dump(), sf.info.parameters.dump());
 }
 
 TEST(LccvdReaders, RealParticleFiles) {

@@ -83,8 +83,10 @@ struct Element {
   }
 };
 
+// Run times are left out of the artifact (they are in --stats): the same inputs, parameters and
+// seed must give the same file, bit for bit, for golden tests and for cluster reruns.
 const char* kObservables[] = {"energy", "energy_initial", "iterations", "exchanged", "pairs_checked", "relax_rounds",
-                              "bad_sites", "seconds"};
+                              "bad_sites"};
 
 }  // namespace
 
@@ -157,12 +159,13 @@ void SitesWriter::write_frame(std::size_t t, const Frame& frame, const StepResul
   }
   const StepStats& s = r.stats;
   const double values[] = {s.energy, s.energy_initial, double(s.iterations), double(s.exchanged), double(s.pairs_checked),
-                           double(s.relax_rounds), double(s.bad_sites), s.seconds_init + s.seconds_exchange + s.seconds_relax};
+                           double(s.relax_rounds), double(s.bad_sites)};
   for (std::size_t k = 0; k < m.obs.size(); ++k) {
     write_row(m.obs[k]->value.get(), H5T_NATIVE_DOUBLE, t, 1, 1, &values[k]);
     m.obs[k]->stamp(t, frame);
   }
   nlohmann::json j = s.to_json();
+  j.erase("seconds");
   j["frame"] = t;
   j["step"] = frame.step;
   m.frame_stats.push_back(j);
