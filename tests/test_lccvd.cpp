@@ -93,6 +93,17 @@ TEST(LccvdExchange, StrictCapacitiesAndMonotoneEnergy) {
   }
 }
 
+// Every capacity within [c_min, c_max] and all n points assigned.
+void expect_capacities(const StepResult& r, const Capacity& cap, std::size_t n) {
+  std::size_t total = 0;
+  for (auto c : r.capacity) {
+    EXPECT_GE(c, cap.cmin);
+    EXPECT_LE(c, cap.cmax);
+    total += c;
+  }
+  EXPECT_EQ(total, n);
+}
+
 // Balzer et al.'s initialization: every site gets exactly its share at L = 0 and at L > 0, and
 // the exchange then runs as after the thesis's.
 TEST(LccvdExchange, BalzerInitializationKeepsCapacities) {
@@ -103,13 +114,7 @@ TEST(LccvdExchange, BalzerInitializationKeepsCapacities) {
     Solver solver(pts, p);
     const Capacity cap = solver.capacity();
     const StepResult r = solver.step(0);
-    std::size_t total = 0;
-    for (auto c : r.capacity) {
-      EXPECT_GE(c, cap.cmin);
-      EXPECT_LE(c, cap.cmax);
-      total += c;
-    }
-    EXPECT_EQ(total, 10075u);
+    expect_capacities(r, cap, 10075);
     EXPECT_EQ(r.stats.stop_reason, "converged");
     expect_monotone(r.stats.energy_history);
     EXPECT_LT(r.stats.energy, r.stats.energy_initial);
@@ -126,13 +131,7 @@ TEST(LccvdExchange, LooseCapacitiesWithinInterval) {
     EXPECT_EQ(cap.cmin, 80u);
     EXPECT_EQ(cap.cmax, 120u);
     const StepResult r = solver.step(0);
-    std::size_t total = 0;
-    for (auto c : r.capacity) {
-      EXPECT_GE(c, cap.cmin);
-      EXPECT_LE(c, cap.cmax);
-      total += c;
-    }
-    EXPECT_EQ(total, 20000u);
+    expect_capacities(r, cap, 20000);
     if (!relax) expect_monotone(r.stats.energy_history);
   }
 }

@@ -39,8 +39,12 @@ std::vector<std::uint32_t> random_points(std::size_t n, std::size_t S, std::uint
   return idx;
 }
 
+namespace {
+
+// The common start of both initializations: S sites at distinct random points (seeded), empty;
+// returns their positions as floats (for a k-d tree over the sites).
 template <int D>
-void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
+std::vector<float> place_random_sites(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
   const std::size_t S = g.sites();
   require(S >= 1 && n >= S && std::size_t(g.cmin) * S <= n && std::size_t(g.cmax) * S >= n, "lccvd",
           "inconsistent capacities");
@@ -56,6 +60,15 @@ void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t se
     g.version[s] = 0;
     g.stable[s].clear();
   }
+  return start;
+}
+
+}  // namespace
+
+template <int D>
+void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
+  const std::size_t S = g.sites();
+  const std::vector<float> start = place_random_sites(g, pos, n, seed);
   KdTree<D> points(pos, n);
   std::vector<std::uint32_t> near;
   for (std::size_t s = 0; s < S; ++s) {
@@ -85,23 +98,12 @@ void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t se
 template <int D>
 void initialize_balzer(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
   const std::size_t S = g.sites();
-  require(S >= 1 && n >= S && std::size_t(g.cmin) * S <= n && std::size_t(g.cmax) * S >= n, "lccvd",
-          "inconsistent capacities");
-  const auto seeds = random_points(n, S, seed);
-  std::vector<float> start(S * D);
+  const std::vector<float> start = place_random_sites(g, pos, n, seed);
   std::vector<std::uint32_t> share(S);
   std::size_t left = n;
   for (std::size_t s = 0; s < S; ++s) {
-    for (int a = 0; a < D; ++a) {
-      g.site[s][a] = pos[std::size_t(seeds[s]) * D + a];
-      start[s * D + a] = pos[std::size_t(seeds[s]) * D + a];
-    }
     share[s] = std::uint32_t(left / (S - s));  // floor(N/S) or ceil(N/S): within [c_min, c_max]
     left -= share[s];
-    g.pts[s].clear();
-    g.pts[s].reserve(share[s]);
-    g.version[s] = 0;
-    g.stable[s].clear();
   }
   // The visiting order: a seeded permutation of the points (a different stream than the sites').
   std::vector<std::uint32_t> order(n);
