@@ -180,6 +180,11 @@ VdiGenResult vdi_fill(const VolumeView<T, float>& view, const TFLutView& tf, con
 VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
                            void* counters) {
   VdiRenderResult r;
+  // Loads the module first (lazy loading), so that the events time the kernel alone, as the
+  // generation and raycast launches do (the first H100 run timed 1.15 ms for a 0-degree render,
+  // as long as a raycast of the volume, with module loading inside the timed interval).
+  cudaFuncAttributes attr;
+  HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, vdi_render_kernel));
   r.seconds = timed(
       [&] {
         vdi_render_kernel<<<grid_for(rg.width, rg.height), dim3(kBlockX, kBlockY)>>>(
