@@ -425,8 +425,11 @@ TEST(LeapEdt, ThinAndFlatVolumes) {
 
 // ------------------------------------------------------------------ the built volume
 
+// The tests of the definition check the clipped neighbourhood (guard_box_faces off) unless they
+// turn the box-face guards on themselves; leapgen's default is on.
 LeapParams params(int guard, double range, LeapMethod method = LeapMethod::Edt) {
   LeapParams p;
+  p.guard_box_faces = false;
   p.guard = guard;
   p.range = range;
   p.method = method;

@@ -2,6 +2,9 @@
 // constant colour and opacity), and it must actually leap.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
 #include "io/volume_io.h"
 #include "leap/leap_volume.h"
 #include "render/render.h"
@@ -76,6 +79,44 @@ TEST(SkipLeap, NoLeapVoxelsRenderOnThePlainPath) {
   EXPECT_LE(e.max_abs, 1e-5);
   o.skip = Skip::None;
   EXPECT_LE(compare_images(render_cpu(vol, soft_tf(), cam, o), fallback, true).rmse, 1e-3);  // 15-bit quantization
+}
+
+// A volume whose border region is a constant above the minimum: rays entering the box must meet
+// guard voxels before the leap voxels (leapgen's default), or they would not know the value.
+TEST(SkipLeap, ConstantBorderNeedsBoxFaceGuards) {
+  Volume<float> v;
+  v.grid.dims = {36, 36, 36};
+  v.data.assign(v.grid.voxel_count(), 0.6f);
+  for (int k = 0; k < 36; ++k)
+    for (int j = 0; j < 36; ++j)
+      for (int i = 0; i < 36; ++i) {
+        const double r = std::sqrt((i - 17.5) * (i - 17.5) + (j - 17.5) * (j - 17.5) + (k - 17.5) * (k - 17.5));
+        if (r < 9) v.data[(std::size_t(k) * 36 + j) * 36 + i] = float(r / 9.0);  // 0 at the centre
+      }
+  finalize_volume(v, "constant border");
+  const AnyVolume vol(v);
+  const Grid& g = grid_of(vol);
+  RenderOptions o;
+  o.device = Device::Cpu;
+  o.ert = 1.0;
+  std::vector<Camera> cams = {orbit_camera(g.box_min(), g.box_max(), 30, 20, 0, 40, 40),
+                              orbit_camera(g.box_min(), g.box_max(), 0, 0, 0, 40, 40)};
+  for (bool faces : {true, false}) {
+    LeapParams lp;
+    lp.guard_box_faces = faces;
+    const LeapVolume lv = build_leap_volume(vol, lp);
+    double worst = 0;
+    for (const Camera& cam : cams) {
+      o.skip = Skip::None;
+      Image none = render_cpu(vol, soft_tf(), cam, o);
+      o.skip = Skip::Leap;
+      Image leap = render_leap_cpu(lv, soft_tf(), cam, o);
+      worst = std::max(worst, compare_images(none, leap, true).rmse);
+    }
+    if (faces) EXPECT_LE(worst, 1e-3) << "with guards at the box faces (the default)";
+    else std::printf("[ info     ] without guards at the box faces: worst RMSE %.3g\n", worst);
+  }
+  EXPECT_TRUE(LeapParams{}.guard_box_faces);
 }
 
 // Larger steps than the guards were designed for: the ray may step over the guard band, and

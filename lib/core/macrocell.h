@@ -50,31 +50,46 @@ HPV_HD Vec4<R> integrate_ray_macrocell(const Vol& vol, const TF& tf, const Macro
         tdelta[a] = R(1e30);
       }
     }
+    // One loop over the segments, the DDA advanced inside it: on a GPU every lane of a warp
+    // stays in the same loop, and only the short DDA step diverges. (A loop per brick, left
+    // when the brick ends, made the warp wait for its slowest lane at every brick boundary:
+    // measured on the H100, --skip macrocell took 1.6x the plain kernel's time.) The axes are
+    // stepped with explicit branches: indexing the per-axis arrays by a run-time axis would
+    // put them in local memory on the GPU. Same samples as before: those whose midpoints lie in
+    // opaque bricks.
+    auto exit_axis = [&] { return tmax[0] < tmax[1] ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2); };
+    int axis = exit_axis();
+    R t_exit = hmin(axis == 0 ? tmax[0] : axis == 1 ? tmax[1] : tmax[2], m.t1);
+    bool opaque = mc.brick_opaque(cell[0], cell[1], cell[2]);
     std::int64_t i = 0;  // next segment to consider
     while (i < m.n) {
-      int axis = tmax[0] < tmax[1] ? (tmax[0] < tmax[2] ? 0 : 2) : (tmax[1] < tmax[2] ? 1 : 2);
-      R t_exit = hmin(tmax[axis], m.t1);
-      // Segments whose midpoint lies before t_exit belong to this brick (or an earlier one).
-      if (mc.brick_opaque(cell[0], cell[1], cell[2])) {
-        for (; i < m.n; ++i) {
-          R seg = m.seg_length(i);
-          if (!(seg > R(0))) { i = m.n; break; }
-          if (m.seg_start(i) + R(0.5) * seg >= t_exit) break;
-          m.sample_segment(vol, tf, i, seg, p);
-          if (m.terminated()) { i = m.n; break; }
-        }
-      } else {
+      const R seg = m.seg_length(i);
+      if (!(seg > R(0))) break;
+      if (m.seg_start(i) + R(0.5) * seg >= t_exit) {
+        // The segment's midpoint lies beyond this brick: step to the next brick.
+        if (t_exit >= m.t1) break;
+        bool inside;
+        if (axis == 0) { cell[0] += stepdir[0]; tmax[0] += tdelta[0]; inside = cell[0] >= 0 && cell[0] < nb[0]; }
+        else if (axis == 1) { cell[1] += stepdir[1]; tmax[1] += tdelta[1]; inside = cell[1] >= 0 && cell[1] < nb[1]; }
+        else { cell[2] += stepdir[2]; tmax[2] += tdelta[2]; inside = cell[2] >= 0 && cell[2] < nb[2]; }
+        if (!inside) break;
+        axis = exit_axis();
+        t_exit = hmin(axis == 0 ? tmax[0] : axis == 1 ? tmax[1] : tmax[2], m.t1);
+        opaque = mc.brick_opaque(cell[0], cell[1], cell[2]);
+        continue;
+      }
+      if (!opaque) {
         // Jump past every segment whose midpoint is inside this transparent brick.
         R k = hfloor((t_exit - m.t0) / m.step - R(0.5));
         std::int64_t first_after = std::int64_t(k) + 1;
         while (first_after > i && m.seg_start(first_after - 1) + R(0.5) * m.seg_length(first_after - 1) >= t_exit)
           --first_after;  // guard against rounding at the brick face
-        if (first_after > i) i = first_after;
+        i = first_after > i ? first_after : i + 1;
+        continue;
       }
-      if (t_exit >= m.t1) break;
-      cell[axis] += stepdir[axis];
-      if (cell[axis] < 0 || cell[axis] >= nb[axis]) break;
-      tmax[axis] += tdelta[axis];
+      m.sample_segment(vol, tf, i, seg, p);
+      if (m.terminated()) break;
+      ++i;
     }
   }
   return m.finish(p, stats);

@@ -60,12 +60,14 @@ struct LeapParams {
   double center_probability = 0.25; // centers: P in (0, 1], chance that a candidate is a centre
   double center_radius = 0.25;      // centers: Q >= 0 (at most 1), group radius = Q * S_centre
   std::uint64_t seed = 1;           // centers: the choice of centres is a hash of (seed, voxel)
-  // Off (the definition above): the (2G+1)^3 neighbourhood of a leap voxel is clipped to the box,
-  // so regions touching the box reach its faces with leap voxels and a ray entering the box there
-  // meets leap voxels before any guard. On: the outside of the box counts as another region for
-  // this test, so leap voxels keep a distance > G from the faces and every region is entered
-  // through guard voxels, from outside the box too. (d_f is unchanged: rays end at the box.)
-  bool guard_box_faces = false;
+  // On (the default): the outside of the box counts as another region for this test, so leap
+  // voxels keep a distance > G from the faces and every region is entered through guard
+  // voxels, from outside the box too. Off: the (2G+1)^3 neighbourhood of a leap voxel is clipped
+  // to the box, so regions touching the box reach its faces with leap voxels, and a ray
+  // entering there meets leap voxels before any guard has told it their region's value
+  // (SkipLeap.ConstantBorderNeedsBoxFaceGuards: wrong colours where the border region is not
+  // the minimum value). (d_f is unchanged: rays end at the box.)
+  bool guard_box_faces = true;
   int threads = 0;                  // OpenMP threads; 0 = the OpenMP default
   bool progress = false;            // a progress line on stderr per stage
 };

@@ -1,6 +1,6 @@
 // leapgen: builds the integrated leap volume of thesis Sec. 4.1 (README "leapgen").
 //   leapgen INPUT -o OUT.h5 [--guard G] [--range R] [--leap-method edt|centers]
-//           [--center-probability P] [--center-radius Q] [--seed N] [--guard-box-faces] [--threads N]
+//           [--center-probability P] [--center-radius Q] [--seed N] [--no-guard-box-faces] [--threads N]
 //           [--stats FILE.json] [-q] [reader options]
 // Reads any volume load_volume reads, quantizes it to 15 bits, segments it into homogeneous
 // regions, computes leap values (exact EDT, or the thesis's centre approximation) and writes an
@@ -46,8 +46,9 @@ int run(int argc, char** argv) {
                  "centers: probability P in (0, 1] that a candidate is a centre (default 0.25)");
   app.add_option("--center-radius", a.leap.center_radius,
                  "centers: group radius Q in [0, 1] relative to the centre's leap value (default 0.25)");
-  app.add_flag("--guard-box-faces", a.leap.guard_box_faces,
-               "keep leap voxels more than G voxels from the box faces, so rays entering the box meet guard voxels first");
+  app.add_flag("--guard-box-faces,!--no-guard-box-faces", a.leap.guard_box_faces,
+               "keep leap voxels more than G voxels from the box faces, so rays entering the box meet guard "
+               "voxels first (default; --no-guard-box-faces: leap voxels up to the faces)");
   app.add_option("--seed", a.leap.seed, "centers: seed of the choice of centres (default 1)");
   app.add_option("--threads", a.leap.threads, "CPU threads (default: all)");
   app.add_option("--stats", a.stats_path, "write counts, timings and peak memory as JSON");

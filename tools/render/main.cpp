@@ -200,9 +200,6 @@ int run(int argc, char** argv) {
       auto tl = Clock::now();
       hpv::LeapParams lp;
       lp.progress = !a.quiet;
-      // Guards at the box faces too: every region is then entered through guards, so a ray never
-      // meets leap voxels without knowing their region's value.
-      lp.guard_box_faces = true;
       hpv::LeapVolume lv = hpv::build_leap_volume(std::move(vol), lp);
       t_leapgen = std::chrono::duration<double>(Clock::now() - tl).count();
       img = hpv::render_leap(lv, tf, hpv::pick_camera(a.camera, g, "30,20"), a.opts, &st);
