@@ -68,6 +68,25 @@ TEST(SkipMacrocell, SkipsSamplesInEmptySpace) {
   EXPECT_LT(double(s_mc.samples), 0.8 * double(s_none.samples));
 }
 
+// A TF that leaves no brick transparent: the plain path runs instead (same image, same samples).
+TEST(SkipMacrocell, NoTransparentBrickTakesThePlainPath) {
+  AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
+  const Grid& g = grid_of(vol);
+  Camera cam = orbit_camera(g.box_min(), g.box_max(), 30, 20, 0, 48, 40);
+  TransferFunction tf;
+  tf.points = {{0, 0.2, 0.2, 0.2, 0.01}, {1, 1, 1, 1, 0.2}};  // alpha > 0 everywhere
+  RenderOptions o;
+  o.device = Device::Cpu;
+  RenderStats s_none, s_mc;
+  Image none = render_cpu(vol, tf, cam, o, &s_none);
+  o.skip = Skip::Macrocell;
+  Image mc = render_cpu(vol, tf, cam, o, &s_mc);
+  EXPECT_EQ(s_mc.transparent_bricks, 0.0);
+  EXPECT_EQ(s_mc.skip, kMacrocellPlainNote);
+  EXPECT_EQ(s_mc.samples, s_none.samples);
+  EXPECT_EQ(compare_images(none, mc, true).max_abs, 0.0);
+}
+
 // A brick is transparent only where the TF is zero over the brick's whole reachable range.
 TEST(SkipMacrocell, ClassificationIsConservative) {
   Volume<float> v;

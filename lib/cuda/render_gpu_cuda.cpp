@@ -115,7 +115,9 @@ void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& 
       d_mc.upload(grid.opaque.data(), grid.opaque.size());
       mc.opaque = d_mc.as<std::uint8_t>();
     }
-    const MacrocellView* mcp = o.skip == Skip::Macrocell ? &mc : nullptr;
+    const bool use_mc = o.skip == Skip::Macrocell && macrocells_can_skip(stats->transparent_bricks);
+    if (o.skip == Skip::Macrocell && !use_mc) stats->skip = kMacrocellPlainNote;
+    const MacrocellView* mcp = use_mc ? &mc : nullptr;
     stats->seconds_setup = seconds_since(t0);
     gpu::KernelResult r;
     if constexpr (std::is_same_v<R, double>)

@@ -37,4 +37,10 @@ MacrocellView macrocell_view(const MacrocellGrid& g);
 // Fraction of bricks that are transparent (for stats).
 double transparent_fraction(const MacrocellGrid& g);
 
+// With no transparent brick the DDA can skip nothing and is pure overhead (measured on the
+// H100: 1.34-1.66x the plain kernel's time on Shepp-Logan 512^3, where the TF leaves no brick
+// transparent): the drivers then take the plain path, which gives the same image.
+inline bool macrocells_can_skip(double transparent_fraction) { return transparent_fraction > 0; }
+inline constexpr const char* kMacrocellPlainNote = "macrocell (no transparent brick: plain path)";
+
 }  // namespace hpv

@@ -84,10 +84,14 @@ void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& 
     using R = decltype(zero);
     auto view = make_view<T, R>(v, tf);
     auto rg = make_raygen<R>(cam);
+    MacrocellGrid grid;
     if (o.skip == Skip::Macrocell) {
-      MacrocellGrid grid = build_macrocells(v, o.brick);
+      grid = build_macrocells(v, o.brick);
       classify_macrocells(grid, tf, lut, double(view.tf_scale), double(view.tf_offset));
       stats->transparent_bricks = transparent_fraction(grid);
+      if (!macrocells_can_skip(stats->transparent_bricks)) stats->skip = kMacrocellPlainNote;
+    }
+    if (o.skip == Skip::Macrocell && macrocells_can_skip(stats->transparent_bricks)) {
       MacrocellView mc = macrocell_view(grid);
       stats->seconds_setup = seconds_since(t0);
       auto t1 = Clock::now();
