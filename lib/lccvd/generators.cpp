@@ -120,6 +120,12 @@ void periodic_box(Particles& p, double L) {
   p.box.periodic = {true, true, true};
 }
 
+// The end of the frames --steps asks for of a generator with `frames` frames (checked).
+int frame_range_end(const ReadOptions& opt, int frames, const std::string& where) {
+  require(opt.first < frames, where, "--steps is outside the " + std::to_string(frames) + " frames");
+  return opt.last < 0 ? frames : std::min(opt.last, frames);
+}
+
 Particles abc(const Args& a, const ReadOptions& opt) {
   Particles p;
   periodic_box(p, 2 * kPi);
@@ -141,8 +147,7 @@ Particles abc(const Args& a, const ReadOptions& opt) {
     const double h0 = steps0 ? t0 / steps0 : 0;
     for (int s = 0; s < steps0; ++s) rk4(&x[i * 3], h0);
   }
-  const int last = opt.last < 0 ? frames : std::min(opt.last, frames);
-  require(opt.first < frames, "synthetic:abc", "--steps is outside the " + std::to_string(frames) + " frames");
+  const int last = frame_range_end(opt, frames, "synthetic:abc");
   for (int t = 0; t < last; ++t) {
     if (t > 0) {
       const int steps = std::max(1, int(std::ceil(std::fabs(dt) / h)));
@@ -167,8 +172,7 @@ Particles argon(const Args& a, const ReadOptions& opt) {
   const int frames = int(a.at("frames")), clusters = int(a.at("clusters"));
   const std::uint64_t seed = std::uint64_t(a.at("seed"));
   const double dense = 0.9;
-  const int last = opt.last < 0 ? frames : std::min(opt.last, frames);
-  require(opt.first < frames, "synthetic:argon", "--steps is outside the " + std::to_string(frames) + " frames");
+  const int last = frame_range_end(opt, frames, "synthetic:argon");
   for (int t = opt.first; t < last; ++t) {
     Frame f;
     f.step = t;
@@ -202,8 +206,7 @@ Particles droplets(const Args& a, const ReadOptions& opt) {
   const int frames = int(a.at("frames"));
   const std::uint64_t seed = std::uint64_t(a.at("seed"));
   const double R = 0.12, speed = a.at("speed"), liquid = 0.95;
-  const int last = opt.last < 0 ? frames : std::min(opt.last, frames);
-  require(opt.first < frames, "synthetic:droplets", "--steps is outside the " + std::to_string(frames) + " frames");
+  const int last = frame_range_end(opt, frames, "synthetic:droplets");
   for (int t = opt.first; t < last; ++t) {
     Frame f;
     f.step = t;
