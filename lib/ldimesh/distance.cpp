@@ -1,0 +1,197 @@
+#include "ldimesh/distance.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "ldimesh/marching_cubes.h"
+
+namespace hpv::ldi {
+
+nlohmann::json to_json(const ErrorStats& e) {
+  return {{"count", e.count}, {"mean", e.mean}, {"rms", e.rms}, {"max", e.max}};
+}
+
+ErrorStats summarize(const std::vector<double>& d, double unit) {
+  ErrorStats e;
+  e.count = d.size();
+  if (d.empty()) return e;
+  double s = 0, s2 = 0, mx = 0;
+  for (double x : d) {
+    s += x;
+    s2 += x * x;
+    mx = std::max(mx, x);
+  }
+  e.mean = s / d.size() / unit;
+  e.rms = std::sqrt(s2 / d.size()) / unit;
+  e.max = mx / unit;
+  return e;
+}
+
+// Closest point on a triangle by Voronoi regions (Ericson, Real-Time Collision Detection 5.1.5).
+double point_triangle_distance(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+  Vec3d ab = b - a, ac = c - a, ap = p - a;
+  double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return length(ap);
+  Vec3d bp = p - b;
+  double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return length(bp);
+  double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return length(p - (a + ab * (d1 / (d1 - d3))));
+  Vec3d cp = p - c;
+  double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return length(cp);
+  double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return length(p - (a + ac * (d2 / (d2 - d6))));
+  double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return length(p - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))));
+  double denom = 1 / (va + vb + vc);
+  return length(p - (a + ab * (vb * denom) + ac * (vc * denom)));
+}
+
+TriangleIndex::TriangleIndex(const Mesh& m) {
+  Mesh t = triangulate(m);
+  v_ = t.vertices;
+  for (const auto& f : t.faces) tris_.push_back({f[0], f[1], f[2]});
+  if (tris_.empty()) return;
+  Vec3d lo = v_[tris_[0][0]], hi = lo;
+  double edge = 0;
+  for (const auto& tr : tris_) {
+    for (int c = 0; c < 3; ++c)
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], v_[tr[c]][a]);
+        hi[a] = std::max(hi[a], v_[tr[c]][a]);
+      }
+    edge += length(v_[tr[1]] - v_[tr[0]]);
+  }
+  edge /= tris_.size();
+  Vec3d ext = hi - lo;
+  // Cells about two mean edges wide, at most ~4 cells per triangle (bounded memory).
+  double ext_max = std::max(ext.x, std::max(ext.y, ext.z));
+  cell_ = std::max({2 * edge, ext_max / 1024, 1e-12});
+  auto cells_for = [&](double c) {
+    double total = 1;
+    for (int a = 0; a < 3; ++a) total *= std::floor(ext[a] / c) + 1;
+    return total;
+  };
+  while (cells_for(cell_) > 4.0 * tris_.size() + 64) cell_ *= 1.25;
+  for (int a = 0; a < 3; ++a) n_[a] = int(std::floor(ext[a] / cell_)) + 1;
+  lo_ = lo;
+  const std::size_t ncell = std::size_t(n_[0]) * n_[1] * n_[2];
+  auto cell_range = [&](const std::array<int, 3>& tr, std::array<int, 3>& c0, std::array<int, 3>& c1) {
+    for (int a = 0; a < 3; ++a) {
+      double mn = std::min({v_[tr[0]][a], v_[tr[1]][a], v_[tr[2]][a]});
+      double mx = std::max({v_[tr[0]][a], v_[tr[1]][a], v_[tr[2]][a]});
+      c0[a] = std::clamp(int((mn - lo_[a]) / cell_), 0, n_[a] - 1);
+      c1[a] = std::clamp(int((mx - lo_[a]) / cell_), 0, n_[a] - 1);
+    }
+  };
+  std::vector<std::uint32_t> count(ncell + 1, 0);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (std::uint32_t t = 0; t < tris_.size(); ++t) {
+      std::array<int, 3> c0, c1;
+      cell_range(tris_[t], c0, c1);
+      for (int z = c0[2]; z <= c1[2]; ++z)
+        for (int y = c0[1]; y <= c1[1]; ++y)
+          for (int x = c0[0]; x <= c1[0]; ++x) {
+            std::size_t c = (std::size_t(z) * n_[1] + y) * n_[0] + x;
+            if (pass == 0) ++count[c + 1];
+            else items_[count[c]++] = t;
+          }
+    }
+    if (pass == 0) {
+      for (std::size_t c = 0; c < ncell; ++c) count[c + 1] += count[c];
+      start_ = count;
+      items_.resize(count[ncell]);
+    }
+  }
+}
+
+double TriangleIndex::distance(const Vec3d& p) const {
+  if (tris_.empty()) return INFINITY;
+  std::array<int, 3> pc;
+  for (int a = 0; a < 3; ++a) pc[a] = std::clamp(int(std::floor((p[a] - lo_[a]) / cell_)), 0, n_[a] - 1);
+  double best = INFINITY;
+  const int max_ring = std::max({n_[0], n_[1], n_[2]});
+  for (int r = 0; r <= max_ring; ++r) {
+    // Cells of Chebyshev ring r around pc.
+    for (int z = pc[2] - r; z <= pc[2] + r; ++z) {
+      if (z < 0 || z >= n_[2]) continue;
+      for (int y = pc[1] - r; y <= pc[1] + r; ++y) {
+        if (y < 0 || y >= n_[1]) continue;
+        bool shell_zy = std::abs(z - pc[2]) == r || std::abs(y - pc[1]) == r;
+        for (int x = pc[0] - r; x <= pc[0] + r; x += (shell_zy ? 1 : std::max(1, 2 * r))) {
+          if (x < 0 || x >= n_[0]) continue;
+          std::size_t c = (std::size_t(z) * n_[1] + y) * n_[0] + x;
+          for (std::uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
+            const auto& t = tris_[items_[k]];
+            best = std::min(best, point_triangle_distance(p, v_[t[0]], v_[t[1]], v_[t[2]]));
+          }
+        }
+      }
+    }
+    // Every cell of ring r+1 is at least r cells away from p along some axis.
+    if (best <= r * cell_) break;
+  }
+  return best;
+}
+
+Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) {
+  for (int it = 0; it < 50; ++it) {
+    double f = src.value(p) - iso;
+    Vec3d g = src.gradient(p);
+    double g2 = dot(g, g);
+    if (!(g2 > 0)) break;
+    Vec3d step = g * (f / g2);
+    p = p - step;
+    if (length(step) < 1e-14) break;
+  }
+  return p;
+}
+
+Reference make_reference(const ScalarSource& src, double iso, int cells, int threads) {
+  Reference r;
+  McParams p;
+  p.cells = cells;
+  p.threads = threads;
+  r.mesh = marching_cubes(src, iso, p);
+  r.cells = cells;
+  r.surface_points = r.mesh.vertices;
+  if (src.analytic()) {
+    const long n = long(r.surface_points.size());
+#pragma omp parallel for schedule(static) num_threads(threads > 0 ? threads : omp_get_max_threads())
+    for (long i = 0; i < n; ++i) r.surface_points[i] = project_to_surface(src, iso, r.surface_points[i]);
+  }
+  return r;
+}
+
+Accuracy measure_accuracy(const Mesh& m, const ScalarSource& src, double iso, const Reference& ref,
+                          int threads) {
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  const double unit = src.domain().size();
+  Accuracy acc;
+  std::vector<double> fwd(m.vertices.size());
+  const long nv = long(m.vertices.size());
+  if (src.analytic()) {
+#pragma omp parallel for schedule(static) num_threads(nt)
+    for (long i = 0; i < nv; ++i) fwd[i] = length(project_to_surface(src, iso, m.vertices[i]) - m.vertices[i]);
+  } else {
+    TriangleIndex idx(ref.mesh);
+#pragma omp parallel for schedule(dynamic, 256) num_threads(nt)
+    for (long i = 0; i < nv; ++i) fwd[i] = idx.distance(m.vertices[i]);
+  }
+  acc.forward = summarize(fwd, unit);
+  if (!m.faces.empty()) {
+    TriangleIndex idx(m);
+    std::vector<double> bwd(ref.surface_points.size());
+    const long nr = long(bwd.size());
+#pragma omp parallel for schedule(dynamic, 256) num_threads(nt)
+    for (long i = 0; i < nr; ++i) bwd[i] = idx.distance(ref.surface_points[i]);
+    acc.backward = summarize(bwd, unit);
+  }
+  return acc;
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,110 @@
+#include "ldimesh/ldi.h"
+
+#include <omp.h>
+
+#include <cmath>
+
+namespace hpv::ldi {
+
+double Ldi::pixel_u() const { return box.extent()[u_axis()] / n; }
+double Ldi::pixel_v() const { return box.extent()[v_axis()] / n; }
+
+Vec3d Ldi::position(int i, int j, double depth) const {
+  Vec3d p;
+  p[axis] = depth;
+  p[u_axis()] = box.lo[u_axis()] + (i + 0.5) * pixel_u();
+  p[v_axis()] = box.lo[v_axis()] + (j + 0.5) * pixel_v();
+  return p;
+}
+
+namespace {
+
+// Refines a bracketed crossing t in [a, b] (fa, fb of opposite sign, relative to iso) by
+// safeguarded Newton steps (bisection where Newton leaves the bracket) to machine precision.
+double refine_crossing(const ScalarSource& src, Vec3d p, int axis, double a, double b, double fa,
+                       double iso) {
+  double t = 0.5 * (a + b);
+  for (int it = 0; it < 60 && b - a > 1e-15 * (1 + std::fabs(a)); ++it) {
+    p[axis] = t;
+    double f = src.value(p) - iso;
+    if (f == 0) return t;
+    if ((f < 0) == (fa < 0)) {
+      a = t;
+      fa = f;
+    } else {
+      b = t;
+    }
+    double g = src.gradient(p)[axis];
+    double tn = g != 0 ? t - f / g : 0.5 * (a + b);
+    if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
+    // Newton converges quadratically; stop once its step is negligible.
+    bool done = std::fabs(tn - t) <= 1e-15 * (1 + std::fabs(t));
+    t = tn;
+    if (done) break;
+  }
+  return t;
+}
+
+void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j, double step,
+               std::vector<LdiSample>& out) {
+  const int a = ldi.axis;
+  const double lo = ldi.box.lo[a], hi = ldi.box.hi[a];
+  const int steps = std::max(1, int(std::ceil((hi - lo) / step)));
+  const double h = (hi - lo) / steps;
+  Vec3d p = ldi.position(i, j, lo);
+  double t0 = lo, f0 = src.value(p) - iso;
+  for (int s = 1; s <= steps; ++s) {
+    double t1 = s == steps ? hi : lo + s * h;
+    p[a] = t1;
+    double f1 = src.value(p) - iso;
+    // A crossing: the sign changes (a sample exactly at iso counts with the positive side).
+    if ((f0 < 0) != (f1 < 0)) {
+      double t = refine_crossing(src, p, a, t0, t1, f0, iso);
+      Vec3d q = p;
+      q[a] = t;
+      out.push_back({t, normalize(src.gradient(q))});
+    }
+    t0 = t1;
+    f0 = f1;
+  }
+}
+
+}  // namespace
+
+Ldi build_ldi(const ScalarSource& src, double iso, int axis, const LdiParams& prm) {
+  Ldi ldi;
+  ldi.axis = axis;
+  ldi.n = prm.n;
+  ldi.box = src.domain();
+  const int n = prm.n;
+  const double step = prm.step * ldi.box.extent()[axis] / n;
+  // One row of rays per task; rows are concatenated in order, so the result does not depend on
+  // the thread count.
+  std::vector<std::vector<LdiSample>> rows(n);
+  std::vector<std::vector<std::uint32_t>> counts(n, std::vector<std::uint32_t>(n));
+  const int threads = prm.threads > 0 ? prm.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      std::size_t before = rows[j].size();
+      march_ray(src, iso, ldi, i, j, step, rows[j]);
+      counts[j][i] = std::uint32_t(rows[j].size() - before);
+    }
+  }
+  ldi.offsets.assign(std::size_t(n) * n + 1, 0);
+  std::size_t total = 0;
+  for (int j = 0; j < n; ++j) total += rows[j].size();
+  ldi.samples.reserve(total);
+  std::uint32_t k = 0;
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      ldi.offsets[std::size_t(j) * n + i] = k;
+      k += counts[j][i];
+    }
+    ldi.samples.insert(ldi.samples.end(), rows[j].begin(), rows[j].end());
+  }
+  ldi.offsets[std::size_t(n) * n] = k;
+  return ldi;
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,94 @@
+#include "ldimesh/mesh.h"
+
+#include <cmath>
+
+namespace hpv::ldi {
+
+std::size_t Mesh::triangle_count() const {
+  std::size_t n = 0;
+  for (const auto& f : faces) n += is_triangle(f) ? 1 : 2;
+  return n;
+}
+
+namespace {
+
+int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+
+// Degenerate: a repeated index, or a triangle (one of the two of a quad) without area.
+bool degenerate(const Mesh& m, const std::array<int, 4>& f) {
+  int n = corners(f);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (f[i] == f[j]) return true;
+  auto area2 = [&](int a, int b, int c) {
+    return length(cross(m.vertices[b] - m.vertices[a], m.vertices[c] - m.vertices[a]));
+  };
+  if (n == 3) return !(area2(f[0], f[1], f[2]) > 0);
+  return !(area2(f[0], f[1], f[2]) > 0) || !(area2(f[0], f[2], f[3]) > 0);
+}
+
+}  // namespace
+
+std::string validate_mesh(const Mesh& m) {
+  const long nv = long(m.vertices.size());
+  for (std::size_t i = 0; i < m.faces.size(); ++i) {
+    const auto& f = m.faces[i];
+    for (int c = 0; c < corners(f); ++c)
+      if (f[c] < 0 || f[c] >= nv)
+        return "face " + std::to_string(i) + ": index " + std::to_string(f[c]) + " out of range";
+    if (degenerate(m, f)) return "face " + std::to_string(i) + " is degenerate";
+  }
+  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
+    const Vec3d& v = m.vertices[i];
+    if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+      return "vertex " + std::to_string(i) + " is not finite";
+  }
+  return "";
+}
+
+Mesh triangulate(const Mesh& m) {
+  Mesh out;
+  out.vertices = m.vertices;
+  out.faces.reserve(m.triangle_count());
+  for (const auto& f : m.faces) {
+    if (Mesh::is_triangle(f)) {
+      out.faces.push_back(f);
+      continue;
+    }
+    const auto& v = m.vertices;
+    double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
+    if (d02 <= d13) {
+      out.faces.push_back({f[0], f[1], f[2], -1});
+      out.faces.push_back({f[0], f[2], f[3], -1});
+    } else {
+      out.faces.push_back({f[0], f[1], f[3], -1});
+      out.faces.push_back({f[1], f[2], f[3], -1});
+    }
+  }
+  remove_degenerate_faces(out);
+  return out;
+}
+
+void compact(Mesh& m) {
+  std::vector<int> map(m.vertices.size(), -1);
+  std::vector<Vec3d> kept;
+  for (auto& f : m.faces)
+    for (int c = 0; c < corners(f); ++c) {
+      int& slot = map[f[c]];
+      if (slot < 0) {
+        slot = int(kept.size());
+        kept.push_back(m.vertices[f[c]]);
+      }
+      f[c] = slot;
+    }
+  m.vertices = std::move(kept);
+}
+
+void remove_degenerate_faces(Mesh& m) {
+  std::size_t w = 0;
+  for (std::size_t i = 0; i < m.faces.size(); ++i)
+    if (!degenerate(m, m.faces[i])) m.faces[w++] = m.faces[i];
+  m.faces.resize(w);
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,34 @@
+// Polygon meshes of ldimesh: triangles and quads in one face list (README-ldimesh).
+#pragma once
+#include <array>
+#include <string>
+#include <vector>
+
+#include "core/vec.h"
+
+namespace hpv::ldi {
+
+struct Mesh {
+  std::vector<Vec3d> vertices;
+  // A face is a quad (a, b, c, d) or a triangle (a, b, c, -1), counter-clockwise seen from the
+  // side the field's gradient points to.
+  std::vector<std::array<int, 4>> faces;
+
+  static bool is_triangle(const std::array<int, 4>& f) { return f[3] < 0; }
+  std::size_t triangle_count() const;  // quads count as two
+};
+
+// Every face index in range and no face with a repeated index or zero area. Returns "" when
+// valid, else the first problem found.
+std::string validate_mesh(const Mesh& m);
+
+// Splits every quad along its shorter diagonal.
+Mesh triangulate(const Mesh& m);
+
+// Drops vertices no face uses and renumbers (faces keep their order).
+void compact(Mesh& m);
+
+// Removes faces with repeated indices or zero area (e.g. from coincident samples).
+void remove_degenerate_faces(Mesh& m);
+
+}  // namespace hpv::ldi

@@ -1,0 +1,127 @@
+#include "ldimesh/pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "core/error.h"
+#include "ldimesh/ldi.h"
+#include "ldimesh/preview.h"
+
+namespace hpv::ldi {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) out.push_back(item);
+  return out;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
+  return s;
+}
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+}  // namespace
+
+const std::vector<std::string>& all_stages() {
+  static const std::vector<std::string> s{"preview", "refine", "combine", "quads"};
+  return s;
+}
+const std::vector<std::string>& implemented_stages() {
+  static const std::vector<std::string> s{"preview"};
+  return s;
+}
+
+std::vector<std::string> parse_stages(const std::string& list) {
+  std::vector<std::string> st = split(list);
+  require(!st.empty(), "--stages", "empty list (known: " + join(all_stages()) + ")");
+  for (const auto& s : st) {
+    const auto& all = all_stages();
+    require(std::find(all.begin(), all.end(), s) != all.end(), "--stages",
+            "unknown stage '" + s + "' (known: " + join(all) + ")");
+    require(std::count(st.begin(), st.end(), s) == 1, "--stages", "stage '" + s + "' given twice");
+  }
+  require(st.front() == "preview", "--stages", "the list must start with 'preview' (every later stage works on its mesh)");
+  for (const auto& s : st) {
+    const auto& impl = implemented_stages();
+    require(std::find(impl.begin(), impl.end(), s) != impl.end(), "--stages",
+            "stage '" + s + "' is not implemented in this version (implemented: " + join(impl) + ")");
+  }
+  return st;
+}
+
+std::vector<int> parse_dirs(const std::string& list) {
+  std::vector<int> axes;
+  for (const auto& d : split(list)) {
+    require(d == "x" || d == "y" || d == "z", "--dirs", "'" + d + "' is not x, y or z");
+    int a = d[0] - 'x';
+    require(std::find(axes.begin(), axes.end(), a) == axes.end(), "--dirs", "'" + d + "' given twice");
+    axes.push_back(a);
+  }
+  require(!axes.empty(), "--dirs", "no direction given");
+  return axes;
+}
+
+void validate(const PipelineParams& p) {
+  require(p.res >= 2 && p.res <= 16384, "--res", "must be in [2, 16384] (got " + std::to_string(p.res) + ")");
+  require(std::isfinite(p.trim) && p.trim >= 0 && p.trim <= 1, "--trim", "must be in [0, 1] (got " + fmt(p.trim) + ")");
+  require(std::isfinite(p.step) && p.step > 0 && p.step <= 4, "--step", "must be in (0, 4] (got " + fmt(p.step) + ")");
+  require(std::isfinite(p.max_match_pixels) && p.max_match_pixels > 0, "--max-match", "must be > 0");
+}
+
+PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineParams& p) {
+  validate(p);
+  PipelineResult r;
+  auto& st = r.stats;
+  if (!(iso >= src.min_value() && iso <= src.max_value())) {
+    r.message = "no crossing of --iso " + fmt(iso) + ": the source's values lie in [" + fmt(src.min_value()) +
+                ", " + fmt(src.max_value()) + "]; the mesh is empty";
+    st["seconds"]["ldi"] = 0.0;
+    st["ldi_samples"] = 0;
+    return r;
+  }
+  auto t0 = Clock::now();
+  std::vector<Ldi> ldis;
+  LdiParams lp;
+  lp.n = p.res;
+  lp.step = p.step;
+  lp.threads = p.threads;
+  std::size_t samples = 0;
+  for (int a : p.axes) {
+    ldis.push_back(build_ldi(src, iso, a, lp));
+    samples += ldis.back().samples.size();
+  }
+  st["seconds"]["ldi"] = since(t0);
+  st["ldi_samples"] = samples;
+  if (samples == 0) {
+    r.message = "no crossing of --iso " + fmt(iso) + " found by the rays; the mesh is empty";
+    return r;
+  }
+  auto t1 = Clock::now();
+  PreviewParams pp;
+  pp.trim = p.trim;
+  pp.max_match_pixels = p.max_match_pixels;
+  PreviewStats ps;
+  r.mesh = preview_mesh(ldis, pp, &ps);
+  st["seconds"]["preview"] = since(t1);
+  st["preview"] = {{"quads_untrimmed", ps.quads_untrimmed}, {"quads", ps.quads}};
+  // parse_stages admits only implemented stages; nothing after the preview exists yet.
+  return r;
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,43 @@
+// The ldimesh pipeline (thesis Sec. 5.2, Strategy 23): LDIs -> preview mesh -> optional later
+// stages. Only the requested stages run; a preview-only run builds nothing else.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ldimesh/mesh.h"
+#include "ldimesh/source.h"
+
+namespace hpv::ldi {
+
+// Stage names in pipeline order.
+const std::vector<std::string>& all_stages();
+const std::vector<std::string>& implemented_stages();
+// "preview,refine" -> stages; InputError for an unknown stage, a missing "preview", or a stage
+// this version does not implement (never silently skipped).
+std::vector<std::string> parse_stages(const std::string& list);
+// "x,y,z" -> axes 0..2; InputError if malformed or repeated.
+std::vector<int> parse_dirs(const std::string& list);
+
+struct PipelineParams {
+  int res = 128;
+  std::vector<int> axes{0, 1, 2};
+  double trim = 0.5;
+  double step = 0.5;  // ray step in pixel spacings
+  double max_match_pixels = 4.0;
+  std::vector<std::string> stages{"preview"};
+  int threads = 0;
+};
+// InputError naming the option for an out-of-range parameter.
+void validate(const PipelineParams& p);
+
+struct PipelineResult {
+  Mesh mesh;  // quads (preview)
+  nlohmann::json stats;  // seconds per stage, sample and face counts
+  std::string message;   // non-empty when the mesh is empty, saying why
+};
+
+PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineParams& p);
+
+}  // namespace hpv::ldi

@@ -1,0 +1,110 @@
+#include "ldimesh/preview.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace hpv::ldi {
+
+namespace {
+
+// Depth the tangent plane of a sample predicts at a pixel offset (du, dv) in world units.
+// Where the normal is (almost) perpendicular to the ray the plane says nothing useful: the
+// prediction stays at the sample's own depth and the match falls back to the nearest depth.
+double predict_depth(const Ldi& l, const LdiSample& s, double du, double dv) {
+  double na = s.normal[l.axis];
+  if (std::fabs(na) < 1e-3) return s.depth;
+  return s.depth - (s.normal[l.u_axis()] * du + s.normal[l.v_axis()] * dv) / na;
+}
+
+// Index (into l.samples) of the best match of s0 among the samples of pixel (i, j), -1 if none
+// is acceptable. (du, dv) is the offset from s0's pixel to (i, j).
+long best_match(const Ldi& l, const LdiSample& s0, int i, int j, double du, double dv, double max_cost) {
+  if (i >= l.n || j >= l.n) return -1;
+  std::size_t pix = std::size_t(j) * l.n + i;
+  double best = max_cost;
+  long found = -1;
+  const double e0 = predict_depth(l, s0, du, dv);
+  for (std::uint32_t k = l.offsets[pix]; k < l.offsets[pix + 1]; ++k) {
+    const LdiSample& s = l.samples[k];
+    // Crossings of opposite direction (entering versus leaving) never belong together.
+    if (dot(s.normal, s0.normal) <= 0) continue;
+    double cost = std::fabs(predict_depth(l, s, -du, -dv) - s0.depth) + std::fabs(e0 - s.depth);
+    if (cost < best) {
+      best = cost;
+      found = long(k);
+    }
+  }
+  return found;
+}
+
+// Appends the untrimmed quads of one LDI; vertex of sample k is base + k.
+void ldi_quads(const Ldi& l, int base, double max_match_pixels, std::vector<std::array<int, 4>>& quads) {
+  const double pu = l.pixel_u(), pv = l.pixel_v();
+  const double max_cost = max_match_pixels * std::max(pu, pv);
+  for (int j = 0; j + 1 < l.n; ++j)
+    for (int i = 0; i + 1 < l.n; ++i) {
+      std::size_t pix = std::size_t(j) * l.n + i;
+      for (std::uint32_t k = l.offsets[pix]; k < l.offsets[pix + 1]; ++k) {
+        const LdiSample& s0 = l.samples[k];
+        long m10 = best_match(l, s0, i + 1, j, pu, 0, max_cost);
+        if (m10 < 0) continue;
+        long m01 = best_match(l, s0, i, j + 1, 0, pv, max_cost);
+        if (m01 < 0) continue;
+        long m11 = best_match(l, s0, i + 1, j + 1, pu, pv, max_cost);
+        if (m11 < 0) continue;
+        // (i,j) -> (i+1,j) -> (i+1,j+1) -> (i,j+1) is counter-clockwise seen from +axis;
+        // reversed where the gradient points to -axis.
+        std::array<int, 4> q{base + int(k), base + int(m10), base + int(m11), base + int(m01)};
+        if (s0.normal[l.axis] < 0) std::swap(q[1], q[3]);
+        quads.push_back(q);
+      }
+    }
+}
+
+}  // namespace
+
+bool quad_passes_trim(const Mesh& m, const std::array<int, 4>& q, int axis, const std::vector<int>& axes,
+                      double r) {
+  for (int c = 0; c < 4; ++c) {
+    const Vec3d& v = m.vertices[q[c]];
+    Vec3d n = cross(v - m.vertices[q[(c + 3) % 4]], v - m.vertices[q[(c + 1) % 4]]);
+    double best = 0;
+    for (int d : axes) best = std::max(best, std::fabs(n[d]));
+    if (!(best > 0) || std::fabs(n[axis]) < r * best) return false;
+  }
+  return true;
+}
+
+Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st) {
+  Mesh m;
+  std::vector<int> axes;
+  std::vector<int> base;
+  for (const Ldi& l : ldis) {
+    axes.push_back(l.axis);
+    base.push_back(int(m.vertices.size()));
+    for (int j = 0; j < l.n; ++j)
+      for (int i = 0; i < l.n; ++i) {
+        std::size_t pix = std::size_t(j) * l.n + i;
+        for (std::uint32_t k = l.offsets[pix]; k < l.offsets[pix + 1]; ++k)
+          m.vertices.push_back(l.position(i, j, l.samples[k].depth));
+      }
+  }
+  std::size_t untrimmed = 0;
+  for (std::size_t d = 0; d < ldis.size(); ++d) {
+    std::vector<std::array<int, 4>> quads;
+    ldi_quads(ldis[d], base[d], p.max_match_pixels, quads);
+    untrimmed += quads.size();
+    for (const auto& q : quads)
+      if (quad_passes_trim(m, q, ldis[d].axis, axes, p.trim)) m.faces.push_back(q);
+  }
+  remove_degenerate_faces(m);
+  compact(m);
+  if (st) {
+    st->quads_untrimmed = untrimmed;
+    st->quads = m.faces.size();
+  }
+  return m;
+}
+
+}  // namespace hpv::ldi

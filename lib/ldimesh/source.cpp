@@ -1,0 +1,162 @@
+#include "ldimesh/source.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+#include "core/sampler.h"
+
+namespace hpv::ldi {
+
+double Box::size() const {
+  Vec3d e = extent();
+  return std::max(e.x, std::max(e.y, e.z));
+}
+double ScalarSource::min_value() const { return -std::numeric_limits<double>::infinity(); }
+double ScalarSource::max_value() const { return std::numeric_limits<double>::infinity(); }
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Box cube(double h) { return {{-h, -h, -h}, {h, h, h}}; }
+
+// Distance from the origin: the surface of iso r is the sphere of radius r.
+class Sphere : public ScalarSource {
+ public:
+  double value(const Vec3d& p) const override { return length(p); }
+  Vec3d gradient(const Vec3d& p) const override { return normalize(p); }
+  Box domain() const override { return cube(1); }
+  bool analytic() const override { return true; }
+  double default_iso() const override { return 0.75; }
+  std::string name() const override { return "implicit:sphere"; }
+};
+
+// Marschner & Lobb (1994) test signal on [-1,1]^3, f_M = 6, alpha = 0.25.
+class MarschnerLobb : public ScalarSource {
+  static constexpr double kF = 6, kA = 0.25;
+ public:
+  double value(const Vec3d& p) const override {
+    double r = std::sqrt(p.x * p.x + p.y * p.y);
+    double rho_r = std::cos(2 * kPi * kF * std::cos(kPi * r / 2));
+    return (1 - std::sin(kPi * p.z / 2) + kA * (1 + rho_r)) / (2 * (1 + kA));
+  }
+  Vec3d gradient(const Vec3d& p) const override {
+    double r = std::sqrt(p.x * p.x + p.y * p.y);
+    double c = 1 / (2 * (1 + kA));
+    double dz = -c * (kPi / 2) * std::cos(kPi * p.z / 2);
+    // d/dr cos(2 pi f cos(pi r/2)) = sin(2 pi f cos(pi r/2)) * 2 pi f * sin(pi r/2) * pi/2
+    double dr = c * kA * std::sin(2 * kPi * kF * std::cos(kPi * r / 2)) * 2 * kPi * kF *
+                std::sin(kPi * r / 2) * (kPi / 2);
+    if (r < 1e-300) return {0, 0, dz};
+    return {dr * p.x / r, dr * p.y / r, dz};
+  }
+  Box domain() const override { return cube(1); }
+  bool analytic() const override { return true; }
+  double default_iso() const override { return 0.5; }
+  std::string name() const override { return "implicit:marschner-lobb"; }
+};
+
+// Table 5.3: x^2 + y^2 + z^2 + sin(5x + 15y + 6z) - 1; |p| <= sqrt(2) on the surface.
+class Slices : public ScalarSource {
+ public:
+  double value(const Vec3d& p) const override {
+    return dot(p, p) + std::sin(5 * p.x + 15 * p.y + 6 * p.z) - 1;
+  }
+  Vec3d gradient(const Vec3d& p) const override {
+    double c = std::cos(5 * p.x + 15 * p.y + 6 * p.z);
+    return {2 * p.x + 5 * c, 2 * p.y + 15 * c, 2 * p.z + 6 * c};
+  }
+  Box domain() const override { return cube(1.5); }
+  bool analytic() const override { return true; }
+  double default_iso() const override { return 0; }
+  std::string name() const override { return "implicit:slices"; }
+};
+
+// Barth's sextic (65 double points): 4(t^2x^2-y^2)(t^2y^2-z^2)(t^2z^2-x^2) - (1+2t)(x^2+y^2+z^2-1)^2,
+// t the golden ratio. The surface is unbounded; like the ray tracers we clip it to a box.
+class Barth : public ScalarSource {
+  static constexpr double kT = 1.6180339887498948482;
+ public:
+  double value(const Vec3d& p) const override {
+    double x2 = p.x * p.x, y2 = p.y * p.y, z2 = p.z * p.z, t2 = kT * kT;
+    double a = t2 * x2 - y2, b = t2 * y2 - z2, c = t2 * z2 - x2, s = x2 + y2 + z2 - 1;
+    return 4 * a * b * c - (1 + 2 * kT) * s * s;
+  }
+  Vec3d gradient(const Vec3d& p) const override {
+    double x2 = p.x * p.x, y2 = p.y * p.y, z2 = p.z * p.z, t2 = kT * kT;
+    double a = t2 * x2 - y2, b = t2 * y2 - z2, c = t2 * z2 - x2, s = x2 + y2 + z2 - 1;
+    double k = (1 + 2 * kT) * 4 * s;  // d/dx_i of (1+2t)s^2 = k * x_i
+    double gx = 4 * (2 * t2 * p.x * b * c + a * b * (-2 * p.x)) - k * p.x;
+    double gy = 4 * ((-2 * p.y) * b * c + a * (2 * t2 * p.y) * c) - k * p.y;
+    double gz = 4 * (a * (-2 * p.z) * c + a * b * (2 * t2 * p.z)) - k * p.z;
+    return {gx, gy, gz};
+  }
+  Box domain() const override { return cube(1.2); }
+  bool analytic() const override { return true; }
+  double default_iso() const override { return 0; }
+  std::string name() const override { return "implicit:barth"; }
+};
+
+template <class T>
+class VolumeSource : public ScalarSource {
+ public:
+  VolumeSource(Volume<T> v, std::string spec) : vol_(std::move(v)), spec_(std::move(spec)) {
+    const Grid& g = vol_.grid;
+    view_.data = vol_.data.data();
+    view_.nx = g.dims[0];
+    view_.ny = g.dims[1];
+    view_.nz = g.dims[2];
+    view_.origin = g.origin;
+    view_.inv_spacing = Vec3d(1 / g.spacing.x, 1 / g.spacing.y, 1 / g.spacing.z);
+    view_.tf_scale = vol_.value_scale;
+    view_.tf_offset = vol_.value_offset;
+  }
+  double value(const Vec3d& p) const override { return view_.sample_tf(p); }
+  Vec3d gradient(const Vec3d& p) const override { return view_.gradient_tf(p); }
+  Box domain() const override { return {vol_.grid.box_min(), vol_.grid.box_max()}; }
+  bool analytic() const override { return false; }
+  double default_iso() const override { return 0.5 * (vol_.min_value + vol_.max_value); }
+  std::string name() const override { return spec_; }
+  double min_value() const override { return vol_.min_value; }
+  double max_value() const override { return vol_.max_value; }
+  int native_cells() const override {
+    const auto& d = vol_.grid.dims;
+    return std::max(d[0], std::max(d[1], d[2]));
+  }
+
+ private:
+  Volume<T> vol_;
+  VolumeView<T, double> view_;
+  std::string spec_;
+};
+
+}  // namespace
+
+std::vector<std::string> implicit_names() { return {"sphere", "marschner-lobb", "slices", "barth"}; }
+
+bool is_implicit_spec(const std::string& spec) { return spec.rfind("implicit:", 0) == 0; }
+
+std::unique_ptr<ScalarSource> make_source(const std::string& spec, const ReaderOptions& reader) {
+  if (is_implicit_spec(spec)) {
+    std::string n = spec.substr(9);
+    if (n == "sphere") return std::make_unique<Sphere>();
+    if (n == "marschner-lobb") return std::make_unique<MarschnerLobb>();
+    if (n == "slices") return std::make_unique<Slices>();
+    if (n == "barth") return std::make_unique<Barth>();
+    std::string names;
+    for (auto& s : implicit_names()) names += (names.empty() ? "" : ", ") + s;
+    throw InputError(spec + ": unknown implicit function (known: " + names +
+                     "; klein-bottle and coulomb have no definition in the thesis)");
+  }
+  AnyVolume v = load_volume(spec, reader);  // refuses NaN/Inf
+  return std::visit(
+      [&](auto& vol) -> std::unique_ptr<ScalarSource> {
+        using T = typename std::decay_t<decltype(vol)>::value_type;
+        return std::make_unique<VolumeSource<T>>(std::move(vol), spec);
+      },
+      v);
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,46 @@
+// Scalar sources of isosurfaces for ldimesh (README-ldimesh): analytic implicit functions with
+// analytic gradients ("implicit:NAME"), or any volume load_volume reads (trilinear, physical
+// values, central-difference gradients as in core/sampler.h).
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/vec.h"
+#include "io/volume_io.h"
+
+namespace hpv::ldi {
+
+struct Box {
+  Vec3d lo, hi;
+  Vec3d extent() const { return hi - lo; }
+  // The largest edge: distances are reported in units of this "domain size".
+  double size() const;
+};
+
+class ScalarSource {
+ public:
+  virtual ~ScalarSource() = default;
+  virtual double value(const Vec3d& p) const = 0;
+  virtual Vec3d gradient(const Vec3d& p) const = 0;
+  // Meshes live in this box (world coordinates).
+  virtual Box domain() const = 0;
+  // True for implicit functions: the surface is exact, so distances project by Newton steps.
+  virtual bool analytic() const = 0;
+  virtual double default_iso() const = 0;
+  virtual std::string name() const = 0;
+  // Value range of a volume (a crossing of iso is impossible outside it); implicit: -inf..inf.
+  virtual double min_value() const;
+  virtual double max_value() const;
+  // Voxels along the longest axis of a volume (the reference lattice scales with it); 0 for
+  // implicit functions.
+  virtual int native_cells() const { return 0; }
+};
+
+// The names implicit:NAME accepts.
+std::vector<std::string> implicit_names();
+bool is_implicit_spec(const std::string& spec);
+// "implicit:NAME" or a volume spec (load_volume: NaN/Inf are refused there).
+std::unique_ptr<ScalarSource> make_source(const std::string& spec, const ReaderOptions& reader = {});
+
+}  // namespace hpv::ldi

@@ -1,0 +1,306 @@
+// ldimesh (lib/ldimesh, tools/ldimesh): LDI preview meshes against the analytic surface, the
+// Marching Cubes baseline, distances against brute force, mesh files, and the CLI's errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <random>
+
+#include "core/error.h"
+#include "ldimesh/distance.h"
+#include "ldimesh/ldi.h"
+#include "ldimesh/marching_cubes.h"
+#include "ldimesh/mesh_io.h"
+#include "ldimesh/pipeline.h"
+#include "ldimesh/topology.h"
+#include "support/run_tool.h"
+
+namespace hpv {
+namespace {
+
+using test::run_tool;
+using test::TempDir;
+namespace L = ldi;
+
+L::PipelineResult sphere_preview(int res, int threads = 0) {
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineParams p;
+  p.res = res;
+  p.threads = threads;
+  return L::run_pipeline(*src, 0.75, p);
+}
+
+// Signed volume enclosed by a triangle mesh: positive when normals point outward.
+double signed_volume(const L::Mesh& m) {
+  L::Mesh t = L::triangulate(m);
+  double v = 0;
+  for (const auto& f : t.faces)
+    v += dot(t.vertices[f[0]], cross(t.vertices[f[1]], t.vertices[f[2]])) / 6;
+  return v;
+}
+
+TEST(LdimeshPreview, SphereVerticesOnSurfaceAt64) {
+  L::PipelineResult r = sphere_preview(64);
+  ASSERT_GT(r.mesh.faces.size(), 1000u);
+  double worst = 0;
+  for (const auto& v : r.mesh.vertices) worst = std::max(worst, std::fabs(length(v) - 0.75));
+  EXPECT_LT(worst, 1e-3);
+  std::printf("sphere N=64 preview: %zu quads, %zu vertices, max | |v| - r | = %.3g\n", r.mesh.faces.size(),
+              r.mesh.vertices.size(), worst);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  EXPECT_EQ(L::validate_mesh(L::triangulate(r.mesh)), "");
+  // Quads are oriented along the gradient: outward for |p|.
+  EXPECT_GT(signed_volume(r.mesh), 0.0);
+}
+
+TEST(LdimeshPreview, TrimmingRemovesSteepQuads) {
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineParams p;
+  p.res = 32;
+  p.trim = 0;
+  std::size_t all = L::run_pipeline(*src, 0.75, p).mesh.faces.size();
+  p.trim = 0.5;
+  std::size_t half = L::run_pipeline(*src, 0.75, p).mesh.faces.size();
+  p.trim = 1;
+  std::size_t one = L::run_pipeline(*src, 0.75, p).mesh.faces.size();
+  EXPECT_GT(all, half);
+  EXPECT_GT(half, one);
+  EXPECT_GT(one, 0u);
+}
+
+TEST(LdimeshPreview, SameMeshForAnyThreadCount) {
+  L::Mesh a = sphere_preview(48, 1).mesh, b = sphere_preview(48, 2).mesh;
+  ASSERT_EQ(a.faces, b.faces);
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  for (std::size_t i = 0; i < a.vertices.size(); ++i) {
+    EXPECT_EQ(a.vertices[i].x, b.vertices[i].x);
+    EXPECT_EQ(a.vertices[i].y, b.vertices[i].y);
+    EXPECT_EQ(a.vertices[i].z, b.vertices[i].z);
+  }
+}
+
+TEST(LdimeshLdi, EveryCrossingOfASlicesRayIsFound) {
+  // Along one ray the crossings of implicit:slices are the sign changes of a 1-D function;
+  // a brute-force scan at 1e5 steps finds the same ones.
+  auto src = L::make_source("implicit:slices");
+  L::LdiParams p;
+  p.n = 16;
+  L::Ldi l = L::build_ldi(*src, 0.0, 2, p);
+  for (int pix : {0, 37, 120, 255}) {
+    int i = pix % 16, j = pix / 16;
+    std::vector<double> brute;
+    const int steps = 100000;
+    Vec3d q = l.position(i, j, -1.5);
+    double f0 = src->value(q);
+    for (int s = 1; s <= steps; ++s) {
+      q.z = -1.5 + 3.0 * s / steps;
+      double f1 = src->value(q);
+      if ((f0 < 0) != (f1 < 0)) brute.push_back(q.z);
+      f0 = f1;
+    }
+    ASSERT_EQ(l.offsets[pix + 1] - l.offsets[pix], brute.size()) << "pixel " << pix;
+    for (std::size_t k = 0; k < brute.size(); ++k) {
+      const auto& s = l.samples[l.offsets[pix] + k];
+      EXPECT_NEAR(s.depth, brute[k], 3.0 / steps);
+      EXPECT_NEAR(src->value(l.position(i, j, s.depth)), 0.0, 1e-12);
+    }
+  }
+}
+
+TEST(LdimeshStages, UnimplementedStagesAreRefused) {
+  for (const char* s : {"preview,refine", "preview,combine", "preview,quads"}) {
+    try {
+      L::parse_stages(s);
+      ADD_FAILURE() << s << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("not implemented"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(L::parse_stages("refine"), InputError);
+  EXPECT_THROW(L::parse_stages("preview,bogus"), InputError);
+  EXPECT_EQ(L::parse_stages("preview").size(), 1u);
+  TempDir t;
+  auto r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,combine -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("not implemented"), std::string::npos) << r.output;
+  EXPECT_FALSE(test::file_exists(t.file("m.ply")));
+}
+
+TEST(LdimeshStages, PreviewOnlyRunTouchesNothingLater) {
+  TempDir t;
+  auto r = run_tool("ldimesh", "implicit:sphere --res 32 --stages preview -q --stats " + t.file("s.json") + " -o " +
+                                   t.file("m.ply"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(t.file("s.json"));
+  nlohmann::json j = nlohmann::json::parse(in);
+  for (auto& [k, v] : j["seconds"].items())
+    EXPECT_TRUE(k == "ldi" || k == "preview" || k == "load" || k == "write" || k == "total") << k;
+  L::Mesh m = L::read_mesh(t.file("m.ply"));
+  EXPECT_EQ(m.triangle_count(), std::size_t(j["triangles"]));
+  EXPECT_EQ(L::validate_mesh(m), "");
+}
+
+TEST(LdimeshCli, NoCrossingGivesEmptyMeshAndMessage) {
+  TempDir t;
+  auto r = run_tool("ldimesh", "'synthetic:sphere?n=16' --iso 5 -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("no crossing of --iso 5"), std::string::npos) << r.output;
+  L::Mesh m = L::read_mesh(t.file("m.ply"));
+  EXPECT_TRUE(m.faces.empty());
+  EXPECT_TRUE(m.vertices.empty());
+}
+
+TEST(LdimeshCli, NanVolumeIsRefused) {
+  TempDir t;
+  std::vector<float> v(4 * 4 * 4, 0.5f);
+  v[17] = std::numeric_limits<float>::quiet_NaN();
+  {
+    std::ofstream os(t.file("nan.raw"), std::ios::binary);
+    os.write(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+  }
+  auto r = run_tool("ldimesh", t.file("nan.raw") + " --dims 4x4x4 --dtype f32 --iso 0.5 -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("NaN"), std::string::npos) << r.output;
+  EXPECT_FALSE(test::file_exists(t.file("m.ply")));
+}
+
+TEST(LdimeshCli, BadArgumentsAreRefused) {
+  TempDir t;
+  const std::string o = " -o " + t.file("m.ply");
+  EXPECT_EQ(run_tool("ldimesh", "implicit:nope" + o).exit_code, 2);
+  EXPECT_EQ(run_tool("ldimesh", "implicit:sphere --trim 2" + o).exit_code, 2);
+  EXPECT_EQ(run_tool("ldimesh", "implicit:sphere --dirs x,x" + o).exit_code, 2);
+  EXPECT_EQ(run_tool("ldimesh", "implicit:sphere --res 1" + o).exit_code, 2);
+  EXPECT_EQ(run_tool("ldimesh", "implicit:sphere -o " + t.file("m.stl")).exit_code, 2);
+}
+
+TEST(LdimeshMc, SphereIsClosedAndConverges) {
+  auto src = L::make_source("implicit:sphere");
+  double prev = 1e9;
+  for (int cells : {8, 16, 32, 64}) {
+    L::McParams p;
+    p.cells = cells;
+    L::Mesh m = L::marching_cubes(*src, 0.75, p);
+    EXPECT_EQ(L::validate_mesh(m), "");
+    L::Topology t = L::topology(m);
+    EXPECT_EQ(t.boundary_edges, 0u) << cells;
+    EXPECT_EQ(t.non_manifold_edges, 0u) << cells;
+    EXPECT_EQ(t.components, 1u) << cells;
+    EXPECT_EQ(t.euler, 2) << cells;
+    EXPECT_GT(signed_volume(m), 0.0);
+    L::Reference none;
+    L::Accuracy a = L::measure_accuracy(m, *src, 0.75, none, 0);
+    std::printf("MC sphere %d cells: %zu triangles, forward mean %.3g max %.3g\n", cells, m.triangle_count(),
+                a.forward.mean, a.forward.max);
+    EXPECT_LT(a.forward.max, prev);
+    prev = a.forward.max;
+  }
+}
+
+TEST(LdimeshMc, AmbiguousFacesStayCrackFree) {
+  // The slices function crosses many cells in ambiguous configurations; with the face rule
+  // shared by neighbours no edge is used by one triangle only except on the domain boundary.
+  auto src = L::make_source("implicit:slices");
+  L::McParams p;
+  p.cells = 24;
+  L::Mesh m = L::marching_cubes(*src, 0.0, p);
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.boundary_edges, 0u);  // |p| <= sqrt(2) < 1.5 on the surface: closed
+}
+
+TEST(LdimeshAccuracy, MarschnerLobbForwardErrorAgainstMc) {
+  auto src = L::make_source("implicit:marschner-lobb");
+  for (int res : {64, 128}) {
+    L::PipelineParams p;
+    p.res = res;
+    L::Mesh ours = L::triangulate(L::run_pipeline(*src, 0.5, p).mesh);
+    int cells = 0;
+    L::Mesh mc = L::marching_cubes_matching(*src, 0.5, ours.triangle_count(), 0.1, 0, &cells);
+    L::Reference none;
+    L::Accuracy ao = L::measure_accuracy(ours, *src, 0.5, none, 0);
+    L::Accuracy am = L::measure_accuracy(mc, *src, 0.5, none, 0);
+    std::printf("Marschner-Lobb N=%d: ours %zu triangles forward mean %.3g max %.3g; MC %d cells %zu triangles "
+                "forward mean %.3g max %.3g\n",
+                res, ours.triangle_count(), ao.forward.mean, ao.forward.max, cells, mc.triangle_count(),
+                am.forward.mean, am.forward.max);
+    EXPECT_NEAR(double(mc.triangle_count()), double(ours.triangle_count()), 0.1 * ours.triangle_count());
+    EXPECT_LT(ao.forward.mean, am.forward.mean / 3);
+    EXPECT_LT(ao.forward.max, am.forward.max);
+  }
+}
+
+TEST(LdimeshDistance, GridMatchesBruteForce) {
+  auto src = L::make_source("implicit:slices");
+  L::McParams p;
+  p.cells = 12;
+  L::Mesh m = L::marching_cubes(*src, 0.0, p);
+  L::TriangleIndex idx(m);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-2.5, 2.5);
+  for (int k = 0; k < 300; ++k) {
+    Vec3d q(u(rng), u(rng), u(rng));
+    double brute = 1e300;
+    for (const auto& f : m.faces)
+      brute = std::min(brute, L::point_triangle_distance(q, m.vertices[f[0]], m.vertices[f[1]], m.vertices[f[2]]));
+    ASSERT_DOUBLE_EQ(idx.distance(q), brute) << k;
+  }
+  // Closest points in each Voronoi region of a triangle.
+  Vec3d a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
+  EXPECT_DOUBLE_EQ(L::point_triangle_distance({0.2, 0.2, 3}, a, b, c), 3);
+  EXPECT_DOUBLE_EQ(L::point_triangle_distance({-1, -1, 0}, a, b, c), std::sqrt(2.0));
+  EXPECT_DOUBLE_EQ(L::point_triangle_distance({0.5, -2, 0}, a, b, c), 2);
+  EXPECT_DOUBLE_EQ(L::point_triangle_distance({1, 1, 0}, a, b, c), std::sqrt(0.5));
+}
+
+TEST(LdimeshTopology, CountsOfSimpleMeshes) {
+  L::Mesh quad;
+  quad.vertices = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  quad.faces = {{0, 1, 2, 3}};
+  L::Topology t = L::topology(quad);
+  EXPECT_EQ(t.boundary_edges, 4u);
+  EXPECT_EQ(t.euler, 1);
+  L::Mesh fin = L::triangulate(quad);
+  fin.vertices.push_back({0.5, 0.5, 1});
+  fin.faces.push_back({0, 2, 4, -1});  // a third face on the diagonal
+  t = L::topology(fin);
+  EXPECT_EQ(t.non_manifold_edges, 1u);
+  EXPECT_EQ(t.components, 1u);
+}
+
+TEST(LdimeshIo, RoundTripsPlyAndObj) {
+  L::Mesh m = sphere_preview(16).mesh;
+  m.faces.push_back({0, 1, 2, -1});  // a triangle among the quads
+  TempDir t;
+  for (const char* name : {"b.ply", "a.ply", "m.obj"}) {
+    L::MeshWriteOptions o;
+    o.ascii = std::string(name) == "a.ply";
+    o.comments = {"tool ldimesh test"};
+    L::write_mesh(m, t.file(name), o);
+    L::Mesh r = L::read_mesh(t.file(name));
+    ASSERT_EQ(r.faces, m.faces) << name;
+    ASSERT_EQ(r.vertices.size(), m.vertices.size());
+    for (std::size_t i = 0; i < m.vertices.size(); ++i) EXPECT_EQ(length(r.vertices[i] - m.vertices[i]), 0.0) << name;
+  }
+}
+
+TEST(LdimeshCli, CompareReportsAccuracyAndTopology) {
+  TempDir t;
+  auto r = run_tool("ldimesh", "implicit:sphere --method mc --mc-cells 24 -q -o " + t.file("mc.ply"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run_tool("ldimesh", "compare " + t.file("mc.ply") + " --against implicit:sphere --iso 0.75 --ref-cells 48 -q --stats " +
+                              t.file("c.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(t.file("c.json"));
+  nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["topology"]["euler_characteristic"], 2);
+  EXPECT_EQ(j["topology"]["boundary_edges"], 0);
+  EXPECT_GT(double(j["forward"]["max"]), 0.0);
+  EXPECT_LT(double(j["forward"]["max"]), 0.01);
+  EXPECT_LT(double(j["backward"]["max"]), 0.01);
+}
+
+}  // namespace
+}  // namespace hpv
