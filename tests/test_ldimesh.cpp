@@ -136,7 +136,7 @@ TEST(LdimeshStages, PreviewOnlyRunTouchesNothingLater) {
   std::ifstream in(t.file("s.json"));
   nlohmann::json j = nlohmann::json::parse(in);
   for (auto& [k, v] : j["seconds"].items())
-    EXPECT_TRUE(k == "ldi" || k == "preview" || k == "load" || k == "write" || k == "total") << k;
+    EXPECT_TRUE(k == "ldi" || k == "preview" || k == "output_faces" || k == "topology" || k == "load" || k == "write" || k == "total") << k;
   L::Mesh m = L::read_mesh(t.file("m.ply"));
   EXPECT_EQ(m.triangle_count(), std::size_t(j["triangles"]));
   EXPECT_EQ(L::validate_mesh(m), "");

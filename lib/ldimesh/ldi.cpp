@@ -49,12 +49,12 @@ void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j
                std::vector<LdiSample>& out) {
   const int a = ldi.axis;
   const double lo = ldi.box.lo[a], hi = ldi.box.hi[a];
-  const int steps = std::max(1, int(std::ceil((hi - lo) / step)));
-  const double h = (hi - lo) / steps;
+  const double inv_l = 1 / src.lipschitz(a);  // 0 without a bound
   Vec3d p = ldi.position(i, j, lo);
   double t0 = lo, f0 = src.value(p) - iso;
-  for (int s = 1; s <= steps; ++s) {
-    double t1 = s == steps ? hi : lo + s * h;
+  while (t0 < hi) {
+    // Within |f0| / L of t0 the field cannot reach iso; the 0.99 absorbs rounding.
+    double t1 = std::min(hi, t0 + std::max(step, 0.99 * std::fabs(f0) * inv_l));
     p[a] = t1;
     double f1 = src.value(p) - iso;
     // A crossing: the sign changes (a sample exactly at iso counts with the positive side).

@@ -38,11 +38,14 @@ long best_match(const Ldi& l, const LdiSample& s0, int i, int j, double du, doub
   return found;
 }
 
-// Appends the untrimmed quads of one LDI; vertex of sample k is base + k.
+// Appends the untrimmed quads of one LDI; vertex of sample k is base + k. Rows are matched in
+// parallel and concatenated in order (the same quads for any thread count).
 void ldi_quads(const Ldi& l, int base, double max_match_pixels, std::vector<std::array<int, 4>>& quads) {
   const double pu = l.pixel_u(), pv = l.pixel_v();
   const double max_cost = max_match_pixels * std::max(pu, pv);
-  for (int j = 0; j + 1 < l.n; ++j)
+  std::vector<std::vector<std::array<int, 4>>> rows(std::max(0, l.n - 1));
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int j = 0; j < l.n - 1; ++j)
     for (int i = 0; i + 1 < l.n; ++i) {
       std::size_t pix = std::size_t(j) * l.n + i;
       for (std::uint32_t k = l.offsets[pix]; k < l.offsets[pix + 1]; ++k) {
@@ -57,9 +60,10 @@ void ldi_quads(const Ldi& l, int base, double max_match_pixels, std::vector<std:
         // reversed where the gradient points to -axis.
         std::array<int, 4> q{base + int(k), base + int(m10), base + int(m11), base + int(m01)};
         if (s0.normal[l.axis] < 0) std::swap(q[1], q[3]);
-        quads.push_back(q);
+        rows[j].push_back(q);
       }
     }
+  for (const auto& r : rows) quads.insert(quads.end(), r.begin(), r.end());
 }
 
 }  // namespace

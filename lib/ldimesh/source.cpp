@@ -1,6 +1,7 @@
 #include "ldimesh/source.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -15,6 +16,7 @@ double Box::size() const {
 }
 double ScalarSource::min_value() const { return -std::numeric_limits<double>::infinity(); }
 double ScalarSource::max_value() const { return std::numeric_limits<double>::infinity(); }
+double ScalarSource::lipschitz(int) const { return std::numeric_limits<double>::infinity(); }
 
 namespace {
 
@@ -30,6 +32,7 @@ class Sphere : public ScalarSource {
   Box domain() const override { return cube(1); }
   bool analytic() const override { return true; }
   double default_iso() const override { return 0.75; }
+  double lipschitz(int) const override { return 1; }
   std::string name() const override { return "implicit:sphere"; }
 };
 
@@ -56,6 +59,11 @@ class MarschnerLobb : public ScalarSource {
   bool analytic() const override { return true; }
   double default_iso() const override { return 0.5; }
   std::string name() const override { return "implicit:marschner-lobb"; }
+  // |d/dr| <= alpha 2 pi f_M (pi/2) / (2(1+alpha)), |d/dz| <= (pi/2) / (2(1+alpha)).
+  double lipschitz(int axis) const override {
+    double c = 1 / (2 * (1 + kA));
+    return axis == 2 ? c * kPi / 2 : c * kA * 2 * kPi * kF * kPi / 2;
+  }
 };
 
 // Table 5.3: x^2 + y^2 + z^2 + sin(5x + 15y + 6z) - 1; |p| <= sqrt(2) on the surface.
@@ -72,6 +80,8 @@ class Slices : public ScalarSource {
   bool analytic() const override { return true; }
   double default_iso() const override { return 0; }
   std::string name() const override { return "implicit:slices"; }
+  // |2 x_i| <= 3 on the domain, plus the sine's coefficient.
+  double lipschitz(int axis) const override { return 3 + (axis == 0 ? 5 : axis == 1 ? 15 : 6); }
 };
 
 // Barth's sextic (65 double points): 4(t^2x^2-y^2)(t^2y^2-z^2)(t^2z^2-x^2) - (1+2t)(x^2+y^2+z^2-1)^2,
@@ -112,6 +122,7 @@ class VolumeSource : public ScalarSource {
     view_.inv_spacing = Vec3d(1 / g.spacing.x, 1 / g.spacing.y, 1 / g.spacing.z);
     view_.tf_scale = vol_.value_scale;
     view_.tf_offset = vol_.value_offset;
+    lipschitz_ = axis_lipschitz();
   }
   double value(const Vec3d& p) const override { return view_.sample_tf(p); }
   Vec3d gradient(const Vec3d& p) const override { return view_.gradient_tf(p); }
@@ -121,14 +132,34 @@ class VolumeSource : public ScalarSource {
   std::string name() const override { return spec_; }
   double min_value() const override { return vol_.min_value; }
   double max_value() const override { return vol_.max_value; }
+  double lipschitz(int axis) const override { return lipschitz_[axis]; }
   int native_cells() const override {
     const auto& d = vol_.grid.dims;
     return std::max(d[0], std::max(d[1], d[2]));
   }
 
  private:
+  // Along an axis the trilinear interpolant is piecewise linear between voxel centres (and
+  // constant beyond them): its slope is bounded by the largest neighbour difference.
+  std::array<double, 3> axis_lipschitz() const {
+    const auto& d = vol_.grid.dims;
+    std::array<double, 3> md{0, 0, 0};
+    for (int k = 0; k < d[2]; ++k)
+      for (int j = 0; j < d[1]; ++j)
+        for (int i = 0; i < d[0]; ++i) {
+          double v = double(vol_.at(i, j, k));
+          if (i + 1 < d[0]) md[0] = std::max(md[0], std::fabs(double(vol_.at(i + 1, j, k)) - v));
+          if (j + 1 < d[1]) md[1] = std::max(md[1], std::fabs(double(vol_.at(i, j + 1, k)) - v));
+          if (k + 1 < d[2]) md[2] = std::max(md[2], std::fabs(double(vol_.at(i, j, k + 1)) - v));
+        }
+    const Vec3d sp = vol_.grid.spacing;
+    return {md[0] * std::fabs(vol_.value_scale) / sp.x, md[1] * std::fabs(vol_.value_scale) / sp.y,
+            md[2] * std::fabs(vol_.value_scale) / sp.z};
+  }
+
   Volume<T> vol_;
   VolumeView<T, double> view_;
+  std::array<double, 3> lipschitz_{};
   std::string spec_;
 };
 

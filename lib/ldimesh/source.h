@@ -35,6 +35,9 @@ class ScalarSource {
   // Voxels along the longest axis of a volume (the reference lattice scales with it); 0 for
   // implicit functions.
   virtual int native_cells() const { return 0; }
+  // An upper bound of |df/dx_axis| over the domain, or +inf if none is known. Rays take steps
+  // of |f - iso| / bound where that is longer than their fixed step: no crossing can lie within.
+  virtual double lipschitz(int axis) const;
 };
 
 // The names implicit:NAME accepts.

@@ -115,8 +115,10 @@ int run_mesh(int argc, char** argv) {
     params["max_match"] = pp.max_match_pixels;
   }
   params["quads"] = quads;
+  auto t_tri = Clock::now();
   L::Mesh out = quads ? res.mesh : L::triangulate(res.mesh);
   L::compact(out);
+  res.stats["seconds"]["output_faces"] = seconds_since(t_tri);
   const std::string problem = L::validate_mesh(out);
   if (!problem.empty()) throw hpv::Error("internal: invalid mesh (" + problem + ")");
 
@@ -127,9 +129,11 @@ int run_mesh(int argc, char** argv) {
   L::write_mesh(out, output, wo);
   const double t_write = seconds_since(t2);
 
-  const L::Topology topo = L::topology(out);
   if (!stats_path.empty()) {
+    auto t_topo = Clock::now();
+    const L::Topology topo = L::topology(out);
     nlohmann::json j = res.stats;
+    j["seconds"]["topology"] = seconds_since(t_topo);
     j["tool"] = "ldimesh";
     j["hpvkit_version"] = hpv::version();
     j["output"] = output;
