@@ -55,6 +55,43 @@ TEST(LdimeshPreview, SphereVerticesOnSurfaceAt64) {
   EXPECT_GT(signed_volume(r.mesh), 0.0);
 }
 
+TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
+  auto src = L::make_source("implicit:sphere");
+  for (int res : {32, 64, 128}) {
+    L::PipelineParams p;
+    p.res = res;
+    p.stages = {"preview", "combine"};
+    L::PipelineResult r = L::run_pipeline(*src, 0.75, p);
+    EXPECT_EQ(L::validate_mesh(r.mesh), "") << res;
+    EXPECT_EQ(L::validate_mesh(L::triangulate(r.mesh)), "") << res;
+    L::Topology t = L::topology(r.mesh);
+    std::printf("sphere N=%d combined: %zu faces, %zu boundary / %zu non-manifold edges, %zu components, Euler %ld\n",
+                res, t.faces, t.boundary_edges, t.non_manifold_edges, t.components, t.euler);
+    EXPECT_EQ(t.boundary_edges, 0u) << res;
+    EXPECT_EQ(t.non_manifold_edges, 0u) << res;
+    EXPECT_EQ(t.components, 1u) << res;
+    EXPECT_EQ(t.euler, 2) << res;
+    EXPECT_GT(signed_volume(r.mesh), 0.0);
+    // Combination adds no vertex: every one is still an LDI sample on the sphere.
+    for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-12);
+  }
+}
+
+TEST(LdimeshCombine, MarschnerLobbStaysValidAndManifold) {
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::PipelineParams p;
+  p.res = 64;
+  p.stages = {"preview", "combine"};
+  L::PipelineResult r = L::run_pipeline(*src, 0.5, p);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  L::Topology t = L::topology(r.mesh);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  L::PipelineParams q = p;
+  q.stages = {"preview"};
+  // The patches are joined: far fewer components than the preview's separate patches.
+  EXPECT_LT(t.components, L::topology(L::run_pipeline(*src, 0.5, q).mesh).components);
+}
+
 TEST(LdimeshPreview, TrimmingRemovesSteepQuads) {
   auto src = L::make_source("implicit:sphere");
   L::PipelineParams p;
@@ -110,7 +147,7 @@ TEST(LdimeshLdi, EveryCrossingOfASlicesRayIsFound) {
 }
 
 TEST(LdimeshStages, UnimplementedStagesAreRefused) {
-  for (const char* s : {"preview,refine", "preview,combine", "preview,quads"}) {
+  for (const char* s : {"preview,refine", "preview,refine,combine", "preview,combine,quads", "preview,quads"}) {
     try {
       L::parse_stages(s);
       ADD_FAILURE() << s << " accepted";
@@ -120,9 +157,11 @@ TEST(LdimeshStages, UnimplementedStagesAreRefused) {
   }
   EXPECT_THROW(L::parse_stages("refine"), InputError);
   EXPECT_THROW(L::parse_stages("preview,bogus"), InputError);
+  EXPECT_THROW(L::parse_stages("preview,combine,combine"), InputError);
   EXPECT_EQ(L::parse_stages("preview").size(), 1u);
+  EXPECT_EQ(L::parse_stages("preview,combine").size(), 2u);
   TempDir t;
-  auto r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,combine -o " + t.file("m.ply"));
+  auto r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine -o " + t.file("m.ply"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("not implemented"), std::string::npos) << r.output;
   EXPECT_FALSE(test::file_exists(t.file("m.ply")));

@@ -14,8 +14,9 @@ namespace {
 
 int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
 
-// Degenerate: a repeated index, or a triangle (one of the two of a quad) without area.
-bool degenerate(const Mesh& m, const std::array<int, 4>& f) {
+}  // namespace
+
+bool is_degenerate(const Mesh& m, const std::array<int, 4>& f) {
   int n = corners(f);
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
@@ -27,8 +28,6 @@ bool degenerate(const Mesh& m, const std::array<int, 4>& f) {
   return !(area2(f[0], f[1], f[2]) > 0) || !(area2(f[0], f[2], f[3]) > 0);
 }
 
-}  // namespace
-
 std::string validate_mesh(const Mesh& m) {
   const long nv = long(m.vertices.size());
   for (std::size_t i = 0; i < m.faces.size(); ++i) {
@@ -36,7 +35,7 @@ std::string validate_mesh(const Mesh& m) {
     for (int c = 0; c < corners(f); ++c)
       if (f[c] < 0 || f[c] >= nv)
         return "face " + std::to_string(i) + ": index " + std::to_string(f[c]) + " out of range";
-    if (degenerate(m, f)) return "face " + std::to_string(i) + " is degenerate";
+    if (is_degenerate(m, f)) return "face " + std::to_string(i) + " is degenerate";
   }
   for (std::size_t i = 0; i < m.vertices.size(); ++i) {
     const Vec3d& v = m.vertices[i];
@@ -87,7 +86,7 @@ void compact(Mesh& m) {
 void remove_degenerate_faces(Mesh& m) {
   std::size_t w = 0;
   for (std::size_t i = 0; i < m.faces.size(); ++i)
-    if (!degenerate(m, m.faces[i])) m.faces[w++] = m.faces[i];
+    if (!is_degenerate(m, m.faces[i])) m.faces[w++] = m.faces[i];
   m.faces.resize(w);
 }
 

@@ -28,6 +28,9 @@ Mesh triangulate(const Mesh& m);
 // Drops vertices no face uses and renumbers (faces keep their order).
 void compact(Mesh& m);
 
+// A repeated index, or a triangle (one of the two of a quad) without area.
+bool is_degenerate(const Mesh& m, const std::array<int, 4>& f);
+
 // Removes faces with repeated indices or zero area (e.g. from coincident samples).
 void remove_degenerate_faces(Mesh& m);
 

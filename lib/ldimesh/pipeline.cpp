@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "ldimesh/combine.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
 
@@ -43,7 +44,7 @@ const std::vector<std::string>& all_stages() {
   return s;
 }
 const std::vector<std::string>& implemented_stages() {
-  static const std::vector<std::string> s{"preview"};
+  static const std::vector<std::string> s{"preview", "combine"};
   return s;
 }
 
@@ -55,6 +56,11 @@ std::vector<std::string> parse_stages(const std::string& list) {
     require(std::find(all.begin(), all.end(), s) != all.end(), "--stages",
             "unknown stage '" + s + "' (known: " + join(all) + ")");
     require(std::count(st.begin(), st.end(), s) == 1, "--stages", "stage '" + s + "' given twice");
+  }
+  for (std::size_t i = 1; i < st.size(); ++i) {
+    const auto& all = all_stages();
+    require(std::find(all.begin(), all.end(), st[i - 1]) < std::find(all.begin(), all.end(), st[i]), "--stages",
+            "stages must be in pipeline order (" + join(all) + ")");
   }
   require(st.front() == "preview", "--stages", "the list must start with 'preview' (every later stage works on its mesh)");
   for (const auto& s : st) {
@@ -82,6 +88,7 @@ void validate(const PipelineParams& p) {
   require(std::isfinite(p.trim) && p.trim >= 0 && p.trim <= 1, "--trim", "must be in [0, 1] (got " + fmt(p.trim) + ")");
   require(std::isfinite(p.step) && p.step > 0 && p.step <= 4, "--step", "must be in (0, 4] (got " + fmt(p.step) + ")");
   require(std::isfinite(p.max_match_pixels) && p.max_match_pixels > 0, "--max-match", "must be > 0");
+  require(std::isfinite(p.max_bridge_pixels) && p.max_bridge_pixels > 0, "--max-bridge", "must be > 0");
 }
 
 PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineParams& p) {
@@ -117,10 +124,25 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
   pp.trim = p.trim;
   pp.max_match_pixels = p.max_match_pixels;
   PreviewStats ps;
-  r.mesh = preview_mesh(ldis, pp, &ps);
+  std::vector<int> face_axes;
+  r.mesh = preview_mesh(ldis, pp, &ps, &face_axes);
   st["seconds"]["preview"] = since(t1);
   st["preview"] = {{"quads_untrimmed", ps.quads_untrimmed}, {"quads", ps.quads}};
-  // parse_stages admits only implemented stages; nothing after the preview exists yet.
+  // parse_stages admits only implemented stages, in pipeline order.
+  if (std::find(p.stages.begin(), p.stages.end(), "combine") != p.stages.end()) {
+    ldis.clear();  // the LDIs are not needed any more
+    auto t2 = Clock::now();
+    CombineParams cp;
+    cp.max_edge = p.max_bridge_pixels;
+    Box b = src.domain();
+    cp.spacing = b.size() / p.res;
+    CombineStats cs;
+    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, cp, &cs);
+    st["seconds"]["combine"] = since(t2);
+    st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
+                     {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
+                     {"open_loops", cs.open_loops}};
+  }
   return r;
 }
 

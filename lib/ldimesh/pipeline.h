@@ -26,6 +26,8 @@ struct PipelineParams {
   double trim = 0.5;
   double step = 0.5;  // ray step in pixel spacings
   double max_match_pixels = 4.0;
+  // combine: longest bridge / hole-filling edge in pixel spacings.
+  double max_bridge_pixels = 5.0;
   std::vector<std::string> stages{"preview"};
   int threads = 0;
 };

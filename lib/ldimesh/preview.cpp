@@ -80,7 +80,9 @@ bool quad_passes_trim(const Mesh& m, const std::array<int, 4>& q, int axis, cons
   return true;
 }
 
-Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st) {
+Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st,
+                  std::vector<int>* face_axes) {
+  std::vector<int> axes_of;
   Mesh m;
   std::vector<int> axes;
   std::vector<int> base;
@@ -100,9 +102,12 @@ Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewS
     ldi_quads(ldis[d], base[d], p.max_match_pixels, quads);
     untrimmed += quads.size();
     for (const auto& q : quads)
-      if (quad_passes_trim(m, q, ldis[d].axis, axes, p.trim)) m.faces.push_back(q);
+      if (quad_passes_trim(m, q, ldis[d].axis, axes, p.trim) && !is_degenerate(m, q)) {
+        m.faces.push_back(q);
+        axes_of.push_back(ldis[d].axis);
+      }
   }
-  remove_degenerate_faces(m);
+  if (face_axes) *face_axes = std::move(axes_of);
   compact(m);
   if (st) {
     st->quads_untrimmed = untrimmed;

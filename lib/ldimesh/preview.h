@@ -23,7 +23,9 @@ struct PreviewStats {
 
 // Quads of all LDIs (one vertex per LDI sample; unused samples are dropped), each quad
 // oriented so its normal agrees with the field's gradient.
-Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st = nullptr);
+// face_axes, if given, receives the LDI axis of each face.
+Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st = nullptr,
+                  std::vector<int>* face_axes = nullptr);
 
 // The corner test of Sec. 5.2.1 on one quad generated from axis `axis`; `axes` are the LDI
 // directions present.

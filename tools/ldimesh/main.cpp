@@ -56,6 +56,7 @@ int run_mesh(int argc, char** argv) {
   double iso = 0;
   bool quads = false, ascii = false, quiet = false;
   int mc_cells = 64;
+  long mc_triangles = 0;
   hpv::ReaderOptions reader;
   CLI::App app{"ldimesh: isosurface mesh from layered depth images (or Marching Cubes), PLY/OBJ"};
   app.add_option("source", input, "implicit:sphere|marschner-lobb|slices|barth, or a volume")->required();
@@ -64,13 +65,17 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--res", pp.res, "LDI resolution N (N x N rays per direction, default 128)");
   app.add_option("--dirs", dirs, "LDI directions (default x,y,z)");
   app.add_option("--trim", pp.trim, "trimming parameter r in [0, 1] (default 0.5)");
-  app.add_option("--stages", stages, "pipeline stages, from preview,refine,combine,quads (default preview)");
+  app.add_option("--stages", stages, "pipeline stages in order, from preview,refine,combine,quads (default preview; implemented: preview,combine)");
   app.add_option("--step", pp.step, "ray step in pixel spacings for finding crossings (default 0.5)");
   app.add_option("--max-match", pp.max_match_pixels, "largest accepted depth-prediction error in pixels (default 4)");
+  app.add_option("--max-bridge", pp.max_bridge_pixels,
+                 "combine: longest bridge and hole-filling edge in pixel spacings (default 5)");
   app.add_flag("--quads", quads, "write quads (default: triangles, each quad split along its shorter diagonal)");
   app.add_flag("--ascii", ascii, "ASCII PLY (default binary little-endian)");
   app.add_option("--method", method, "ldi (default) or mc (Marching Cubes baseline)");
   app.add_option("--mc-cells", mc_cells, "mc: lattice cells along the longest axis (default 64)");
+  app.add_option("--mc-triangles", mc_triangles,
+                 "mc: choose the lattice so the mesh has about this many triangles (within 5% where possible)");
   app.add_option("--threads", pp.threads, "CPU threads (default: all)");
   app.add_option("--stats", stats_path, "write timings, counts, topology and peak memory as JSON");
   app.add_flag("-q,--quiet", quiet, "no summary line");
@@ -85,6 +90,7 @@ int run_mesh(int argc, char** argv) {
   pp.axes = L::parse_dirs(dirs);
   L::validate(pp);
   hpv::require(mc_cells >= 1 && mc_cells <= 4096, "--mc-cells", "must be in [1, 4096]");
+  hpv::require(mc_triangles >= 0 && mc_triangles <= 2000000000L, "--mc-triangles", "must be in [0, 2e9]");
   const std::string ext = hpv::path_extension(output);
   if (ext != ".ply" && ext != ".obj")
     throw InputError(output + ": unsupported mesh format '" + ext + "' (use .ply or .obj)");
@@ -101,7 +107,11 @@ int run_mesh(int argc, char** argv) {
     L::McParams mp;
     mp.cells = mc_cells;
     mp.threads = pp.threads;
-    res.mesh = L::marching_cubes(*src, iso, mp);
+    if (mc_triangles > 0) {
+      res.mesh = L::marching_cubes_matching(*src, iso, std::size_t(mc_triangles), 0.05, pp.threads, &mc_cells);
+    } else {
+      res.mesh = L::marching_cubes(*src, iso, mp);
+    }
     res.stats["seconds"]["mc"] = seconds_since(t1);
     if (res.mesh.faces.empty()) res.message = "no crossing of --iso " + num(iso) + " on the lattice; the mesh is empty";
     params["mc_cells"] = mc_cells;
@@ -113,6 +123,7 @@ int run_mesh(int argc, char** argv) {
     params["stages"] = stages;
     params["step"] = pp.step;
     params["max_match"] = pp.max_match_pixels;
+    params["max_bridge"] = pp.max_bridge_pixels;
   }
   params["quads"] = quads;
   auto t_tri = Clock::now();

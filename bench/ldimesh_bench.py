@@ -1,0 +1,152 @@
+#!/usr/bin/python3
+"""ldimesh benchmark: LDI meshes against Marching Cubes (thesis Sec. 5.2.4, Table 5.3, Fig. 5.12/5.13).
+
+    /usr/bin/python3 bench/ldimesh_bench.py --build build --out bench/out [--quick] [--data DIR]
+
+For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
+`ldimesh SOURCE --res N --stats` (the stages that exist: LDI generation and the preview mesh)
+and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
+same source with a lattice chosen for the same triangle count (`--method mc --mc-triangles T`,
+within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
+vertices to the true surface; backward: reference surface points to the candidate mesh; units of
+the domain size). Writes OUT/ldimesh.json and OUT/ldimesh_error.png (error against triangle count,
+both methods) and copies both to bench/results/.
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from leapgen_bench import run  # noqa: E402
+from render_bench import host_info  # noqa: E402
+
+RESOLUTIONS = [64, 128, 256]
+REF_CELLS_IMPLICIT = 384
+
+
+def log(msg):
+    print(f"[{time.strftime('%H:%M:%S')}] ldimesh_bench: {msg}", file=sys.stderr, flush=True)
+
+
+def datasets(args):
+    vol = os.path.join(args.data, "volumes", "nucleon.nrrd")
+    sets = [
+        {"name": "marschner-lobb", "source": "implicit:marschner-lobb", "res": RESOLUTIONS + [512]},
+        {"name": "sphere", "source": "implicit:sphere", "res": RESOLUTIONS},
+        {"name": "slices", "source": "implicit:slices", "res": [16, 24, 32, 48] + RESOLUTIONS},
+        {"name": "barth", "source": "implicit:barth", "res": RESOLUTIONS},
+    ]
+    if os.path.exists(vol):
+        sets.append({"name": "nucleon", "source": vol, "res": [64, 128]})
+    else:
+        log(f"skipping nucleon: {vol} missing")
+    if args.quick:
+        for s in sets:
+            s["res"] = [r for r in s["res"] if r <= 128]
+    return sets
+
+
+def stats_of(cmd, path):
+    r = run(cmd)
+    if r["rc"] != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({r['rc']}): {r['output'][-2000:]}")
+    with open(path) as f:
+        j = json.load(f)
+    j["wall"] = r["wall"]
+    j["cpu"] = r["cpu"]
+    return j
+
+
+def compare(tool, mesh, ds, tmp, ref_cells):
+    path = os.path.join(tmp, "cmp.json")
+    cmd = [tool, "compare", mesh, "--against", ds["source"], "-q", "--stats", path]
+    if ref_cells:
+        cmd += ["--ref-cells", str(ref_cells)]
+    j = stats_of(cmd, path)
+    return {k: j[k] for k in ("forward", "backward", "topology", "reference", "triangles")}
+
+
+def bench_one(tool, ds, n, tmp, ref_cells):
+    ours_mesh, ours_stats = os.path.join(tmp, "ours.ply"), os.path.join(tmp, "ours.json")
+    ours = stats_of([tool, ds["source"], "--res", str(n), "-q", "-o", ours_mesh, "--stats", ours_stats], ours_stats)
+    quads_stats = os.path.join(tmp, "quads.json")
+    quads = stats_of([tool, ds["source"], "--res", str(n), "--quads", "-q", "-o", os.path.join(tmp, "q.ply"),
+                      "--stats", quads_stats], quads_stats)
+    tri = ours["triangles"]
+    row = {"dataset": ds["name"], "source": ds["source"], "res": n,
+           "ours": {"seconds": ours["seconds"], "triangles": tri, "quads": quads["faces"],
+                    "ldi_samples": ours.get("ldi_samples"), "peak_rss_bytes": ours["peak_rss_bytes"],
+                    "wall": ours["wall"], "cpu": ours["cpu"]}}
+    if tri == 0:
+        return row
+    row["ours"].update(compare(tool, ours_mesh, ds, tmp, ref_cells))
+    mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
+    mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(tri), "-q", "-o", mc_mesh,
+                   "--stats", mc_stats], mc_stats)
+    row["mc"] = {"seconds": mc["seconds"], "triangles": mc["triangles"], "cells": mc["parameters"]["mc_cells"],
+                 "peak_rss_bytes": mc["peak_rss_bytes"], "wall": mc["wall"]}
+    row["mc"].update(compare(tool, mc_mesh, ds, tmp, ref_cells))
+    return row
+
+
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = sorted({r["dataset"] for r in rows})
+    fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names), 6.4), squeeze=False)
+    for c, name in enumerate(names):
+        rs = sorted([r for r in rows if r["dataset"] == name and "mc" in r], key=lambda r: r["ours"]["triangles"])
+        for row_i, kind in enumerate(("forward", "backward")):
+            ax = axes[row_i][c]
+            for method, style in (("ours", "o-"), ("mc", "s--")):
+                xs = [r[method]["triangles"] for r in rs]
+                ys = [max(r[method][kind]["mean"], 1e-18) for r in rs]
+                ax.loglog(xs, ys, style, label="LDI preview" if method == "ours" else "Marching Cubes")
+            ax.set_title(f"{name}: {kind} mean")
+            ax.set_xlabel("triangles")
+            ax.set_ylabel("distance / domain size")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--build", default="build")
+    ap.add_argument("--out", default="bench/out")
+    ap.add_argument("--data", default="/work/shared/data")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    tool = os.path.join(args.build, "bin", "ldimesh")
+    os.makedirs(args.out, exist_ok=True)
+    info = host_info()
+    info["ldimesh_version"] = run([tool, "--version"])["output"].strip()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for ds in datasets(args):
+            ref = REF_CELLS_IMPLICIT if ds["source"].startswith("implicit:") else 0
+            for n in ds["res"]:
+                log(f"{ds['name']} N={n}")
+                rows.append(bench_one(tool, ds, n, tmp, ref))
+    doc = {"machine": info, "quick": args.quick, "ref_cells_implicit": REF_CELLS_IMPLICIT,
+           "note": "timings on a shared 2-core machine: noisy", "runs": rows}
+    jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
+    with open(jpath, "w") as f:
+        json.dump(doc, f, indent=1)
+    plot(rows, ppath)
+    res_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+    os.makedirs(res_dir, exist_ok=True)
+    for p in (jpath, ppath):
+        shutil.copy(p, res_dir)
+    log(f"wrote {jpath}, {ppath}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

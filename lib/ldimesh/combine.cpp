@@ -1,0 +1,264 @@
+#include "ldimesh/combine.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numeric>
+#include <queue>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "ldimesh/preview.h"
+
+namespace hpv::ldi {
+
+namespace {
+
+int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+std::uint64_t key(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
+std::uint64_t ukey(int a, int b) { return a < b ? key(a, b) : key(b, a); }
+
+// Faces none of whose edges is used by one face only (the thesis's "boundary" layer removal).
+std::vector<std::array<int, 4>> drop_boundary_layer(const std::vector<std::array<int, 4>>& faces) {
+  std::unordered_map<std::uint64_t, int> uses;
+  for (const auto& f : faces)
+    for (int c = 0; c < corners(f); ++c) ++uses[ukey(f[c], f[(c + 1) % corners(f)])];
+  std::vector<std::array<int, 4>> kept;
+  for (const auto& f : faces) {
+    bool open = false;
+    for (int c = 0; c < corners(f); ++c) open |= uses[ukey(f[c], f[(c + 1) % corners(f)])] == 1;
+    if (!open) kept.push_back(f);
+  }
+  return kept;
+}
+
+// Hole loops as cyclic node lists: node k stands for vertex vert[k] and continues at next[k].
+// A hole edge runs v -> u for each boundary half-edge u -> v, so the hole lies on the same side
+// as the faces' orientation expects of a filling triangle.
+struct Loops {
+  std::vector<int> vert, next, prev;
+  std::vector<int> first;  // one node per loop
+};
+
+Loops hole_loops(const std::vector<std::array<int, 4>>& faces) {
+  std::unordered_set<std::uint64_t> half;
+  for (const auto& f : faces)
+    for (int c = 0; c < corners(f); ++c) half.insert(key(f[c], f[(c + 1) % corners(f)]));
+  // Outgoing hole edges per vertex, in face order (deterministic).
+  std::unordered_map<int, std::vector<int>> out;
+  std::vector<std::pair<int, int>> edges;
+  for (const auto& f : faces)
+    for (int c = 0; c < corners(f); ++c) {
+      int u = f[c], v = f[(c + 1) % corners(f)];
+      if (!half.count(key(v, u))) {
+        out[v].push_back(int(edges.size()));
+        edges.emplace_back(v, u);
+      }
+    }
+  Loops L;
+  std::vector<char> used(edges.size(), 0);
+  std::unordered_map<int, std::size_t> cursor;
+  for (std::size_t e0 = 0; e0 < edges.size(); ++e0) {
+    if (used[e0]) continue;
+    int start = int(L.vert.size());
+    std::size_t e = e0;
+    while (true) {
+      used[e] = 1;
+      int node = int(L.vert.size());
+      L.vert.push_back(edges[e].first);
+      L.next.push_back(node + 1);
+      int to = edges[e].second;
+      if (to == edges[e0].first) break;
+      // Continue with an unused hole edge leaving `to` (pinch vertices have several).
+      auto& lst = out[to];
+      std::size_t& cur = cursor[to];
+      while (cur < lst.size() && used[lst[cur]]) ++cur;
+      if (cur == lst.size()) break;  // cannot happen on an orientable edge-manifold patch set
+      e = std::size_t(lst[cur]);
+    }
+    L.next.back() = start;
+    L.first.push_back(start);
+  }
+  L.prev.assign(L.vert.size(), -1);
+  for (std::size_t k = 0; k < L.next.size(); ++k) L.prev[L.next[k]] = int(k);
+  return L;
+}
+
+int find_root(std::vector<int>& p, int x) {
+  while (p[x] != x) x = p[x] = p[p[x]];
+  return x;
+}
+
+// Joins loops whose vertices come within max_len of each other, shortest first, one bridge per
+// pair of loop groups (a spanning forest): x -> y' ... (y's loop) ... y -> x' -> (x's loop).
+std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) {
+  const int nodes = int(L.vert.size());
+  std::vector<int> loop_of(nodes, -1);
+  for (int l = 0; l < int(L.first.size()); ++l) {
+    int k = L.first[l];
+    do {
+      loop_of[k] = l;
+      k = L.next[k];
+    } while (k != L.first[l]);
+  }
+  // Candidate pairs from a hash grid of cell max_len.
+  std::unordered_map<std::uint64_t, std::vector<int>> grid;
+  auto cell = [&](const Vec3d& p, int dx, int dy, int dz) {
+    std::int64_t x = std::int64_t(std::floor(p.x / max_len)) + dx, y = std::int64_t(std::floor(p.y / max_len)) + dy,
+                 z = std::int64_t(std::floor(p.z / max_len)) + dz;
+    return std::uint64_t((x * 73856093) ^ (y * 19349663) ^ (z * 83492791));
+  };
+  for (int k = 0; k < nodes; ++k) grid[cell(V[L.vert[k]], 0, 0, 0)].push_back(k);
+  struct Cand { double d; int a, b; };
+  std::vector<Cand> cands;
+  for (int k = 0; k < nodes; ++k)
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = grid.find(cell(V[L.vert[k]], dx, dy, dz));
+          if (it == grid.end()) continue;
+          for (int j : it->second) {
+            if (j <= k || loop_of[j] == loop_of[k] || L.vert[j] == L.vert[k]) continue;
+            double d = length(V[L.vert[j]] - V[L.vert[k]]);
+            if (d <= max_len) cands.push_back({d, k, j});
+          }
+        }
+  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
+    return x.d != y.d ? x.d < y.d : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  });
+  std::vector<int> parent(L.first.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  std::size_t bridges = 0;
+  for (const auto& c : cands) {
+    int ra = find_root(parent, loop_of[c.a]), rb = find_root(parent, loop_of[c.b]);
+    if (ra == rb) continue;
+    parent[rb] = ra;
+    int x = c.a, y = c.b, xn = L.next[x], yn = L.next[y];
+    int yc = int(L.vert.size());
+    L.vert.push_back(L.vert[y]);
+    int xc = yc + 1;
+    L.vert.push_back(L.vert[x]);
+    L.next.push_back(yn);  // y' -> yn
+    L.next.push_back(xn);  // x' -> xn
+    L.prev.push_back(x);
+    L.prev.push_back(y);
+    L.next[x] = yc;
+    L.prev[yn] = yc;
+    L.next[y] = xc;
+    L.prev[xn] = xc;
+    ++bridges;
+  }
+  // One representative node per merged loop.
+  std::vector<int> firsts;
+  std::vector<char> seen(L.first.size(), 0);
+  for (int l = 0; l < int(L.first.size()); ++l) {
+    int r = find_root(parent, l);
+    if (!seen[r]) {
+      seen[r] = 1;
+      firsts.push_back(L.first[l]);
+    }
+  }
+  L.first = firsts;
+  return bridges;
+}
+
+// Ear cutting of one loop: repeatedly the ear (a, b, c) with the shortest new edge a-c that is
+// not an existing edge, agrees with the gradient and is at most max_len. Returns false if the
+// loop could not be closed.
+bool fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N, double max_len,
+               std::unordered_set<std::uint64_t>& edges, std::vector<std::array<int, 4>>& out) {
+  int count = 0;
+  std::vector<int> members;
+  {
+    int k = start;
+    do {
+      members.push_back(k);
+      ++count;
+      k = L.next[k];
+    } while (k != start && count <= int(L.vert.size()));
+  }
+  std::unordered_map<int, int> stamp;
+  using Ear = std::tuple<double, int, int>;  // length, node, stamp
+  std::priority_queue<Ear, std::vector<Ear>, std::greater<Ear>> heap;
+  auto push = [&](int b) {
+    double d = length(V[L.vert[L.next[b]]] - V[L.vert[L.prev[b]]]);
+    heap.emplace(d, b, ++stamp[b]);
+  };
+  for (int b : members) push(b);
+  int any = start;
+  while (count > 3 && !heap.empty()) {
+    auto [d, b, s] = heap.top();
+    heap.pop();
+    if (s != stamp[b] || L.next[b] < 0) continue;
+    int a = L.prev[b], c = L.next[b];
+    int va = L.vert[a], vb = L.vert[b], vc = L.vert[c];
+    if (va == vc) {
+      // A spike a -> b -> a (e.g. across a bridge): both edges cancel.
+      int ap = L.prev[a];
+      L.next[ap] = c;
+      L.prev[c] = ap;
+      L.next[a] = L.next[b] = -1;
+      count -= 2;
+      any = c;
+      push(ap);
+      push(c);
+      continue;
+    }
+    if (d > max_len || edges.count(ukey(va, vc)) || vb == va || vb == vc) continue;
+    Vec3d n = cross(V[vb] - V[va], V[vc] - V[va]);
+    if (!(dot(n, N[va] + N[vb] + N[vc]) > 0)) continue;
+    out.push_back({va, vb, vc, -1});
+    edges.insert(ukey(va, vc));
+    L.next[a] = c;
+    L.prev[c] = a;
+    L.next[b] = -1;
+    --count;
+    any = a;
+    push(a);
+    push(c);
+  }
+  if (count == 3) {
+    int a = any, b = L.next[a], c = L.next[b];
+    Vec3d n = cross(V[L.vert[b]] - V[L.vert[a]], V[L.vert[c]] - V[L.vert[a]]);
+    if (length(n) > 0) out.push_back({L.vert[a], L.vert[b], L.vert[c], -1});
+    return true;
+  }
+  return count < 3;
+}
+
+}  // namespace
+
+Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
+                     const ScalarSource& src, const CombineParams& p, CombineStats* st) {
+  CombineStats s;
+  Mesh m;
+  m.vertices = quads.vertices;
+  std::vector<std::array<int, 4>> kept;
+  for (std::size_t f = 0; f < quads.faces.size(); ++f)
+    if (quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0)) kept.push_back(quads.faces[f]);
+  s.quads_trimmed = quads.faces.size() - kept.size();
+  std::size_t before = kept.size();
+  kept = drop_boundary_layer(kept);
+  s.quads_boundary_layer = before - kept.size();
+  const double max_len = p.max_edge * p.spacing;
+  Loops L = hole_loops(kept);
+  s.loops = L.first.size();
+  s.bridges = bridge_loops(L, m.vertices, max_len);
+  std::vector<Vec3d> normals(m.vertices.size());
+  for (std::size_t v = 0; v < m.vertices.size(); ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
+  std::unordered_set<std::uint64_t> edges;
+  for (const auto& f : kept)
+    for (int c = 0; c < corners(f); ++c) edges.insert(ukey(f[c], f[(c + 1) % corners(f)]));
+  std::vector<std::array<int, 4>> fill;
+  for (int first : L.first)
+    if (!fill_loop(L, first, m.vertices, normals, max_len, edges, fill)) ++s.open_loops;
+  s.fill_triangles = fill.size();
+  m.faces = std::move(kept);
+  m.faces.insert(m.faces.end(), fill.begin(), fill.end());
+  remove_degenerate_faces(m);
+  compact(m);
+  if (st) *st = s;
+  return m;
+}
+
+}  // namespace hpv::ldi

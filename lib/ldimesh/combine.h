@@ -1,0 +1,31 @@
+// Combination of the per-direction patches into one mesh (thesis Sec. 5.2.3), the parts this
+// version implements: trimming with r = 1, removal of the boundary layer, bridges between close
+// boundary loops (a doubled connecting edge, spanning-forest order by length), and ear-cutting
+// hole filling (shortest new edge first). Not implemented: edge flips, 3-to-1 merges, quad
+// conversion, Laplacian smoothing.
+#pragma once
+#include <vector>
+
+#include "ldimesh/mesh.h"
+#include "ldimesh/source.h"
+
+namespace hpv::ldi {
+
+struct CombineParams {
+  // Longest bridge and longest hole-filling edge, in units of `spacing` (the LDI pixel size):
+  // gaps wider than this stay open (e.g. where the surface leaves the domain).
+  double max_edge = 3.0;
+  double spacing = 0.01;
+};
+
+struct CombineStats {
+  std::size_t quads_trimmed = 0, quads_boundary_layer = 0, loops = 0, bridges = 0;
+  std::size_t fill_triangles = 0, open_loops = 0;
+};
+
+// `quads` are the preview quads (any trimming), `face_axes` their LDI axes, `axes` the LDI
+// directions. The source orients fill triangles (their normal must agree with the gradient).
+Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
+                     const ScalarSource& src, const CombineParams& p, CombineStats* st);
+
+}  // namespace hpv::ldi
