@@ -8,7 +8,7 @@ For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb
 and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
 same source with a lattice chosen for the same triangle count (`--method mc --mc-triangles T`,
 within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
-vertices to the true surface; backward: reference surface points to the candidate mesh; units of
+vertices, and separately triangle centroids, to the true surface; backward: reference surface points to the candidate mesh; units of
 the domain size). Writes OUT/ldimesh.json and OUT/ldimesh_error.png (error against triangle count,
 both methods) and copies both to bench/results/.
 """
@@ -67,7 +67,7 @@ def compare(tool, mesh, ds, tmp, ref_cells):
     if ref_cells:
         cmd += ["--ref-cells", str(ref_cells)]
     j = stats_of(cmd, path)
-    return {k: j[k] for k in ("forward", "backward", "topology", "reference", "triangles")}
+    return {k: j[k] for k in ("forward", "forward_centroids", "backward", "topology", "reference", "triangles")}
 
 
 def bench_one(tool, ds, n, tmp, ref_cells):
@@ -76,6 +76,9 @@ def bench_one(tool, ds, n, tmp, ref_cells):
     quads_stats = os.path.join(tmp, "quads.json")
     quads = stats_of([tool, ds["source"], "--res", str(n), "--quads", "-q", "-o", os.path.join(tmp, "q.ply"),
                       "--stats", quads_stats], quads_stats)
+    comb_mesh, comb_stats = os.path.join(tmp, "comb.ply"), os.path.join(tmp, "comb.json")
+    comb = stats_of([tool, ds["source"], "--res", str(n), "--stages", "preview,combine", "-q", "-o", comb_mesh,
+                     "--stats", comb_stats], comb_stats)
     tri = ours["triangles"]
     row = {"dataset": ds["name"], "source": ds["source"], "res": n,
            "ours": {"seconds": ours["seconds"], "triangles": tri, "quads": quads["faces"],
@@ -84,6 +87,9 @@ def bench_one(tool, ds, n, tmp, ref_cells):
     if tri == 0:
         return row
     row["ours"].update(compare(tool, ours_mesh, ds, tmp, ref_cells))
+    row["combined"] = {"seconds": comb["seconds"], "triangles": comb["triangles"], "faces": comb["faces"],
+                       "combine": comb.get("combine"), "peak_rss_bytes": comb["peak_rss_bytes"], "wall": comb["wall"]}
+    row["combined"].update(compare(tool, comb_mesh, ds, tmp, ref_cells))
     mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
     mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(tri), "-q", "-o", mc_mesh,
                    "--stats", mc_stats], mc_stats)
@@ -98,15 +104,19 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     names = sorted({r["dataset"] for r in rows})
-    fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names), 6.4), squeeze=False)
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7.5), squeeze=False)
     for c, name in enumerate(names):
         rs = sorted([r for r in rows if r["dataset"] == name and "mc" in r], key=lambda r: r["ours"]["triangles"])
         for row_i, kind in enumerate(("forward", "backward")):
             ax = axes[row_i][c]
-            for method, style in (("ours", "o-"), ("mc", "s--")):
+            labels = {"ours": "LDI preview", "combined": "LDI preview+combine", "mc": "Marching Cubes"}
+            for method, style in (("ours", "o-"), ("combined", "^-"), ("mc", "s--")):
                 xs = [r[method]["triangles"] for r in rs]
                 ys = [max(r[method][kind]["mean"], 1e-18) for r in rs]
-                ax.loglog(xs, ys, style, label="LDI preview" if method == "ours" else "Marching Cubes")
+                ax.loglog(xs, ys, style, label=labels[method])
+                if kind == "forward":
+                    ys = [max(r[method]["forward_centroids"]["mean"], 1e-18) for r in rs]
+                    ax.loglog(xs, ys, style.replace("-", ":"), alpha=0.6, label=labels[method] + " (centroids)")
             ax.set_title(f"{name}: {kind} mean")
             ax.set_xlabel("triangles")
             ax.set_ylabel("distance / domain size")

@@ -18,15 +18,35 @@ int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; 
 std::uint64_t key(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
 std::uint64_t ukey(int a, int b) { return a < b ? key(a, b) : key(b, a); }
 
-// Faces none of whose edges is used by one face only (the thesis's "boundary" layer removal).
-std::vector<std::array<int, 4>> drop_boundary_layer(const std::vector<std::array<int, 4>>& faces) {
-  std::unordered_map<std::uint64_t, int> uses;
-  for (const auto& f : faces)
-    for (int c = 0; c < corners(f); ++c) ++uses[ukey(f[c], f[(c + 1) % corners(f)])];
+// Directed half-edges u -> v of oriented faces, per vertex (a vertex has about four): twin
+// lookups scan a short list instead of hashing millions of edges.
+struct HalfEdges {
+  std::vector<std::uint32_t> start;
+  std::vector<int> to;
+  HalfEdges(std::size_t nv, const std::vector<std::array<int, 4>>& faces) : start(nv + 1, 0) {
+    for (const auto& f : faces)
+      for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
+    for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+    to.resize(start[nv]);
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (const auto& f : faces)
+      for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
+  }
+  bool has(int u, int v) const {
+    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
+      if (to[k] == v) return true;
+    return false;
+  }
+};
+
+// Faces none of whose edges lacks a twin, i.e. is used by one face only (the thesis's "boundary"
+// layer removal; the patches are consistently oriented).
+std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces) {
+  HalfEdges he(nv, faces);
   std::vector<std::array<int, 4>> kept;
   for (const auto& f : faces) {
     bool open = false;
-    for (int c = 0; c < corners(f); ++c) open |= uses[ukey(f[c], f[(c + 1) % corners(f)])] == 1;
+    for (int c = 0; c < corners(f); ++c) open |= !he.has(f[(c + 1) % corners(f)], f[c]);
     if (!open) kept.push_back(f);
   }
   return kept;
@@ -40,17 +60,14 @@ struct Loops {
   std::vector<int> first;  // one node per loop
 };
 
-Loops hole_loops(const std::vector<std::array<int, 4>>& faces) {
-  std::unordered_set<std::uint64_t> half;
-  for (const auto& f : faces)
-    for (int c = 0; c < corners(f); ++c) half.insert(key(f[c], f[(c + 1) % corners(f)]));
+Loops hole_loops(const HalfEdges& half, const std::vector<std::array<int, 4>>& faces) {
   // Outgoing hole edges per vertex, in face order (deterministic).
   std::unordered_map<int, std::vector<int>> out;
   std::vector<std::pair<int, int>> edges;
   for (const auto& f : faces)
     for (int c = 0; c < corners(f); ++c) {
       int u = f[c], v = f[(c + 1) % corners(f)];
-      if (!half.count(key(v, u))) {
+      if (!half.has(v, u)) {
         out[v].push_back(int(edges.size()));
         edges.emplace_back(v, u);
       }
@@ -166,7 +183,8 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
 // not an existing edge, agrees with the gradient and is at most max_len. Returns false if the
 // loop could not be closed.
 bool fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N, double max_len,
-               std::unordered_set<std::uint64_t>& edges, std::vector<std::array<int, 4>>& out) {
+               const HalfEdges& half, std::unordered_set<std::uint64_t>& edges,
+               std::vector<std::array<int, 4>>& out) {
   int count = 0;
   std::vector<int> members;
   {
@@ -204,7 +222,8 @@ bool fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vect
       push(c);
       continue;
     }
-    if (d > max_len || edges.count(ukey(va, vc)) || vb == va || vb == vc) continue;
+    if (d > max_len || vb == va || vb == vc || half.has(va, vc) || half.has(vc, va) || edges.count(ukey(va, vc)))
+      continue;
     Vec3d n = cross(V[vb] - V[va], V[vc] - V[va]);
     if (!(dot(n, N[va] + N[vb] + N[vc]) > 0)) continue;
     out.push_back({va, vb, vc, -1});
@@ -238,20 +257,21 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
     if (quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0)) kept.push_back(quads.faces[f]);
   s.quads_trimmed = quads.faces.size() - kept.size();
   std::size_t before = kept.size();
-  kept = drop_boundary_layer(kept);
+  kept = drop_boundary_layer(m.vertices.size(), kept);
   s.quads_boundary_layer = before - kept.size();
   const double max_len = p.max_edge * p.spacing;
-  Loops L = hole_loops(kept);
+  HalfEdges half(m.vertices.size(), kept);
+  Loops L = hole_loops(half, kept);
   s.loops = L.first.size();
   s.bridges = bridge_loops(L, m.vertices, max_len);
   std::vector<Vec3d> normals(m.vertices.size());
-  for (std::size_t v = 0; v < m.vertices.size(); ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
-  std::unordered_set<std::uint64_t> edges;
-  for (const auto& f : kept)
-    for (int c = 0; c < corners(f); ++c) edges.insert(ukey(f[c], f[(c + 1) % corners(f)]));
+  const long nv = long(m.vertices.size());
+#pragma omp parallel for schedule(static)
+  for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
+  std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;
   for (int first : L.first)
-    if (!fill_loop(L, first, m.vertices, normals, max_len, edges, fill)) ++s.open_loops;
+    if (!fill_loop(L, first, m.vertices, normals, max_len, half, edges, fill)) ++s.open_loops;
   s.fill_triangles = fill.size();
   m.faces = std::move(kept);
   m.faces.insert(m.faces.end(), fill.begin(), fill.end());

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "ldimesh/marching_cubes.h"
 
@@ -172,17 +173,21 @@ Accuracy measure_accuracy(const Mesh& m, const ScalarSource& src, double iso, co
   const int nt = threads > 0 ? threads : omp_get_max_threads();
   const double unit = src.domain().size();
   Accuracy acc;
-  std::vector<double> fwd(m.vertices.size());
-  const long nv = long(m.vertices.size());
-  if (src.analytic()) {
-#pragma omp parallel for schedule(static) num_threads(nt)
-    for (long i = 0; i < nv; ++i) fwd[i] = length(project_to_surface(src, iso, m.vertices[i]) - m.vertices[i]);
-  } else {
-    TriangleIndex idx(ref.mesh);
+  std::vector<Vec3d> centroids;
+  for (const auto& f : triangulate(m).faces)
+    centroids.push_back((m.vertices[f[0]] + m.vertices[f[1]] + m.vertices[f[2]]) * (1.0 / 3));
+  std::unique_ptr<TriangleIndex> ref_idx;
+  if (!src.analytic()) ref_idx = std::make_unique<TriangleIndex>(ref.mesh);
+  auto forward = [&](const std::vector<Vec3d>& pts) {
+    std::vector<double> d(pts.size());
+    const long n = long(pts.size());
 #pragma omp parallel for schedule(dynamic, 256) num_threads(nt)
-    for (long i = 0; i < nv; ++i) fwd[i] = idx.distance(m.vertices[i]);
-  }
-  acc.forward = summarize(fwd, unit);
+    for (long i = 0; i < n; ++i)
+      d[i] = ref_idx ? ref_idx->distance(pts[i]) : length(project_to_surface(src, iso, pts[i]) - pts[i]);
+    return summarize(d, unit);
+  };
+  acc.forward = forward(m.vertices);
+  acc.forward_centroids = forward(centroids);
   if (!m.faces.empty()) {
     TriangleIndex idx(m);
     std::vector<double> bwd(ref.surface_points.size());

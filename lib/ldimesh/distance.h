@@ -51,6 +51,9 @@ Reference make_reference(const ScalarSource& src, double iso, int cells, int thr
 
 struct Accuracy {
   ErrorStats forward, backward;
+  // Forward distance of the triangle centroids (quads split): how far the faces between the
+  // vertices stray from the surface, which the vertex measure cannot see.
+  ErrorStats forward_centroids;
 };
 // Forward: implicit sources project each vertex by Newton steps; volumes measure the exact
 // distance to the reference mesh. Backward: reference surface points to the candidate mesh.

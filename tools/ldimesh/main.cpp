@@ -224,6 +224,7 @@ int run_compare(int argc, char** argv) {
   j["triangles"] = m.triangle_count();
   j["faces"] = m.faces.size();
   j["forward"] = L::to_json(acc.forward);
+  j["forward_centroids"] = L::to_json(acc.forward_centroids);
   j["backward"] = L::to_json(acc.backward);
   j["topology"] = L::to_json(topo);
   j["seconds"] = {{"reference", t_ref}, {"distances", t_dist}, {"total", seconds_since(t_start)}};
