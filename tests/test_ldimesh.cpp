@@ -77,6 +77,40 @@ TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
   }
 }
 
+TEST(LdimeshQuads, PairingKeepsTheSphereClosed) {
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineParams p;
+  p.res = 64;
+  p.stages = {"preview", "combine"};
+  L::Mesh combined = L::run_pipeline(*src, 0.75, p).mesh;
+  p.stages = {"preview", "combine", "quads"};
+  L::PipelineResult r = L::run_pipeline(*src, 0.75, p);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  std::size_t tri_before = 0, tri_after = 0;
+  for (const auto& f : combined.faces) tri_before += L::Mesh::is_triangle(f);
+  for (const auto& f : r.mesh.faces) tri_after += L::Mesh::is_triangle(f);
+  std::printf("quads stage on the sphere N=64: triangles %zu -> %zu\n", tri_before, tri_after);
+  EXPECT_LT(tri_after, tri_before);
+  EXPECT_EQ(r.mesh.triangle_count(), combined.triangle_count());
+  L::Topology t = L::topology(r.mesh);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+}
+
+TEST(LdimeshCombine, SameMeshForAnyThreadCount) {
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::PipelineParams p;
+  p.res = 48;
+  p.stages = {"preview", "combine"};
+  p.threads = 1;
+  L::Mesh a = L::run_pipeline(*src, 0.5, p).mesh;
+  p.threads = 2;
+  L::Mesh b = L::run_pipeline(*src, 0.5, p).mesh;
+  EXPECT_EQ(a.faces, b.faces);
+  EXPECT_EQ(a.vertices.size(), b.vertices.size());
+}
+
 TEST(LdimeshCombine, MarschnerLobbStaysValidAndManifold) {
   auto src = L::make_source("implicit:marschner-lobb");
   L::PipelineParams p;
@@ -147,7 +181,7 @@ TEST(LdimeshLdi, EveryCrossingOfASlicesRayIsFound) {
 }
 
 TEST(LdimeshStages, UnimplementedStagesAreRefused) {
-  for (const char* s : {"preview,refine", "preview,refine,combine", "preview,combine,quads", "preview,quads"}) {
+  for (const char* s : {"preview,refine", "preview,refine,combine", "preview,refine,combine,quads"}) {
     try {
       L::parse_stages(s);
       ADD_FAILURE() << s << " accepted";

@@ -9,6 +9,7 @@
 #include "ldimesh/combine.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quads.h"
 
 namespace hpv::ldi {
 
@@ -44,7 +45,7 @@ const std::vector<std::string>& all_stages() {
   return s;
 }
 const std::vector<std::string>& implemented_stages() {
-  static const std::vector<std::string> s{"preview", "combine"};
+  static const std::vector<std::string> s{"preview", "combine", "quads"};
   return s;
 }
 
@@ -142,6 +143,13 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
                      {"open_loops", cs.open_loops}};
+  }
+  if (std::find(p.stages.begin(), p.stages.end(), "quads") != p.stages.end()) {
+    auto t3 = Clock::now();
+    QuadStats qs;
+    r.mesh = pair_triangles(r.mesh, &qs);
+    st["seconds"]["quads"] = since(t3);
+    st["quads"] = {{"triangles_in", qs.triangles_in}, {"pairs", qs.pairs}, {"triangles_left", qs.triangles_left}};
   }
   return r;
 }

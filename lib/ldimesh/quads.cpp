@@ -1,0 +1,87 @@
+#include "ldimesh/quads.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <unordered_map>
+#include <vector>
+
+namespace hpv::ldi {
+
+namespace {
+
+std::uint64_t ukey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
+}
+
+// The quad of triangles (a, b, c) and (b, a, d) sharing a -> b: b -> c -> a -> d.
+bool merged_quad(const Mesh& m, const std::array<int, 4>& t1, const std::array<int, 4>& t2, int e,
+                 std::array<int, 4>& q, double& quality) {
+  int a = t1[e], b = t1[(e + 1) % 3], c = t1[(e + 2) % 3];
+  int d = -1;
+  for (int k = 0; k < 3; ++k)
+    if (t2[k] == b && t2[(k + 1) % 3] == a) d = t2[(k + 2) % 3];
+  if (d < 0 || d == c) return false;  // opposite orientation, or the same triangle twice
+  q = {b, c, a, d};
+  const auto& V = m.vertices;
+  Vec3d n1 = normalize(cross(V[b] - V[a], V[c] - V[a])), n2 = normalize(cross(V[a] - V[b], V[d] - V[b]));
+  if (dot(n1, n2) < 0.9) return false;  // folded: the quad would not be nearly planar
+  Vec3d n = n1 + n2;
+  double lo = 1e300, hi = 0;
+  for (int k = 0; k < 4; ++k) {
+    Vec3d p = V[q[(k + 3) % 4]], v = V[q[k]], nx = V[q[(k + 1) % 4]];
+    if (!(dot(cross(v - p, nx - v), n) > 0)) return false;  // not convex at this corner
+    double len = length(nx - v);
+    lo = std::min(lo, len);
+    hi = std::max(hi, len);
+  }
+  quality = lo / hi;
+  return true;
+}
+
+}  // namespace
+
+Mesh pair_triangles(const Mesh& m, QuadStats* st) {
+  std::vector<int> tris;
+  for (int f = 0; f < int(m.faces.size()); ++f)
+    if (Mesh::is_triangle(m.faces[f])) tris.push_back(f);
+  std::unordered_map<std::uint64_t, std::vector<std::pair<int, int>>> by_edge;  // edge -> (face, corner)
+  for (int f : tris)
+    for (int e = 0; e < 3; ++e) by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])].push_back({f, e});
+  struct Cand { double quality; int f1, f2; std::array<int, 4> q; };
+  std::vector<Cand> cands;
+  for (int f : tris)
+    for (int e = 0; e < 3; ++e) {
+      const auto& users = by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])];
+      if (users.size() != 2) continue;
+      int g = users[0].first == f ? users[1].first : users[0].first;
+      if (g <= f) continue;  // each pair once
+      Cand c{0, f, g, {}};
+      if (merged_quad(m, m.faces[f], m.faces[g], e, c.q, c.quality)) cands.push_back(c);
+    }
+  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
+    return x.quality != y.quality ? x.quality > y.quality : (x.f1 != y.f1 ? x.f1 < y.f1 : x.f2 < y.f2);
+  });
+  std::vector<char> used(m.faces.size(), 0);
+  Mesh out;
+  out.vertices = m.vertices;
+  QuadStats s;
+  s.triangles_in = tris.size();
+  std::vector<std::array<int, 4>> quads;
+  for (const auto& c : cands) {
+    if (used[c.f1] || used[c.f2]) continue;
+    used[c.f1] = used[c.f2] = 1;
+    quads.push_back(c.q);
+    ++s.pairs;
+  }
+  for (int f = 0; f < int(m.faces.size()); ++f)
+    if (!used[f]) out.faces.push_back(m.faces[f]);
+  out.faces.insert(out.faces.end(), quads.begin(), quads.end());
+  s.triangles_left = s.triangles_in - 2 * s.pairs;
+  remove_degenerate_faces(out);
+  if (st) *st = s;
+  return out;
+}
+
+}  // namespace hpv::ldi
