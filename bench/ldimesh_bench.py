@@ -110,13 +110,13 @@ def plot(rows, path):
         for row_i, kind in enumerate(("forward", "backward")):
             ax = axes[row_i][c]
             labels = {"ours": "LDI preview", "combined": "LDI preview+combine", "mc": "Marching Cubes"}
-            for method, style in (("ours", "o-"), ("combined", "^-"), ("mc", "s--")):
+            for method, marker in (("ours", "o"), ("combined", "^"), ("mc", "s")):
                 xs = [r[method]["triangles"] for r in rs]
                 ys = [max(r[method][kind]["mean"], 1e-18) for r in rs]
-                ax.loglog(xs, ys, style, label=labels[method])
+                ax.loglog(xs, ys, marker=marker, linestyle="-", label=labels[method])
                 if kind == "forward":
                     ys = [max(r[method]["forward_centroids"]["mean"], 1e-18) for r in rs]
-                    ax.loglog(xs, ys, style.replace("-", ":"), alpha=0.6, label=labels[method] + " (centroids)")
+                    ax.loglog(xs, ys, marker=marker, linestyle=":", alpha=0.6, label=labels[method] + " (centroids)")
             ax.set_title(f"{name}: {kind} mean")
             ax.set_xlabel("triangles")
             ax.set_ylabel("distance / domain size")
@@ -132,7 +132,13 @@ def main():
     ap.add_argument("--out", default="bench/out")
     ap.add_argument("--data", default="/work/shared/data")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--replot", action="store_true", help="only redraw the PNG from OUT/ldimesh.json")
     args = ap.parse_args()
+    if args.replot:
+        jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
+        with open(jpath) as f:
+            plot(json.load(f)["runs"], ppath)
+        return copy_results([jpath, ppath])
     tool = os.path.join(args.build, "bin", "ldimesh")
     os.makedirs(args.out, exist_ok=True)
     info = host_info()
@@ -150,11 +156,15 @@ def main():
     with open(jpath, "w") as f:
         json.dump(doc, f, indent=1)
     plot(rows, ppath)
+    return copy_results([jpath, ppath])
+
+
+def copy_results(paths):
     res_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
     os.makedirs(res_dir, exist_ok=True)
-    for p in (jpath, ppath):
+    for p in paths:
         shutil.copy(p, res_dir)
-    log(f"wrote {jpath}, {ppath}")
+    log(f"wrote {', '.join(paths)} (copied to {res_dir})")
     return 0
 
 
