@@ -302,6 +302,10 @@ TEST(LdimeshAccuracy, MarschnerLobbForwardErrorAgainstMc) {
     EXPECT_NEAR(double(mc.triangle_count()), double(ours.triangle_count()), 0.1 * ours.triangle_count());
     EXPECT_LT(ao.forward.mean, am.forward.mean / 3);
     EXPECT_LT(ao.forward.max, am.forward.max);
+    // Faces between the vertices: measured 1/18 (N=64) and 1/14 (N=128) of MC's mean.
+    std::printf("  centroids: ours mean %.3g max %.3g; MC mean %.3g max %.3g\n", ao.forward_centroids.mean,
+                ao.forward_centroids.max, am.forward_centroids.mean, am.forward_centroids.max);
+    EXPECT_LT(ao.forward_centroids.mean, am.forward_centroids.mean / 3);
   }
 }
 
