@@ -1,5 +1,7 @@
 #include "ldimesh/combine.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -266,7 +268,7 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   s.bridges = bridge_loops(L, m.vertices, max_len);
   std::vector<Vec3d> normals(m.vertices.size());
   const long nv = long(m.vertices.size());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) num_threads(p.threads > 0 ? p.threads : omp_get_max_threads())
   for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;

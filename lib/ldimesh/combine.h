@@ -16,6 +16,7 @@ struct CombineParams {
   // gaps wider than this stay open (e.g. where the surface leaves the domain).
   double max_edge = 3.0;
   double spacing = 0.01;
+  int threads = 0;  // 0: all
 };
 
 struct CombineStats {

@@ -124,6 +124,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
   PreviewParams pp;
   pp.trim = p.trim;
   pp.max_match_pixels = p.max_match_pixels;
+  pp.threads = p.threads;
   PreviewStats ps;
   std::vector<int> face_axes;
   r.mesh = preview_mesh(ldis, pp, &ps, &face_axes);
@@ -135,6 +136,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     auto t2 = Clock::now();
     CombineParams cp;
     cp.max_edge = p.max_bridge_pixels;
+    cp.threads = p.threads;
     Box b = src.domain();
     cp.spacing = b.size() / p.res;
     CombineStats cs;

@@ -1,5 +1,7 @@
 #include "ldimesh/preview.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -40,11 +42,12 @@ long best_match(const Ldi& l, const LdiSample& s0, int i, int j, double du, doub
 
 // Appends the untrimmed quads of one LDI; vertex of sample k is base + k. Rows are matched in
 // parallel and concatenated in order (the same quads for any thread count).
-void ldi_quads(const Ldi& l, int base, double max_match_pixels, std::vector<std::array<int, 4>>& quads) {
+void ldi_quads(const Ldi& l, int base, double max_match_pixels, int threads,
+               std::vector<std::array<int, 4>>& quads) {
   const double pu = l.pixel_u(), pv = l.pixel_v();
   const double max_cost = max_match_pixels * std::max(pu, pv);
   std::vector<std::vector<std::array<int, 4>>> rows(std::max(0, l.n - 1));
-#pragma omp parallel for schedule(dynamic, 4)
+#pragma omp parallel for schedule(dynamic, 4) num_threads(threads)
   for (int j = 0; j < l.n - 1; ++j)
     for (int i = 0; i + 1 < l.n; ++i) {
       std::size_t pix = std::size_t(j) * l.n + i;
@@ -99,7 +102,7 @@ Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewS
   std::size_t untrimmed = 0;
   for (std::size_t d = 0; d < ldis.size(); ++d) {
     std::vector<std::array<int, 4>> quads;
-    ldi_quads(ldis[d], base[d], p.max_match_pixels, quads);
+    ldi_quads(ldis[d], base[d], p.max_match_pixels, p.threads > 0 ? p.threads : omp_get_max_threads(), quads);
     untrimmed += quads.size();
     for (const auto& q : quads)
       if (quad_passes_trim(m, q, ldis[d].axis, axes, p.trim) && !is_degenerate(m, q)) {

@@ -15,6 +15,7 @@ struct PreviewParams {
   // A match is refused when its two-sided prediction error exceeds this many pixel spacings
   // (no quad bridges distant layers).
   double max_match_pixels = 4.0;
+  int threads = 0;  // 0: all
 };
 
 struct PreviewStats {
