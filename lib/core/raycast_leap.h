@@ -18,6 +18,14 @@
 
 #include "core/raycast.h"
 
+// The per-sample helpers must inline into the ray loop on the host as they do under nvcc
+// (GCC left read_stencil and LeapStencil::value out of line: 10 % of a CT-head frame).
+#if defined(__CUDACC__) || !defined(__GNUC__)
+#define HPV_HD_HOT HPV_HD
+#else
+#define HPV_HD_HOT inline __attribute__((always_inline))
+#endif
+
 namespace hpv {
 
 constexpr std::uint16_t kLeapBitHD = 0x8000;
@@ -78,7 +86,7 @@ struct LeapStencil {
   }
   // Trilinear value with every leap voxel replaced by `subst` (none_leap: the caller knows the
   // stencil has no leap voxel, the common case, which then costs what a plain sample costs).
-  HPV_HD R value(std::uint16_t subst, bool none_leap = false) const {
+  HPV_HD_HOT R value(std::uint16_t subst, bool none_leap = false) const {
     R s[8];
     if (none_leap)
       for (int k = 0; k < 8; ++k) s[k] = R(v[k]);
@@ -92,7 +100,7 @@ struct LeapStencil {
 };
 
 template <class R>
-HPV_HD LeapStencil<R> read_stencil(const LeapView<R>& vol, Vec3<R> p) {
+HPV_HD_HOT LeapStencil<R> read_stencil(const LeapView<R>& vol, Vec3<R> p) {
   Vec3<R> u = vol.index_of(p);
   u.x = hclamp(u.x, R(0), R(vol.nx - 1));
   u.y = hclamp(u.y, R(0), R(vol.ny - 1));
