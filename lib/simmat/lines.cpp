@@ -378,6 +378,16 @@ void sort_ends(std::vector<std::pair<std::uint64_t, std::uint32_t>>& ends,
   }
 }
 
+// The i and j ranges of a polyline's points (at least one point).
+void set_bounds(Polyline& line) {
+  line.imin = line.imax = line.pts[0][0];
+  line.jmin = line.jmax = line.pts[0][1];
+  for (auto& q : line.pts) {
+    line.imin = std::min(line.imin, q[0]); line.imax = std::max(line.imax, q[0]);
+    line.jmin = std::min(line.jmin, q[1]); line.jmax = std::max(line.jmax, q[1]);
+  }
+}
+
 std::vector<Polyline> trace(const std::vector<Segment>& segs) {
   const std::size_t ns = segs.size();
   thread_local std::vector<std::pair<std::uint64_t, std::uint32_t>> ends, tmp;  // (key, seg*2+end)
@@ -439,12 +449,7 @@ std::vector<Polyline> trace(const std::vector<Segment>& segs) {
       if (next < 0) break;
       arm = std::uint32_t(next);
     }
-    line.imin = line.imax = line.pts[0][0];
-    line.jmin = line.jmax = line.pts[0][1];
-    for (auto& q : line.pts) {
-      line.imin = std::min(line.imin, q[0]); line.imax = std::max(line.imax, q[0]);
-      line.jmin = std::min(line.jmin, q[1]); line.jmax = std::max(line.jmax, q[1]);
-    }
+    set_bounds(line);
     out.push_back(std::move(line));
   };
   for (std::size_t s = 0; s < ns; ++s)  // open lines first, from their free ends
@@ -465,12 +470,7 @@ std::vector<Polyline> split_at_corners(std::vector<Polyline> lines) {
   std::vector<Polyline> out;
   auto finish = [&](Polyline& l) {
     if (l.pts.size() < 2) return;
-    l.imin = l.imax = l.pts[0][0];
-    l.jmin = l.jmax = l.pts[0][1];
-    for (auto& q : l.pts) {
-      l.imin = std::min(l.imin, q[0]); l.imax = std::max(l.imax, q[0]);
-      l.jmin = std::min(l.jmin, q[1]); l.jmax = std::max(l.jmax, q[1]);
-    }
+    set_bounds(l);
     out.push_back(std::move(l));
   };
   for (auto& line : lines) {
@@ -518,12 +518,7 @@ std::vector<Polyline> apply_filters(std::vector<Polyline> lines, const LineParam
   auto keep = [&](const std::vector<std::array<float, 2>>& pts, std::size_t a, std::size_t b) {
     Polyline piece;
     piece.pts.assign(pts.begin() + a, pts.begin() + b + 1);
-    piece.imin = piece.imax = piece.pts[0][0];
-    piece.jmin = piece.jmax = piece.pts[0][1];
-    for (auto& q : piece.pts) {
-      piece.imin = std::min(piece.imin, q[0]); piece.imax = std::max(piece.imax, q[0]);
-      piece.jmin = std::min(piece.jmin, q[1]); piece.jmax = std::max(piece.jmax, q[1]);
-    }
+    set_bounds(piece);
     if (passes_filters(piece, p)) out.push_back(std::move(piece));
   };
   for (auto& line : lines) {
