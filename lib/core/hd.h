@@ -10,6 +10,15 @@
 #define HPV_HD inline
 #endif
 
+// HPV_HD_HOT: per-sample helpers that must inline into the ray loops on the host as they do
+// under nvcc (GCC left the leap stencil reads and the TF table lookup out of line there: 10 %
+// and 12 % of a CT-head frame).
+#if defined(__CUDACC__) || !defined(__GNUC__)
+#define HPV_HD_HOT HPV_HD
+#else
+#define HPV_HD_HOT inline __attribute__((always_inline))
+#endif
+
 namespace hpv {
 // Overloads for float and double that map to the C math functions available both on the
 // host and on the device (std:: overloads are not guaranteed in device code).

@@ -5,26 +5,18 @@
 // surround the leap voxels, so that:
 //   - trilinear sampling (the default) never needs a leap voxel's density: a stencil that holds
 //     one holds guards of the same region too, whose value is substituted;
-//   - two consecutive samples whose stencils are uniform (all eight voxels equal: passing the
-//     guards), or a stencil that holds leap voxels (a leap zone reaching the box face has no guard
-//     in front of it), switch the ray to nearest-neighbour mode: the voxel nearest to the sample
-//     (one of the stencil's eight, so no extra lookup) decides. An MSB voxel triggers a leap of
+//   - the thesis switches a ray to nearest-neighbour mode after two consecutive uniform
+//     stencils (passing the guards); here the nearest voxel to the sample is one of the
+//     stencil's eight, so it can only be a leap voxel when the stencil holds one: the switch is
+//     implied by that test and needs no per-sample state. An MSB nearest voxel triggers a leap of
 //     variable length, composited as one constant segment with its opacity corrected by the
-//     actual length; a non-uniform stencil switches back to plain trilinear sampling.
+//     actual length; any stencil without leap voxels is sampled trilinearly again.
 // Leaps are rounded down to whole steps, so samples stay on the lattice of the plain integrator:
 // in exactly constant regions (leapgen --range 0) the image equals the plain one.
 #pragma once
 #include <cstdint>
 
 #include "core/raycast.h"
-
-// The per-sample helpers must inline into the ray loop on the host as they do under nvcc
-// (GCC left read_stencil and LeapStencil::value out of line: 10 % of a CT-head frame).
-#if defined(__CUDACC__) || !defined(__GNUC__)
-#define HPV_HD_HOT HPV_HD
-#else
-#define HPV_HD_HOT inline __attribute__((always_inline))
-#endif
 
 namespace hpv {
 
@@ -57,15 +49,14 @@ struct LeapView {
   }
 };
 
-// One trilinear stencil: the eight voxels and the weights.
+// One trilinear stencil: the eight voxels, the weights and the lower corner's grid index.
 template <class R>
 struct LeapStencil {
   std::uint16_t v[8];
   R fu, fv, fw;
-  int nearest;  // index 0..7 of the voxel nearest to the sample
-  int ni, nj, nk;  // grid indices of that voxel
+  int i0, j0, k0, i1, j1, k1;  // the stencil's grid corners (clamped at the box faces)
 
-  HPV_HD bool has_leap() const {
+  HPV_HD_HOT bool has_leap() const {
     std::uint16_t o = 0;
     for (int q = 0; q < 8; ++q) o |= v[q];
     return (o & kLeapBitHD) != 0;
@@ -74,6 +65,15 @@ struct LeapStencil {
     for (int q = 1; q < 8; ++q)
       if (v[q] != v[0]) return false;
     return (v[0] & kLeapBitHD) == 0;
+  }
+  // Index 0..7 of the voxel nearest to the sample and its grid indices: needed only where the
+  // stencil holds leap voxels, so computed on demand, not per sample.
+  HPV_HD int nearest(int* ni, int* nj, int* nk) const {
+    int q = (fu >= R(0.5) ? 1 : 0) + (fv >= R(0.5) ? 2 : 0) + (fw >= R(0.5) ? 4 : 0);
+    *ni = (q & 1) ? i1 : i0;
+    *nj = (q & 2) ? j1 : j0;
+    *nk = (q & 4) ? k1 : k0;
+    return q;
   }
   // A density voxel of the stencil, if any (guard of the region when leap voxels are present).
   HPV_HD bool some_density(std::uint16_t* q) const {
@@ -105,24 +105,20 @@ HPV_HD_HOT LeapStencil<R> read_stencil(const LeapView<R>& vol, Vec3<R> p) {
   u.x = hclamp(u.x, R(0), R(vol.nx - 1));
   u.y = hclamp(u.y, R(0), R(vol.ny - 1));
   u.z = hclamp(u.z, R(0), R(vol.nz - 1));
-  int i0 = int(u.x), j0 = int(u.y), k0 = int(u.z);
-  int i1 = hmin(i0 + 1, vol.nx - 1), j1 = hmin(j0 + 1, vol.ny - 1), k1 = hmin(k0 + 1, vol.nz - 1);
   LeapStencil<R> s;
-  s.fu = u.x - R(i0);
-  s.fv = u.y - R(j0);
-  s.fw = u.z - R(k0);
-  s.v[0] = vol.voxel(i0, j0, k0);
-  s.v[1] = vol.voxel(i1, j0, k0);
-  s.v[2] = vol.voxel(i0, j1, k0);
-  s.v[3] = vol.voxel(i1, j1, k0);
-  s.v[4] = vol.voxel(i0, j0, k1);
-  s.v[5] = vol.voxel(i1, j0, k1);
-  s.v[6] = vol.voxel(i0, j1, k1);
-  s.v[7] = vol.voxel(i1, j1, k1);
-  s.nearest = (s.fu >= R(0.5) ? 1 : 0) + (s.fv >= R(0.5) ? 2 : 0) + (s.fw >= R(0.5) ? 4 : 0);
-  s.ni = (s.nearest & 1) ? i1 : i0;
-  s.nj = (s.nearest & 2) ? j1 : j0;
-  s.nk = (s.nearest & 4) ? k1 : k0;
+  s.i0 = int(u.x), s.j0 = int(u.y), s.k0 = int(u.z);
+  s.i1 = hmin(s.i0 + 1, vol.nx - 1), s.j1 = hmin(s.j0 + 1, vol.ny - 1), s.k1 = hmin(s.k0 + 1, vol.nz - 1);
+  s.fu = u.x - R(s.i0);
+  s.fv = u.y - R(s.j0);
+  s.fw = u.z - R(s.k0);
+  s.v[0] = vol.voxel(s.i0, s.j0, s.k0);
+  s.v[1] = vol.voxel(s.i1, s.j0, s.k0);
+  s.v[2] = vol.voxel(s.i0, s.j1, s.k0);
+  s.v[3] = vol.voxel(s.i1, s.j1, s.k0);
+  s.v[4] = vol.voxel(s.i0, s.j0, s.k1);
+  s.v[5] = vol.voxel(s.i1, s.j0, s.k1);
+  s.v[6] = vol.voxel(s.i0, s.j1, s.k1);
+  s.v[7] = vol.voxel(s.i1, s.j1, s.k1);
   return s;
 }
 
@@ -151,15 +147,33 @@ struct LeapRayStats {
   double leap_length = 0;
 };
 
+// The region value a stencil without any density voxel (all eight are leap voxels) stands
+// for, when no earlier leap stencil of this ray gave one: the previous sample's stencil, if
+// it was uniform (the ray just passed the region's guards), else a march to the next guard.
+template <class R>
+HPV_HD std::uint16_t region_value_without_guards(const LeapView<R>& vol, const RayMarch<R>& m, std::int64_t i,
+                                                 Vec3<R> pos, Vec3<R> d) {
+  if (i > 0) {
+    LeapStencil<R> prev = read_stencil(vol, m.midpoint(i - 1, m.seg_length(i - 1)));
+    if (prev.uniform()) return prev.v[0];
+  }
+  std::uint16_t g;
+  if (!find_region_value(vol, pos, d, m.t1 - m.seg_start(i), &g)) g = 0;
+  return g;
+}
+
+// The ray loop. Its common case, a stencil without leap voxels, costs one OR of the eight
+// voxels over a plain trilinear sample: everything the leap logic needs (the region's value,
+// the nearest voxel) is computed only where a stencil holds leap voxels. Nearest-neighbour mode
+// (Sec. 4.1.2) needs no state of its own: the nearest voxel is one of the stencil's eight, so a
+// leap voxel there implies a stencil with leap voxels, and the guards the ray passed are
+// looked up again only in the rare case that the stencil holds no guard itself.
 template <class R, class TF>
 HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> o, Vec3<R> d, const RayParams& p,
                                   RayStats* stats, LeapRayStats<R>* lstats) {
   RayMarch<R> m;
   if (m.begin(o, d, p)) {
-    bool nn = false;           // nearest-neighbour mode (after passing guards or inside leap voxels)
-    int uniform_run = 0;       // consecutive samples with a uniform stencil
-    std::uint16_t run_value = 0;
-    bool have_region = false;  // region_q is the value of the region the ray is in
+    bool have_region = false;  // region_q is the value of the leap region the ray is in
     std::uint16_t region_q = 0;
     auto tf_of = [&](R q) { return q * vol.tf_scale + vol.tf_offset; };
     std::int64_t i = 0;
@@ -169,57 +183,53 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
       Vec3<R> pos = m.midpoint(i, seg);
       LeapStencil<R> st = read_stencil(vol, pos);
       ++m.taken;
-      std::uint16_t subst = region_q;
       const bool leap_in_stencil = st.has_leap();
-      if (leap_in_stencil) {
-        std::uint16_t g;
-        if (st.some_density(&g)) {
-          subst = g;  // the stencil's guards carry the region's value
-        } else if (!have_region) {
-          if (!find_region_value(vol, pos, d, m.t1 - m.seg_start(i), &g)) g = 0;
-          subst = g;
-        }
-        region_q = subst;
-        have_region = true;
-        nn = true;  // inside a leap zone (e.g. one reaching the box face, where no guard lies in front)
-      } else if (st.uniform()) {
-        uniform_run = (uniform_run > 0 && st.v[0] == run_value) ? uniform_run + 1 : 1;
-        run_value = st.v[0];
-        region_q = run_value;
-        have_region = true;
-        if (uniform_run >= 2) nn = true;
+      if (!leap_in_stencil) {
+        have_region = false;  // trilinear outside the region
       } else {
-        uniform_run = 0;
-        have_region = false;
-        nn = false;  // trilinear again outside the region
-      }
-      // Nearest-neighbour mode: the stencil's nearest voxel decides (no extra lookup). An MSB
-      // voxel gives a leap from the segment start: its leap value minus how far the start is from
-      // the voxel centre, rounded down to whole steps to stay on the lattice.
-      const std::uint16_t near = st.v[st.nearest];
-      if (nn && (near & kLeapBitHD) && have_region) {
-        Vec3<R> start = o + d * m.seg_start(i);
-        R safe = R(near & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(st.ni, st.nj, st.nk));
-        std::int64_t k = std::int64_t(hfloor(safe / m.step));
-        if (k > m.n - i) k = m.n - i;
-        if (k >= 1) {
-          R len = hmin(R(k) * m.step, m.t1 - m.seg_start(i));
-          // A constant value: constant colour and opacity, and a zero gradient (unshaded).
-          m.composite(tf.lookup(tf_of(R(region_q))), len, p, [] { return Vec3<R>(R(0), R(0), R(0)); });
-          if (lstats) {
-            ++lstats->leaps;
-            lstats->leap_length += double(len);
+        std::uint16_t g;
+        if (st.some_density(&g))
+          region_q = g;  // the stencil's guards carry the region's value
+        else if (!have_region)
+          region_q = region_value_without_guards(vol, m, i, pos, d);
+        have_region = true;
+        // The nearest voxel decides: a leap voxel gives a leap from the segment start, its leap
+        // value minus how far the start is from the voxel centre, rounded down to whole steps
+        // to stay on the lattice.
+        int ni, nj, nk;
+        const std::uint16_t near = st.v[st.nearest(&ni, &nj, &nk)];
+        if (near & kLeapBitHD) {
+          Vec3<R> start = o + d * m.seg_start(i);
+          R safe = R(near & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(ni, nj, nk));
+          std::int64_t k = std::int64_t(hfloor(safe / m.step));
+          if (k > m.n - i) k = m.n - i;
+          if (k >= 1) {
+            R len = hmin(R(k) * m.step, m.t1 - m.seg_start(i));
+            // A constant value: constant colour and opacity, and a zero gradient (unshaded).
+            m.composite(tf.lookup(tf_of(R(region_q))), len, p, [] { return Vec3<R>(R(0), R(0), R(0)); });
+            if (lstats) {
+              ++lstats->leaps;
+              lstats->leap_length += double(len);
+            }
+            i += k;
+            if (m.terminated()) break;
+            continue;
           }
-          i += k;
-          if (m.terminated()) break;
-          continue;
         }
       }
+      const std::uint16_t subst = region_q;
       const R x = tf_of(st.value(subst, !leap_in_stencil));
       m.composite(tf.lookup(x), seg, p, [&] {
-        // Central differences on the substituted trilinear field.
+        // Central differences on the substituted trilinear field. A neighbour stencil holding
+        // leap voxels holds its region's guards too (the guard layer is at least one voxel
+        // thick), except an all-leap one, which only a stencil of the same region can neighbour.
         R hx = R(1) / vol.inv_spacing.x, hy = R(1) / vol.inv_spacing.y, hz = R(1) / vol.inv_spacing.z;
-        auto val = [&](Vec3<R> q) { return read_stencil(vol, q).value(subst); };
+        auto val = [&](Vec3<R> q) {
+          LeapStencil<R> n = read_stencil(vol, q);
+          if (!n.has_leap()) return n.value(0, true);
+          std::uint16_t g;
+          return n.value(n.some_density(&g) ? g : subst);
+        };
         R gx = val(Vec3<R>(pos.x + hx, pos.y, pos.z)) - val(Vec3<R>(pos.x - hx, pos.y, pos.z));
         R gy = val(Vec3<R>(pos.x, pos.y + hy, pos.z)) - val(Vec3<R>(pos.x, pos.y - hy, pos.z));
         R gz = val(Vec3<R>(pos.x, pos.y, pos.z + hz)) - val(Vec3<R>(pos.x, pos.y, pos.z - hz));

@@ -51,7 +51,7 @@ struct TFLutView {
   const Vec4f* lut = nullptr;
   int n = 0;
   template <class R>
-  HPV_HD Vec4<R> lookup(R x) const {
+  HPV_HD_HOT Vec4<R> lookup(R x) const {
     R u = hclamp(x, R(0), R(1)) * R(n - 1);
     int i = hmin(int(u), n - 2);
     R f = u - R(i);
