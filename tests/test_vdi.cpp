@@ -213,6 +213,47 @@ TEST(VdiGenerate, SmallerGammaNeverGivesFewerSupersegments) {
   }
 }
 
+// The cheap exponential Gamma is decided with stays within its stated absolute error on every
+// float exponent class, including -inf and the underflow range.
+TEST(VdiGenerate, FastExponentialKeepsItsErrorBound) {
+  double worst = 0;
+  for (double x = -130; x <= 0; x += 1.0 / 4096) {
+    const double e = std::fabs(double(exp_nonpositive_fast(float(x))) - std::exp(double(float(x))));
+    worst = std::max(worst, e);
+  }
+  EXPECT_LE(worst, double(kFastExpError) / 5) << "the bound keeps a margin over the measured error";
+  EXPECT_EQ(exp_nonpositive_fast(-std::numeric_limits<float>::infinity()), 0.f);
+  EXPECT_EQ(exp_nonpositive_fast(0.f), 1.0000036f);
+}
+
+// The cheap Gamma test must decide exactly as the exact one, also where the difference sits at
+// gamma (the fallback zone): random states and, for each, gammas at the exact difference and a
+// few ulps around it.
+TEST(VdiGenerate, FastGammaDecidesAsTheExactRule) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  SupersegmentParams sp;
+  std::size_t checked = 0, disagreements = 0;
+  for (int trial = 0; trial < 200000; ++trial) {
+    SupersegmentBuilder<float> b(sp, 1.f / (0.1f + 4 * u(rng)));
+    b.mu = std::pow(10.f, -3.f + 6.f * u(rng));
+    b.trans = u(rng);
+    const float filled = 1.f - b.trans;
+    b.c = Vec3f(filled * u(rng), filled * u(rng), filled * 2 * u(rng));
+    const Vec3f col(u(rng), 2 * u(rng), u(rng));
+    const float alpha = trial % 50 == 0 ? 1.f : std::pow(u(rng), 1.f + 6 * u(rng));
+    const float log_keep = alpha >= 1.f ? -std::numeric_limits<float>::infinity() : std::log1p(-alpha);
+    const float exact = b.difference(col, -std::expm1(b.mu * b.inv_ref * log_keep));
+    for (float g : {0.f, 0.15f, 0.5f, 1.f, 1.5f, exact, std::nextafter(exact, 0.f), std::nextafter(exact, 9.f),
+                    exact * (1 + 3e-5f), exact * (1 - 3e-5f)}) {
+      b.gamma = g;
+      disagreements += b.splits(col, log_keep) != b.splits_exact(col, log_keep);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(disagreements, 0u) << "of " << checked << " decisions";
+}
+
 // Smaller gamma: more homogeneous supersegments, so less error when the view moves. Measured at a
 // 30 degree rotation against a raycast from the new view, at 128^2 for 64^3 volumes (at 64^2 the
 // lists are so coarse laterally that resampling dominates and gamma hardly matters).

@@ -36,6 +36,17 @@ HPV_HD float hexpm1(float x) { return expm1f(x); }
 HPV_HD double hexpm1(double x) { return expm1(x); }
 HPV_HD float hlog1p(float x) { return log1pf(x); }
 HPV_HD double hlog1p(double x) { return log1p(x); }
+// 2^n for -126 <= n <= 127, exactly, from the exponent bits.
+HPV_HD float hexp2_int(int n) {
+#if defined(__CUDA_ARCH__)
+  return __int_as_float((n + 127) << 23);
+#else
+  unsigned bits = unsigned(n + 127) << 23;
+  float f;
+  __builtin_memcpy(&f, &bits, sizeof f);
+  return f;
+#endif
+}
 template <class T> HPV_HD T hmin(T a, T b) { return b < a ? b : a; }
 template <class T> HPV_HD T hmax(T a, T b) { return a < b ? b : a; }
 template <class T> HPV_HD T hclamp(T x, T lo, T hi) { return hmin(hmax(x, lo), hi); }

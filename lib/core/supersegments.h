@@ -35,6 +35,20 @@ struct SupersegmentParams {
   int max_count = 0;   // at most this many per ray (the last one absorbs the tail); 0: unlimited
 };
 
+// e^x for x <= 0 (and -inf), for deciding Gamma cheaply (SupersegmentBuilder::splits): 2^y with
+// y = x log2(e) split into n + f, 2^f by a degree-4 minimax polynomial on [0, 1) (relative error
+// 3.6e-6, 1e-5 with the float rounding of y at |y| < 126) and 2^n put into the exponent bits.
+// Absolute error below kFastExpError (a 10x margin) since e^x <= 1.
+constexpr float kFastExpError = 1e-4f;
+HPV_HD float exp_nonpositive_fast(float x) {
+  float y = x * 1.44269504f;
+  if (!(y > -126.f)) return 0.f;  // e^x < 1.2e-38 (and -inf)
+  float n = hfloor(y);
+  float f = y - n;
+  float p = 1.0000036f + f * (0.69296956f + f * (0.24162132f + f * (0.05171774f + f * 0.01368398f)));
+  return p * hexp2_int(int(n));
+}
+
 // The open supersegment of one ray and the rules that close it.
 template <class R>
 struct SupersegmentBuilder {
@@ -65,11 +79,28 @@ struct SupersegmentBuilder {
   // with the Euclidean norm (range [0, 2]) Gamma almost never fired for gamma >= 1 on our scenes,
   // which left the thesis's range 0.15 .. 1.5 without effect at its upper end.
   // log_keep = log(1 - alpha(i)) of the TF opacity (one reference length).
+  //
+  // Cost: the exact alpha^ needs an expm1 per sample, which on the CPU is as much as the rest of
+  // the sample's compositing. So Gamma is decided first with alpha^ from exp_nonpositive_fast
+  // (absolute error below kFastExpError): |.| is Lipschitz in alpha^ with constant
+  // sum(col) + 1, so a difference farther than that bound from gamma decides exactly as the exact
+  // alpha^ would; only the rare samples within the bound evaluate expm1. The partition is
+  // therefore the exact criterion's, bit for bit (tested against it).
+  HPV_HD R difference(Vec3<R> col, R ahat) const {
+    return habs(c.x - ahat * col.x) + habs(c.y - ahat * col.y) + habs(c.z - ahat * col.z) + habs((R(1) - trans) - ahat);
+  }
+  HPV_HD bool splits_exact(Vec3<R> col, R log_keep) const {
+    return difference(col, -hexpm1(mu * inv_ref * log_keep)) > gamma;
+  }
   HPV_HD bool splits(Vec3<R> col, R log_keep) const {
-    R ahat = -hexpm1(mu * inv_ref * log_keep);
-    R diff = habs(c.x - ahat * col.x) + habs(c.y - ahat * col.y) + habs(c.z - ahat * col.z) +
-             habs((R(1) - trans) - ahat);
-    return diff > gamma;
+    const R x = mu * inv_ref * log_keep;
+    if (!(x <= R(0))) return splits_exact(col, log_keep);  // NaN: as the exact rule decides
+    const R ahat = R(1) - R(exp_nonpositive_fast(float(x)));
+    const R diff = difference(col, ahat);
+    const R margin = R(kFastExpError) * (habs(col.x) + habs(col.y) + habs(col.z) + R(1)) + R(1e-6);
+    if (diff > gamma + margin) return true;
+    if (diff <= gamma - margin) return false;
+    return splits_exact(col, log_keep);
   }
 
   template <class Sink>

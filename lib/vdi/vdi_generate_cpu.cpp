@@ -1,11 +1,10 @@
 // The OpenMP VDI generator: one pass over tiles, each appending its pixels' supersegments to its
 // own list (generate_supersegments, the per-ray code the CUDA kernels call too), then a scan of
-// the per-pixel counts and a parallel copy into row-major pixel order. One pass with a copy beats
+// the per-pixel counts and a copy into row-major pixel order. One pass with a copy beats
 // the GPU's count-then-fill here: a second raycast costs far more than moving 24 bytes per
 // supersegment.
 #include <algorithm>
 #include <chrono>
-#include <cstring>
 
 #include "core/error.h"
 #include "render/macrocell.h"
@@ -28,22 +27,30 @@ struct ListSink {
   }
 };
 
-// Moves the tiles' lists into row-major pixel order (offsets already computed), freeing them.
-void scatter_tiles(std::vector<std::vector<Supersegment>>& tile_segs, int width, int height, int tile, Vdi* vdi) {
+// Appends the tiles' lists to vdi->segments in row-major pixel order (counts and offsets
+// already computed), freeing them. Serial appends into reserved storage: a parallel scatter
+// needs the array sized first, and std::vector's value-initialization of it cost more (3 % of a
+// Marschner-Lobb 128^3 generation at 512^2, gamma 0.15) than the copy itself.
+void gather_tiles(std::vector<std::vector<Supersegment>>& tile_segs, int width, int height, int tile, Vdi* vdi) {
   const int n = tile_count(width, height, tile);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int t = 0; t < n; ++t) {
-    const TileRect r = tile_rect(t, width, height, tile);
-    const Supersegment* src = tile_segs[std::size_t(t)].data();
-    for (int y = r.y0; y < r.y1; ++y)
-      for (int x = r.x0; x < r.x1; ++x) {
-        const std::size_t idx = std::size_t(y) * std::size_t(width) + std::size_t(x);
-        const std::uint32_t c = vdi->counts[idx];
-        if (c) std::memcpy(&vdi->segments[vdi->offsets[idx]], src, c * sizeof(Supersegment));
-        src += c;
+  std::vector<std::size_t> cursor(std::size_t(n), 0);
+  vdi->segments.clear();
+  vdi->segments.reserve(vdi->counts.empty() ? 0 : std::size_t(vdi->offsets.back() + vdi->counts.back()));
+  for (int y = 0; y < height; ++y)
+    for (int x0 = 0; x0 < width; x0 += tile) {
+      const int t = tile_index(x0, y, width, tile);
+      const TileRect r = tile_rect(t, width, height, tile);
+      std::size_t c = 0;
+      for (int x = r.x0; x < r.x1; ++x) c += vdi->counts[std::size_t(y) * std::size_t(width) + std::size_t(x)];
+      const Supersegment* src = tile_segs[std::size_t(t)].data() + cursor[std::size_t(t)];
+      vdi->segments.insert(vdi->segments.end(), src, src + c);
+      cursor[std::size_t(t)] += c;
+      if (r.y1 == y + 1 && x0 + tile >= width) {
+        // The last pixel row of this row of tiles: its lists are all copied.
+        for (int tx = 0; tx < width; tx += tile)
+          std::vector<Supersegment>().swap(tile_segs[std::size_t(tile_index(tx, y, width, tile))]);
       }
-    std::vector<Supersegment>().swap(tile_segs[std::size_t(t)]);
-  }
+    }
 }
 
 template <class T>
@@ -76,6 +83,7 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
   vdi->counts.assign(vdi->pixels(), 0);
   parallel_tiles(W, H, o.tile, o.progress, "vdigen", [&](const TileRect& r) {
     ListSink sink{&tile_segs[std::size_t(r.index)]};
+    sink.out->reserve(std::size_t(r.x1 - r.x0) * std::size_t(r.y1 - r.y0) * 2);
     RayStats* rs = &tile_stats[std::size_t(r.index)];
     for (int y = r.y0; y < r.y1; ++y)
       for (int x = r.x0; x < r.x1; ++x) {
@@ -94,8 +102,7 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
       }
   });
   vdi->offsets = offsets_from_counts(vdi->counts);
-  vdi->segments.resize(vdi->counts.empty() ? 0 : vdi->offsets.back() + vdi->counts.back());
-  scatter_tiles(tile_segs, W, H, o.tile, vdi);
+  gather_tiles(tile_segs, W, H, o.tile, vdi);
   st->seconds_generate = vdi_seconds_since(t1);
   for (const RayStats& rs : tile_stats) {
     st->samples += rs.samples;

@@ -32,6 +32,11 @@ inline TileRect tile_rect(int t, int width, int height, int tile) {
   return r;
 }
 
+// The index of the tile holding pixel (x, y).
+inline int tile_index(int x, int y, int width, int tile) {
+  return (y / tile) * ((width + tile - 1) / tile) + x / tile;
+}
+
 // Calls fn(const TileRect&) for every tile, in parallel.
 template <class Fn>
 void parallel_tiles(int width, int height, int tile, bool progress, const std::string& label, const Fn& fn) {
