@@ -71,33 +71,50 @@ for a in 0 45; do
     -o /tmp/vdi_cpu_$a.pfm --stats "$OUT/vdi_cpu_g1_$a.json"
 done
 
+echo "== cpu generation overhead, 2 threads (a quiet stand-in for the 2-core build machine)"
+# bench/vdi_bench.py's CPU scenes and frame (512^2, orbit 30,20): raycast vs vdigen, fastest of 2.
+cpu_case() {  # name source reader/tf args...
+  local name=$1 src=$2; shift 2
+  for rep in 1 2; do
+    step .bundle/run render "$src" "$@" --size 512x512 --step 0.5 --ert 0.99 --orbit $AZ0,$EL --device cpu --threads 2 -q \
+      -o /tmp/cpu_ray.pfm --stats "$OUT/cpu2_ray_${name}_$rep.json"
+    for g in 1.5 0.15; do
+      step .bundle/run vdigen "$src" "$@" --size 512x512 --step 0.5 --ert 0.99 --orbit $AZ0,$EL --gamma $g --device cpu \
+        --threads 2 -q -o /tmp/cpu_vdi.h5 --stats "$OUT/cpu2_gen_${name}_g${g}_$rep.json"
+    done
+  done
+}
+cpu_case ml128 'synthetic:marschner-lobb?n=128' --tf-preset default
+[ -f .bundle/data/headsq.raw.gz ] && cpu_case ct-head .bundle/data/headsq.raw.gz --dims 64x64x93 --dtype i16 \
+  --spacing 3.2,3.2,1.5 --tf-preset ct-bone
+python3 - "$OUT" <<'PY' | tee "$OUT/cpu2_overhead.txt"
+import glob, json, os, sys
+out = sys.argv[1]
+for name in ("ml128", "ct-head"):
+    rays = [json.load(open(f))["seconds"]["render"] for f in glob.glob(os.path.join(out, f"cpu2_ray_{name}_*.json"))]
+    if not rays:
+        continue
+    for g in ("1.5", "0.15"):
+        gens = [json.load(open(f)) for f in glob.glob(os.path.join(out, f"cpu2_gen_{name}_g{g}_*.json"))]
+        best = min(gens, key=lambda s: s["seconds"]["generate"])
+        t = best["seconds"]["generate"]
+        print(f"{name} gamma {g}: raycast {min(rays):.3f} s, generation {t:.3f} s, overhead {100 * (t / min(rays) - 1):.0f} %, "
+              f"{best['supersegments']} supersegments ({best['device']})")
+PY
+
 echo "== summary"
 grep -E "^\[ *(OK|FAILED|SKIPPED|PASSED) *\]" "$OUT/tests.log" | tail -30
 OUT="$OUT" IMG="$IMG" python3 - "${GAMMAS[@]}" <<'PY' | tee "$OUT/summary.txt"
-import array, json, math, os, sys
+import json, os, sys
 out, img = os.environ["OUT"], os.environ["IMG"]
 angles = [0, 5, 10, 45, 90]
 
-def pfm(path):
-    with open(path, "rb") as f:
-        data = f.read()
-    tok, pos = [], 0
-    while len(tok) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        s = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        tok.append(data[s:pos].decode())
-    a = array.array("f")
-    a.frombytes(data[pos + 1:])
-    if float(tok[3]) > 0:
-        a.byteswap()
-    return a
+sys.path.insert(0, "bench")
+from pfm_stdlib import errors  # noqa: E402
+
 
 def rmse(p, q):
-    a, b = pfm(p), pfm(q)
-    return math.sqrt(sum((x - y) ** 2 for x, y in zip(a, b)) / len(a))
+    return errors(p, q)["rmse"]
 
 def load(name):
     p = os.path.join(out, name)

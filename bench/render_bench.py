@@ -24,6 +24,9 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from pfm_stdlib import pfm_header  # noqa: E402
+
 STEPS = [2.0, 1.0, 0.5, 0.25]  # in reference lengths l = min spacing
 ERTS = [1.0, 0.99, 0.95]       # 1 = early termination off
 QUICK_STEPS = [1.0, 0.5]
@@ -62,18 +65,7 @@ def read_pfm(path):
     little endian if scale < 0. Returns float64 (H, W, C), row 0 = top."""
     with open(path, "rb") as f:
         data = f.read()
-    tokens, pos = [], 0
-    while len(tokens) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        start = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        tokens.append(data[start:pos].decode("ascii"))
-    pos += 1  # the single whitespace byte after the scale
-    magic, w, h, scale = tokens[0], int(tokens[1]), int(tokens[2]), float(tokens[3])
-    if magic not in ("PF", "Pf"):
-        raise ValueError(f"{path}: not a PFM file (magic {magic!r})")
+    magic, w, h, scale, pos = pfm_header(data, path)
     channels = 3 if magic == "PF" else 1
     dtype = "<f4" if scale < 0 else ">f4"
     n = w * h * channels

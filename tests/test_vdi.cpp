@@ -626,6 +626,30 @@ TEST(VdiGpu, GenerationMatchesCpu) {
   }
 }
 
+// The one-pass generation with a budget too small for most lists re-marches the overflowing
+// rays at their offsets: the VDI must be the one a budget that fits every list gives, bit for bit
+// (the same per-ray code on the same device), with every overflowing ray counted.
+TEST(VdiGpu, BudgetOverflowGivesTheSameVdi) {
+  HPV_VDI_REQUIRE_GPU();
+  for (const Scene& s : bench_scenes(64)) {
+    const Camera cam = orbit(grid_of(s.vol), 30, 20, 72, 64);
+    RenderOptions o = cpu_options();
+    o.device = Device::Cuda;
+    VdiOptions roomy = vdi_options(0.15), tight = roomy;
+    roomy.gpu_budget = 4096;
+    tight.gpu_budget = 1;
+    VdiStats st_roomy, st_tight;
+    const Vdi a = generate_vdi_gpu(s.vol, s.tf, cam, o, roomy, &st_roomy);
+    const Vdi b = generate_vdi_gpu(s.vol, s.tf, cam, o, tight, &st_tight);
+    EXPECT_EQ(st_roomy.overflow_rays, 0u) << s.name;
+    std::uint64_t longer = 0;
+    for (std::uint32_t c : a.counts) longer += c > 1;
+    EXPECT_GT(longer, 0u) << s.name << ": the scene must have lists longer than the tight budget";
+    EXPECT_EQ(st_tight.overflow_rays, longer) << s.name;
+    EXPECT_TRUE(same_segments(a, b)) << s.name;
+  }
+}
+
 TEST(VdiGpu, RenderingMatchesCpu) {
   HPV_VDI_REQUIRE_GPU();
   for (const Scene& s : bench_scenes(96)) {

@@ -14,6 +14,7 @@
 //    global 64-bit atomicAdd per block.
 #include "cuda/raycast_kernel.h"
 #include "cuda/cuda_check.cuh"
+#include "cuda/kernel_common.cuh"
 
 #include <cuda_runtime.h>
 
@@ -80,23 +81,18 @@ __global__ void __launch_bounds__(kMaxThreadsPerBlock)
   __shared__ unsigned long long s_count[3];
   __shared__ double s_leap_length;
   const int tid = threadIdx.y * blockDim.x + threadIdx.x;
-  const int nthreads = blockDim.x * blockDim.y;
   if (tid < 3) s_count[tid] = 0;
   if (tid == 0) s_leap_length = 0;
 
   TF tf = tf_in;
   if constexpr (kSharedLut) {
-    // TFLutView: copy the table (cudaMalloc'ed, so 16-byte aligned) with 16-byte loads.
-    const float4* src = reinterpret_cast<const float4*>(tf_in.lut);
-    for (int i = tid; i < tf_in.n; i += nthreads) s_lut[i] = __ldg(src + i);
-    tf.lut = reinterpret_cast<const Vec4f*>(s_lut);
+    tf = lut_to_shared(tf_in, s_lut);
   }
   __syncthreads();
 
-  const int x = blockIdx.x * blockDim.x + threadIdx.x;
-  const int y = blockIdx.y * blockDim.y + threadIdx.y;
-  RayParams p = p_in;
-  p.shading = kShade;
+  const int2 px = thread_pixel();
+  const int x = px.x, y = px.y;
+  const RayParams p = with_shading<kShade>(p_in);
   RayStats rs;
   LeapRayStats<R> ls;
   if (x < rg.width && y < rg.height) {
@@ -141,8 +137,6 @@ __global__ void __launch_bounds__(kMaxThreadsPerBlock)
 
 namespace {
 
-using Event = CudaEvent;
-
 int current_device() {
   int dev = 0;
   HPV_CUDA_CHECK(cudaGetDevice(&dev));
@@ -166,24 +160,19 @@ KernelResult launch_variant(const Ray& ray, const TF& tf, const RayGen<R>& rg, c
   const dim3 block(unsigned(cfg.block_x), unsigned(cfg.block_y));
   const dim3 grid(unsigned((rg.width + cfg.block_x - 1) / cfg.block_x),
                   unsigned((rg.height + cfg.block_y - 1) / cfg.block_y));
-  Event start, stop;
-  HPV_CUDA_CHECK(cudaEventRecord(start.e));
-  kernel<<<grid, block, smem>>>(ray, tf, rg, p, reinterpret_cast<float4*>(out),
-                                static_cast<unsigned long long*>(counters));
-  HPV_CUDA_CHECK(cudaGetLastError());
-  HPV_CUDA_CHECK(cudaEventRecord(stop.e));
-  HPV_CUDA_CHECK(cudaEventSynchronize(stop.e));  // reports errors raised while the kernel ran
-  float ms = 0;
-  HPV_CUDA_CHECK(cudaEventElapsedTime(&ms, start.e, stop.e));
+  const double seconds = seconds_between_events([&] {
+    kernel<<<grid, block, smem>>>(ray, tf, rg, p, reinterpret_cast<float4*>(out),
+                                  static_cast<unsigned long long*>(counters));
+  });
   std::uint64_t c[4] = {0, 0, 0, 0};
   static_assert(sizeof c == kCounterBytes, "counter layout");
-  HPV_CUDA_CHECK(cudaMemcpy(c, counters, sizeof c, cudaMemcpyDeviceToHost));
+  read_counters(counters, c);
   KernelResult r;
   r.samples = c[0];
   r.shaded = c[1];
   r.leaps = c[2];
   std::memcpy(&r.leap_length, &c[3], sizeof(double));
-  r.seconds = double(ms) * 1e-3;
+  r.seconds = seconds;
   return r;
 }
 

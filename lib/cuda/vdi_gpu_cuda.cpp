@@ -3,9 +3,11 @@
 // parameters, running the kernels of vdi_kernel.cu.
 //
 // VdiStats: seconds_setup = TF table, views, macrocells, allocations and uploads (host clock);
-// seconds_generate = count kernel + the host scan of the counts and the offsets' upload + fill
-// kernel; the download of the supersegments afterwards is in neither. samples/shaded are those of
-// one pass (the fill pass repeats them exactly).
+// seconds_generate = from the generation kernel's launch to the end of the last kernel (events):
+// the one raycast writing into per-pixel budgets, the device scan, the read-back of the total,
+// the allocation of the lists, the packing kernel and the re-march of overflowing rays; the
+// download of the arrays afterwards is not in it. samples/shaded count every ray marched,
+// re-marched ones included (overflow_rays of them).
 #include <chrono>
 #include <string>
 #include <vector>
@@ -41,8 +43,15 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
 
   gpu::DeviceBuffer d_vol(v.data.size() * sizeof(T), "the volume");
   gpu::DeviceBuffer d_counts(pixels * sizeof(std::uint32_t), "the supersegment counts");
+  gpu::DeviceBuffer d_wide(pixels * sizeof(std::uint64_t), "the widened counts");
   gpu::DeviceBuffer d_offsets(pixels * sizeof(std::uint64_t), "the supersegment offsets");
+  gpu::DeviceBuffer d_overflow((pixels + 1) * sizeof(std::uint32_t), "the overflow list");
   gpu::DeviceBuffer d_cnt(gpu::kCounterBytes, "the sample counters");
+  const std::size_t scan_bytes = gpu::vdi_scan_temp_bytes(pixels);
+  gpu::DeviceBuffer d_scan(scan_bytes, "the scan's temporary storage");
+  const std::uint32_t budget = gpu::vdi_budget(pixels, sp, vo.gpu_budget);
+  gpu::DeviceBuffer d_slots(std::size_t(budget) * pixels * sizeof(Supersegment),
+                            "the budget of " + std::to_string(budget) + " supersegments per pixel");
   d_vol.upload(v.data.data(), v.data.size() * sizeof(T));
   auto view = make_view<T, float>(v, tf);
   view.data = d_vol.as<T>();
@@ -67,26 +76,33 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
   }
   st->seconds_setup = seconds_since(t0);
 
-  const gpu::VdiGenResult r1 =
-      gpu::vdi_count<T>(view, tfv, rg, p, sp, mc, d_counts.as<std::uint32_t>(), d_cnt.get());
-  const auto t_scan = Clock::now();
+  gpu::VdiGenBuffers b;
+  b.budget = budget;
+  b.counts = d_counts.as<std::uint32_t>();
+  b.wide = d_wide.as<std::uint64_t>();
+  b.offsets = d_offsets.as<std::uint64_t>();
+  b.slots = d_slots.as<Supersegment>();
+  b.overflow = d_overflow.as<std::uint32_t>();
+  b.scan_temp = d_scan.get();
+  b.scan_temp_bytes = scan_bytes;
+  b.counters = d_cnt.get();
+  gpu::DeviceBuffer d_segs;
+  const gpu::VdiGenResult r = gpu::vdi_generate<T>(view, tfv, rg, p, sp, mc, b, [&](std::size_t n) {
+    d_segs = gpu::DeviceBuffer(n * sizeof(Supersegment), "the " + std::to_string(n) + " supersegments");
+    return d_segs.as<Supersegment>();
+  });
   vdi->counts.resize(pixels);
   d_counts.download(vdi->counts.data(), pixels * sizeof(std::uint32_t));
-  vdi->offsets = offsets_from_counts(vdi->counts);
-  const std::size_t total = pixels ? std::size_t(vdi->offsets.back() + vdi->counts.back()) : 0;
-  d_offsets.upload(vdi->offsets.data(), pixels * sizeof(std::uint64_t));
-  gpu::DeviceBuffer d_segs(total * sizeof(Supersegment), "the " + std::to_string(total) + " supersegments");
-  const double scan_seconds = seconds_since(t_scan);
-  const gpu::VdiGenResult r2 = gpu::vdi_fill<T>(view, tfv, rg, p, sp, mc, d_offsets.as<std::uint64_t>(),
-                                                d_segs.as<Supersegment>(), d_cnt.get());
-  if (r2.samples != r1.samples)
-    throw Error("CUDA VDI: the fill pass took " + std::to_string(r2.samples) + " samples, the count pass " +
-                std::to_string(r1.samples));
-  vdi->segments.resize(total);
-  d_segs.download(vdi->segments.data(), total * sizeof(Supersegment));
-  st->seconds_generate = r1.seconds + scan_seconds + r2.seconds;
-  st->samples = r1.samples;
-  st->shaded = r1.shaded;
+  vdi->offsets.resize(pixels);
+  d_offsets.download(vdi->offsets.data(), pixels * sizeof(std::uint64_t));
+  vdi->segments.resize(std::size_t(r.total));
+  d_segs.download(vdi->segments.data(), std::size_t(r.total) * sizeof(Supersegment));
+  st->seconds_generate = r.seconds;
+  st->seconds_march = r.seconds_march;
+  st->budget = budget;
+  st->overflow_rays = r.overflow_rays;
+  st->samples = r.samples;
+  st->shaded = r.shaded;
 }
 
 }  // namespace

@@ -2,12 +2,12 @@
 // only lib/core and lib/vdi per-ray headers), so that the host driver vdi_gpu_cuda.cpp is
 // ordinary C++.
 //
-// Generation runs generate_supersegments<float> (lib/core/supersegments.h) per pixel, the
-// function the OpenMP driver calls, in two passes: the count pass stores each pixel's list
-// length, the host scans the counts into offsets, and the fill pass recomputes the rays and
-// writes each list at its offset. Both passes run the same deterministic code, so the fill pass
-// writes exactly the counted number of supersegments. Rendering runs march_vdi_ray<float>
-// (lib/vdi/vdi_march.h) per pixel of the new camera.
+// Generation (vdi_gen_kernel.cu) runs generate_supersegments<float> (lib/core/supersegments.h)
+// per pixel, the function the OpenMP driver calls, once: each ray writes its supersegments into
+// a per-pixel budget of slots, a device scan of the counts gives the offsets, the slots are
+// packed into list order, and only the rays whose lists outgrew the budget run again, writing
+// at their offsets (the same deterministic code, so the same supersegments). Rendering
+// (vdi_kernel.cu) runs march_vdi_ray<float> (lib/vdi/vdi_march.h) per pixel of the new camera.
 //
 // The TF table is copied into shared memory per block as in raycast_kernel.cu. Every CUDA call
 // is checked; failures throw hpv::Error naming file:line and the call. Buffers are
@@ -15,6 +15,7 @@
 #pragma once
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 
 #include "core/camera.h"
 #include "core/macrocell.h"
@@ -27,9 +28,31 @@
 namespace hpv::gpu {
 
 struct VdiGenResult {
-  std::uint64_t samples = 0, shaded = 0;  // of this pass
-  double seconds = 0;                     // kernel time between two cudaEvents
+  std::uint64_t samples = 0, shaded = 0;  // all rays, the re-marched ones included
+  std::uint64_t total = 0;                // supersegments
+  std::uint64_t overflow_rays = 0;        // rays whose lists outgrew the budget (marched twice)
+  double seconds = 0;                     // from the first launch to the last kernel's end (events)
+  double seconds_march = 0;               // of which the budget pass (the raycast with supersegments)
 };
+
+// Device buffers of one generation, allocated by the caller: counts, wide and offsets hold one
+// entry per pixel, slots budget x pixels supersegments, overflow 1 + pixels entries, scan_temp
+// vdi_scan_temp_bytes(pixels) bytes, counters kCounterBytes.
+struct VdiGenBuffers {
+  std::uint32_t budget = 1;
+  std::uint32_t* counts = nullptr;
+  std::uint64_t* wide = nullptr;
+  std::uint64_t* offsets = nullptr;
+  Supersegment* slots = nullptr;
+  std::uint32_t* overflow = nullptr;
+  void* scan_temp = nullptr;
+  std::size_t scan_temp_bytes = 0;
+  void* counters = nullptr;
+};
+
+// Allocates device memory for the given number of supersegments (the lists' total, known only
+// after the scan) and returns it; it stays owned by the caller.
+using SegmentStorage = std::function<Supersegment*(std::size_t count)>;
 
 struct VdiRenderResult {
   std::uint64_t cells = 0, composited = 0;
@@ -39,15 +62,16 @@ struct VdiRenderResult {
 // Pointers in the views (volume, TF table, macrocell flags) and the outputs are device memory;
 // `counters` is kCounterBytes (raycast_kernel.h) of device memory. Synchronous.
 // mc non-null: skip samples in transparent macrocells (mc->opaque on the device).
-template <class T>
-VdiGenResult vdi_count(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
-                       const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
-                       std::uint32_t* counts, void* counters);
+// Supersegment slots per pixel for the one-pass generation: `requested` (0: 64), at most the
+// --max-supersegments cap (no list can outgrow it), within 2 GiB and a quarter of the free
+// device memory. Longer lists are re-marched.
+std::uint32_t vdi_budget(std::size_t pixels, const SupersegmentParams& sp, int requested);
+std::size_t vdi_scan_temp_bytes(std::size_t pixels);
 
 template <class T>
-VdiGenResult vdi_fill(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
-                      const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
-                      const std::uint64_t* offsets, Supersegment* segs, void* counters);
+VdiGenResult vdi_generate(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
+                          const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
+                          const VdiGenBuffers& buffers, const SegmentStorage& storage);
 
 // Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
 VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,

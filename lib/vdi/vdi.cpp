@@ -15,6 +15,8 @@ void validate_vdi_options(const VdiOptions& o) {
   if (o.max_supersegments)
     require(*o.max_supersegments >= 1, "--max-supersegments",
             "must be >= 1 (got " + std::to_string(*o.max_supersegments) + ")");
+  require(o.gpu_budget >= 0 && o.gpu_budget <= 4096, "--gpu-budget",
+          "must be 0 (automatic) .. 4096 supersegments per pixel (got " + std::to_string(o.gpu_budget) + ")");
 }
 
 SupersegmentParams supersegment_params(const VdiOptions& o) {

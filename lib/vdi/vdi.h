@@ -21,6 +21,9 @@ struct VdiOptions {
   double gamma = 0.5;                     // sensitivity of the split criterion Gamma (>= 0)
   std::optional<int> max_supersegments;   // K >= 1: cap per list, the tail merged into the last
   bool half = false;                      // store RGBA as binary16 (depths stay float32)
+  // CUDA: supersegment slots per pixel of the one-pass generation (0: automatic). Longer lists
+  // are marched a second time; the VDI is the same whatever the budget (a speed/memory knob).
+  int gpu_budget = 0;
 };
 
 // Throws InputError for gamma < 0 or not finite, K < 1.
@@ -60,8 +63,11 @@ void validate_vdi(const Vdi& v, const std::string& where);
 struct VdiStats {
   std::uint64_t rays = 0, samples = 0, shaded = 0;
   double seconds_setup = 0;     // TF table, views, macrocells, device upload
-  double seconds_generate = 0;  // the ray loop (CUDA: both passes and the scan between them)
+  double seconds_generate = 0;  // the ray loop (CUDA: the budget pass, scan, packing and re-march)
   double transparent_bricks = 0;
+  double seconds_march = 0;         // CUDA: of seconds_generate, the budget pass (the raycast)
+  std::uint32_t budget = 0;         // CUDA: supersegment slots per pixel of the one-pass generation
+  std::uint64_t overflow_rays = 0;  // CUDA: rays whose lists outgrew the budget (marched twice)
   std::string device;
   int threads = 0;
 };
@@ -84,7 +90,8 @@ Vdi generate_vdi(const AnyVolume& vol, const TransferFunction& tf, const Camera&
 // `direct` (optional): the plain raycast image, computed by the same rays for free.
 Vdi generate_vdi_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                      const VdiOptions& vo, VdiStats* stats = nullptr, Image* direct = nullptr);
-// Two passes: count supersegments per pixel, scan, fill. Throws when there is no GPU.
+// One raycast into per-pixel budgets, scan, pack, re-march of overflowing rays
+// (vdi_gen_kernel.cu). Throws when there is no GPU.
 Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                      const VdiOptions& vo, VdiStats* stats = nullptr);
 

@@ -71,6 +71,9 @@ int run(int argc, char** argv) {
   app.add_option("--gamma", a.vdi.gamma, "split sensitivity gamma >= 0 (default 0.5; smaller: more supersegments)");
   app.add_option("--max-supersegments", a.max_supersegments,
                  "at most K >= 1 supersegments per pixel; the tail merges into the last (default: no cap)");
+  app.add_option("--gpu-budget", a.vdi.gpu_budget,
+                 "CUDA: supersegment slots per pixel of the one-pass generation (default 0: automatic, 64 within "
+                 "2 GiB); longer lists are marched twice, the VDI is the same");
   app.add_flag("--half", a.vdi.half, "store RGBA as IEEE binary16 (depths stay float32)");
   app.add_option("--step", a.opts.step, "step length in reference lengths l = min spacing (default 0.5)");
   app.add_option("--ert", a.opts.ert, "early ray termination opacity, 1 = off (default 0.99)");
@@ -140,6 +143,9 @@ int run(int argc, char** argv) {
         {"samples", st.samples},
         {"shaded_samples", st.shaded},
         {"transparent_bricks", st.transparent_bricks},
+        {"gpu_budget", st.budget},
+        {"gpu_march_seconds", st.seconds_march},
+        {"gpu_overflow_rays", st.overflow_rays},
         {"supersegments", S},
         {"lists", lists},
         {"supersegments_per_list", lists ? double(S) / double(lists) : 0.0},
