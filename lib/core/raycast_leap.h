@@ -66,14 +66,18 @@ struct LeapStencil {
       if (v[q] != v[0]) return false;
     return (v[0] & kLeapBitHD) == 0;
   }
-  // Index 0..7 of the voxel nearest to the sample and its grid indices: needed only where the
-  // stencil holds leap voxels, so computed on demand, not per sample.
-  HPV_HD int nearest(int* ni, int* nj, int* nk) const {
-    int q = (fu >= R(0.5) ? 1 : 0) + (fv >= R(0.5) ? 2 : 0) + (fw >= R(0.5) ? 4 : 0);
-    *ni = (q & 1) ? i1 : i0;
-    *nj = (q & 2) ? j1 : j0;
-    *nk = (q & 4) ? k1 : k0;
-    return q;
+  // The voxel nearest to the sample and its grid indices: needed only where the stencil holds
+  // leap voxels, so computed on demand, not per sample. Selected with constant indices: indexing
+  // v by a computed index would put the stencil into local memory on the GPU (measured: a
+  // 56-byte stack frame per thread, written and read back at every sample).
+  HPV_HD std::uint16_t nearest(int* ni, int* nj, int* nk) const {
+    const bool x = fu >= R(0.5), y = fv >= R(0.5), z = fw >= R(0.5);
+    *ni = x ? i1 : i0;
+    *nj = y ? j1 : j0;
+    *nk = z ? k1 : k0;
+    const std::uint16_t a0 = x ? v[1] : v[0], a1 = x ? v[3] : v[2], a2 = x ? v[5] : v[4], a3 = x ? v[7] : v[6];
+    const std::uint16_t b0 = y ? a1 : a0, b1 = y ? a3 : a2;
+    return z ? b1 : b0;
   }
   // A density voxel of the stencil, if any (guard of the region when leap voxels are present).
   HPV_HD bool some_density(std::uint16_t* q) const {
@@ -197,7 +201,7 @@ HPV_HD Vec4<R> integrate_ray_leap(const LeapView<R>& vol, const TF& tf, Vec3<R> 
         // value minus how far the start is from the voxel centre, rounded down to whole steps
         // to stay on the lattice.
         int ni, nj, nk;
-        const std::uint16_t near = st.v[st.nearest(&ni, &nj, &nk)];
+        const std::uint16_t near = st.nearest(&ni, &nj, &nk);
         if (near & kLeapBitHD) {
           Vec3<R> start = o + d * m.seg_start(i);
           R safe = R(near & 0x7fff) * vol.leap_unit - length(start - vol.centre_of(ni, nj, nk));
