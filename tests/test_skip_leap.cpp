@@ -2,7 +2,9 @@
 // constant colour and opacity), and it must actually leap.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <variant>
 #include <cstdio>
 
 #include "io/volume_io.h"
@@ -79,6 +81,67 @@ TEST(SkipLeap, NoLeapVoxelsRenderOnThePlainPath) {
   EXPECT_LE(e.max_abs, 1e-5);
   o.skip = Skip::None;
   EXPECT_LE(compare_images(render_cpu(vol, soft_tf(), cam, o), fallback, true).rmse, 1e-3);  // 15-bit quantization
+}
+
+// The decoded density volume gives every leap voxel its region's value: for --range 0 the
+// quantized source itself (to half a quantization step), for a range r within r of the source's
+// value range (the region's mean lies inside its values' range), and no leap bit remains.
+TEST(SkipLeap, DecodedVolumeHoldsEachRegionsValue) {
+  for (double range : {0.0, 0.1}) {
+    const AnyVolume vol = load_volume(range == 0 ? "synthetic:shepp-logan?n=48" : "synthetic:shepp-logan?n=48&noise=0.01");
+    LeapParams lp;
+    lp.range = range;
+    const LeapVolume lv = build_leap_volume(vol, lp);
+    ASSERT_GT(leap_voxel_fraction(lv), 0.3) << "the phantom has large regions";
+    const Volume<std::uint16_t> d = density_volume(lv);
+    const auto& src = std::get<Volume<float>>(vol);
+    const double span = lv.max_value - lv.min_value;
+    double worst = 0;
+    std::size_t leap_bits = 0;
+    for (std::size_t i = 0; i < d.data.size(); ++i) {
+      leap_bits += (d.data[i] & kLeapBit) != 0;
+      worst = std::max(worst, std::fabs(double(d.data[i]) * d.value_scale + d.value_offset - double(src.data[i])));
+    }
+    EXPECT_EQ(leap_bits, 0u);
+    EXPECT_LE(worst, range * span + 0.5 * lv.quant_scale + 1e-9) << "range " << range;
+  }
+}
+
+// Few leap voxels: leaping saves less than the integrator costs, so render_leap (auto) renders
+// the decoded volume on the plain path, which gives the integrator's image (exact regions at
+// --range 0); --leap always forces the integrator.
+TEST(SkipLeap, FewLeapVoxelsTakeTheDecodedPlainPath) {
+  Volume<float> v;
+  v.grid.dims = {40, 40, 40};
+  v.data.resize(v.grid.voxel_count());
+  std::uint32_t h = 12345;
+  for (float& x : v.data) {
+    h = h * 1664525u + 1013904223u;
+    x = float(h >> 8) / float(1u << 24);  // noise: no homogeneous region
+  }
+  for (int k = 14; k < 28; ++k)
+    for (int j = 14; j < 28; ++j)
+      for (int i = 14; i < 28; ++i) v.data[(std::size_t(k) * 40 + j) * 40 + i] = 0.45f;  // one 14^3 block
+  finalize_volume(v, "noise with a block");
+  const LeapVolume lv = build_leap_volume(AnyVolume(v), LeapParams{});
+  const double f = leap_voxel_fraction(lv);
+  ASSERT_GT(f, 0.0);
+  ASSERT_LT(f, leap_min_fraction(false)) << "the scene must have few leap voxels";
+  const Camera cam = orbit_camera(v.grid.box_min(), v.grid.box_max(), 30, 20, 0, 48, 40);
+  RenderOptions o;
+  o.device = Device::Cpu;
+  o.skip = Skip::Leap;
+  RenderStats s_auto, s_always;
+  const Image plain = render_leap(lv, soft_tf(), cam, o, &s_auto);
+  EXPECT_NE(s_auto.skip.find("plain path"), std::string::npos) << s_auto.skip;
+  EXPECT_EQ(s_auto.leaps, 0u);
+  o.leap = LeapPolicy::Always;
+  const Image integrator = render_leap(lv, soft_tf(), cam, o, &s_always);
+  EXPECT_EQ(s_always.skip, "leap");
+  EXPECT_GT(s_always.leaps, 0u);
+  const ImageError e = compare_images(integrator, plain, true);
+  EXPECT_LE(e.rmse, 1e-4);
+  EXPECT_LE(e.max_abs, 2e-3);
 }
 
 // A volume whose border region is a constant above the minimum: rays entering the box must meet

@@ -35,8 +35,15 @@ Image render_cpu(const AnyVolume& vol, const TransferFunction& tf, const Camera&
 struct LeapVolume;
 // True if any voxel of the leap volume is a leap voxel.
 bool has_leap_voxels(const LeapVolume& lv);
-// The 15-bit densities of a leap volume as a plain volume (physical values as the leap volume's).
+// The fraction of the voxels that are leap voxels.
+double leap_voxel_fraction(const LeapVolume& lv);
+// The 15-bit densities of a leap volume as a plain volume (physical values as the leap volume's),
+// every leap voxel given its region's value: the value of the guards around it, which the leap
+// integrator substitutes for it too.
 Volume<std::uint16_t> density_volume(const LeapVolume& lv);
+// The least leap-voxel fraction at which render_leap (LeapPolicy::Auto) uses the leap integrator
+// on the CPU or the GPU; below it, the decoded volume is rendered on the plain path.
+double leap_min_fraction(bool gpu);
 Image render_leap(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                   RenderStats* stats = nullptr);
 Image render_leap_cpu(const LeapVolume& vol, const TransferFunction& tf, const Camera& cam,

@@ -14,6 +14,8 @@ enum class Device { Auto, Cpu, Cuda };
 // Skipping: none, transparent macrocells (empty space), or leap voxels (homogeneous regions).
 enum class Skip { None, Macrocell, Leap };
 
+enum class LeapPolicy { Auto, Always };
+
 struct RenderOptions {
   double step = 0.5;      // in units of the reference length l
   double ert = 0.99;      // early-termination opacity; 1 disables
@@ -26,6 +28,9 @@ struct RenderOptions {
   bool progress = false;  // progress on stderr
   Skip skip = Skip::None;
   int brick = 8;          // macrocell edge in voxels
+  // Leap volumes: auto renders with the leap integrator only where enough voxels are leap
+  // voxels for leaping to pay on the device (render_leap); always forces the integrator.
+  LeapPolicy leap = LeapPolicy::Auto;
 };
 
 constexpr double kReferenceStep = 1.0 / 64.0;

@@ -45,6 +45,7 @@ struct Args {
   std::string shading = "off";
   std::string device = "auto";
   std::string skip = "none";
+  std::string leap = "auto";
   std::string stats_path;
   std::string vdi_path;
   std::vector<float> background;
@@ -75,6 +76,8 @@ nlohmann::json parameters_json(const Args& a, const hpv::RenderOptions& o, const
           {"shading", o.shading},
           {"reference", o.reference},
           {"device", a.device},
+          {"skip", hpv::skip_name(o.skip)},
+          {"leap", a.leap},
           {"tf", a.tf_path.empty() ? "preset:" + (a.tf_preset.empty() ? std::string(a.input.empty() ? "band" : "default") : a.tf_preset) : a.tf_path},
           {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}};
 }
@@ -145,6 +148,10 @@ int run(int argc, char** argv) {
   app.add_option("--device", a.device, "auto, cpu or cuda")->check(CLI::IsMember({"auto", "cpu", "cuda"}));
   app.add_option("--skip", a.skip, "skipping: none, macrocell (transparent bricks) or leap (leapgen volumes)")
       ->check(CLI::IsMember({"none", "macrocell", "leap"}));
+  app.add_option("--leap", a.leap,
+                 "leap volumes: auto (the leap integrator where enough voxels leap for it to pay on the device, else "
+                 "the plain path on the decoded volume) or always")
+      ->check(CLI::IsMember({"auto", "always"}));
   app.add_option("--brick", a.opts.brick, "macrocell edge in voxels (default 8)")->check(CLI::Range(1, 256));
   app.add_flag("--reference", a.opts.reference, "slow exact path: double precision, step 1/64 l, no early termination");
   app.add_option("--background", a.background, "background colour r,g,b (default 0,0,0)")->delimiter(',')->expected(3);
@@ -163,6 +170,7 @@ int run(int argc, char** argv) {
   a.opts.shading = a.shading == "on";
   a.opts.device = hpv::parse_device(a.device);
   a.opts.skip = hpv::parse_skip(a.skip);
+  a.opts.leap = a.leap == "always" ? hpv::LeapPolicy::Always : hpv::LeapPolicy::Auto;
   a.opts.progress = !a.quiet;
   hpv::validate_render_options(a.opts);
   // Check the output format before the (possibly long) load and render.
