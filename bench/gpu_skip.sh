@@ -8,7 +8,8 @@ mkdir -p "$OUT"
 TF="$OUT/tf.json"
 echo '{"points": [[0,0,0,0,0],[0.1,0.2,0.3,0.8,0.02],[0.3,0.3,0.8,0.4,0.05],[0.6,0.9,0.5,0.2,0.1],[1,1,1,1,0.3]]}' > "$TF"
 FRAME=(--tf "$TF" --size 1024x1024 --step 0.5 --orbit 30,20 -q)
-for noise in 0 0.01; do
+# REAL_ONLY=1 skips the Shepp-Logan part (only the real volumes below).
+for noise in $([ -n "${REAL_ONLY:-}" ] || echo 0 0.01); do
   src="synthetic:shepp-logan?n=512&noise=$noise"
   .bundle/run leapgen "$src" -q -o "$OUT/leap.h5" --stats "$OUT/leapgen_$noise.json" || exit 1
   for dev in cuda cpu; do

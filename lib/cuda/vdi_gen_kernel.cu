@@ -115,6 +115,14 @@ __global__ void widen_counts(const std::uint32_t* __restrict__ counts, std::uint
   if (i < n) wide[i] = counts[i];
 }
 
+// summary = {the lists' total, the number of overflowing rays}: one read-back for the host.
+__global__ void summarize(const std::uint32_t* __restrict__ counts, const std::uint64_t* __restrict__ offsets,
+                          const std::uint32_t* __restrict__ overflow, std::size_t pixels,
+                          std::uint64_t* __restrict__ summary) {
+  summary[0] = offsets[pixels - 1] + counts[pixels - 1];
+  summary[1] = overflow[0];
+}
+
 // Packs the slots of every pixel whose list fits its budget to the list's offset.
 __global__ void pack_slots(const std::uint32_t* __restrict__ counts, const std::uint64_t* __restrict__ offsets,
                            const Supersegment* __restrict__ slots, std::uint32_t budget, std::size_t pixels,
@@ -151,6 +159,7 @@ VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView&
   cudaFuncAttributes attr;
   HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, widen_counts));
   HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, pack_slots));
+  HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, summarize));
   const MacrocellView mcv = mc ? *mc : MacrocellView();
   const bool use_mc = mc != nullptr;
   const std::size_t pixels = std::size_t(rg.width) * std::size_t(rg.height);
@@ -161,8 +170,6 @@ VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView&
 
   VdiGenResult r;
   std::uint32_t n_overflow = 0;
-  std::uint64_t last_offset = 0;
-  std::uint32_t last_count = 0;
   Supersegment* segs = nullptr;
   CudaEvent started, marched;
   r.seconds = seconds_between_events([&] {
@@ -175,11 +182,14 @@ VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView&
     widen_counts<<<lblocks, lin>>>(b.counts, b.wide, pixels);
     HPV_CUDA_CHECK(cudaGetLastError());
     HPV_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(b.scan_temp, scan_bytes, b.wide, b.offsets, pixels));
-    // The list total sizes the output: read it (and the overflow count) back, allocate, pack.
-    HPV_CUDA_CHECK(cudaMemcpy(&n_overflow, b.overflow, sizeof n_overflow, cudaMemcpyDeviceToHost));
-    HPV_CUDA_CHECK(cudaMemcpy(&last_offset, b.offsets + (pixels - 1), sizeof last_offset, cudaMemcpyDeviceToHost));
-    HPV_CUDA_CHECK(cudaMemcpy(&last_count, b.counts + (pixels - 1), sizeof last_count, cudaMemcpyDeviceToHost));
-    r.total = last_offset + last_count;
+    // The list total sizes the output: one read-back of it and of the overflow count, then the
+    // storage (preallocated by the caller when the budget's worth fits), then the packing.
+    summarize<<<1, 1>>>(b.counts, b.offsets, b.overflow, pixels, b.summary);
+    HPV_CUDA_CHECK(cudaGetLastError());
+    std::uint64_t summary[2] = {0, 0};
+    HPV_CUDA_CHECK(cudaMemcpy(summary, b.summary, sizeof summary, cudaMemcpyDeviceToHost));
+    r.total = summary[0];
+    n_overflow = std::uint32_t(summary[1]);
     segs = storage(std::size_t(r.total));
     pack_slots<<<lblocks, lin>>>(b.counts, b.offsets, b.slots, b.budget, pixels, segs);
     HPV_CUDA_CHECK(cudaGetLastError());

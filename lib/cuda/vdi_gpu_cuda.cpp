@@ -52,6 +52,10 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
   const std::uint32_t budget = gpu::vdi_budget(pixels, sp, vo.gpu_budget);
   gpu::DeviceBuffer d_slots(std::size_t(budget) * pixels * sizeof(Supersegment),
                             "the budget of " + std::to_string(budget) + " supersegments per pixel");
+  gpu::DeviceBuffer d_summary(2 * sizeof(std::uint64_t), "the generation summary");
+  // The lists' storage, as large as the budget so that the generation need not allocate (a
+  // cudaMalloc between the scan and the packing); only lists that overflow can need more.
+  gpu::DeviceBuffer d_segs(std::size_t(budget) * pixels * sizeof(Supersegment), "the supersegment lists");
   d_vol.upload(v.data.data(), v.data.size() * sizeof(T));
   auto view = make_view<T, float>(v, tf);
   view.data = d_vol.as<T>();
@@ -83,12 +87,13 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
   b.offsets = d_offsets.as<std::uint64_t>();
   b.slots = d_slots.as<Supersegment>();
   b.overflow = d_overflow.as<std::uint32_t>();
+  b.summary = d_summary.as<std::uint64_t>();
   b.scan_temp = d_scan.get();
   b.scan_temp_bytes = scan_bytes;
   b.counters = d_cnt.get();
-  gpu::DeviceBuffer d_segs;
   const gpu::VdiGenResult r = gpu::vdi_generate<T>(view, tfv, rg, p, sp, mc, b, [&](std::size_t n) {
-    d_segs = gpu::DeviceBuffer(n * sizeof(Supersegment), "the " + std::to_string(n) + " supersegments");
+    if (n * sizeof(Supersegment) > d_segs.size())
+      d_segs = gpu::DeviceBuffer(n * sizeof(Supersegment), "the " + std::to_string(n) + " supersegments");
     return d_segs.as<Supersegment>();
   });
   vdi->counts.resize(pixels);

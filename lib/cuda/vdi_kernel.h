@@ -36,7 +36,7 @@ struct VdiGenResult {
 };
 
 // Device buffers of one generation, allocated by the caller: counts, wide and offsets hold one
-// entry per pixel, slots budget x pixels supersegments, overflow 1 + pixels entries, scan_temp
+// entry per pixel, slots budget x pixels supersegments, overflow 1 + pixels entries, summary 2, scan_temp
 // vdi_scan_temp_bytes(pixels) bytes, counters kCounterBytes.
 struct VdiGenBuffers {
   std::uint32_t budget = 1;
@@ -45,13 +45,14 @@ struct VdiGenBuffers {
   std::uint64_t* offsets = nullptr;
   Supersegment* slots = nullptr;
   std::uint32_t* overflow = nullptr;
+  std::uint64_t* summary = nullptr;  // 2 entries
   void* scan_temp = nullptr;
   std::size_t scan_temp_bytes = 0;
   void* counters = nullptr;
 };
 
-// Allocates device memory for the given number of supersegments (the lists' total, known only
-// after the scan) and returns it; it stays owned by the caller.
+// Device memory for the given number of supersegments (the lists' total, known only after the
+// scan), owned by the caller: preallocated storage if it is large enough, else a new allocation.
 using SegmentStorage = std::function<Supersegment*(std::size_t count)>;
 
 struct VdiRenderResult {
