@@ -13,19 +13,29 @@
 
 #include "lccvd/geometry.h"
 #include "lccvd/lccvd.h"
+#include "lccvd/slot.h"
 
 namespace hpv::lccvd {
-
-template <int D>
-struct Slot {
-  float x[D];
-  std::uint32_t id;
-};
 
 // A pair (site, other) found stable: no exchange at the versions recorded.
 struct StableRecord {
   std::uint32_t other, version_self, version_other;
 };
+
+// The record of (site, other) in the site's list, or null.
+inline StableRecord* find_record(std::vector<StableRecord>& v, std::uint32_t other) {
+  for (auto& r : v)
+    if (r.other == other) return &r;
+  return nullptr;
+}
+
+// Forgets the records of a site whose points changed since (they would never match again).
+inline void forget_stale_records(std::vector<StableRecord>* v, std::uint32_t version_self) {
+  std::size_t w = 0;
+  for (const StableRecord& r : *v)
+    if (r.version_self == version_self) (*v)[w++] = r;
+  v->resize(w);
+}
 
 template <int D>
 struct Diagram {
@@ -77,6 +87,12 @@ void carry_over(Diagram<D>& g, const float* pos, std::size_t n);
 // (B) Point exchange until convergence; fills iterations/exchanges/pruning and the energy history.
 template <int D>
 void exchange(Diagram<D>& g, const Params& p, StepStats* st);
+
+// (B) on the GPU (lib/cuda/lccvd_gpu_cuda.cpp; builds without CUDA throw InputError): the same
+// iteration, groups and swap network, with the pairs run by the slot-array exchange
+// (slot_arrays.h) one per thread of a warp. Fills `device_bytes` with the peak device memory.
+template <int D>
+void exchange_gpu(Diagram<D>& g, const Params& p, StepStats* st);
 
 // (C) One round of temporary c_min relaxation; returns the number of bad sites treated.
 template <int D>

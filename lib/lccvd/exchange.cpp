@@ -22,15 +22,13 @@
 
 #include "core/progress.h"
 #include "lccvd/diagram.h"
+#include "lccvd/exchange_loop.h"
+#include "lccvd/exchange_rule.h"
 #include "lccvd/groups.h"
 
 namespace hpv::lccvd {
 
 namespace {
-
-// Relative margin an exchange must gain (in units of D^2): far above double rounding, so an
-// exchange cannot be undone by rounding and the iteration cannot cycle.
-constexpr double kGainEps = 1e-9;
 
 struct Candidate {
   double p;
@@ -118,19 +116,8 @@ bool may_exchange(const Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
     const double d = g.geo.delta(a, g.site[i][a], g.site[j][a]);
     d2 += d * d;
   }
-  const double dist = std::sqrt(d2);
-  const double ri = g.radius[i], rj = g.radius[j];
-  if (dist < (ri + rj) * (1 + 1e-12)) return true;
-  const std::size_t ni = g.pts[i].size(), nj = g.pts[j].size();
-  if (ni > g.cmin && nj < g.cmax && 2 * ri > dist) return true;
-  if (nj > g.cmin && ni < g.cmax && 2 * rj > dist) return true;
-  return false;
-}
-
-StableRecord* find_record(std::vector<StableRecord>& v, std::uint32_t other) {
-  for (auto& r : v)
-    if (r.other == other) return &r;
-  return nullptr;
+  return bounds_allow_exchange(std::sqrt(d2), g.radius[i], g.radius[j], std::uint32_t(g.pts[i].size()),
+                               std::uint32_t(g.pts[j].size()), g.cmin, g.cmax);
 }
 
 }  // namespace
@@ -208,30 +195,25 @@ template <int D>
 std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
   PairFrame<D> f;
   if (!pair_frame(g, i, j, &f)) return 0;  // coincident sites: no exchange can gain with sites fixed
-  const double dist = f.dist, tol = kGainEps * dist;
+  const double dist = f.dist;
   double P, Q, ri2, rj2;
   scan_site(g, i, f.u, 1.0, &P, &ri2);
   scan_site(g, j, f.u, -1.0, &Q, &rj2);
   g.radius[i] = std::sqrt(ri2);
   g.radius[j] = std::sqrt(rj2);
-  const std::size_t ni = g.pts[i].size(), nj = g.pts[j].size();
-  const bool free_ij = ni > g.cmin && nj < g.cmax, free_ji = nj > g.cmin && ni < g.cmax;
-  const bool can_swap = ni > 0 && nj > 0 && P + Q > dist + tol;
-  const bool can_ij = free_ij && P > 0.5 * dist + tol, can_ji = free_ji && Q > 0.5 * dist + tol;
-  if (!can_swap && !can_ij && !can_ji) return 0;
-  const double inf = std::numeric_limits<double>::infinity();
-  const double thr_i = std::min(can_swap ? dist - Q + tol : inf, can_ij ? 0.5 * dist + tol : inf);
-  const double thr_j = std::min(can_swap ? dist - P + tol : inf, can_ji ? 0.5 * dist + tol : inf);
+  const std::uint32_t ni = std::uint32_t(g.pts[i].size()), nj = std::uint32_t(g.pts[j].size());
+  const ExchangeScope scope = exchange_scope(P, Q, dist, ni, nj, g.cmin, g.cmax);
+  if (!scope.any) return 0;
   thread_local std::vector<Candidate> ci, cj;
-  collect(g, i, f.u, 1.0, thr_i, &ci);
-  collect(g, j, f.u, -1.0, thr_j, &cj);
+  collect(g, i, f.u, 1.0, scope.thr_i, &ci);
+  collect(g, j, f.u, -1.0, scope.thr_j, &cj);
   std::size_t k = 0;
-  while (k < ci.size() && k < cj.size() && ci[k].p + cj[k].p > dist + tol) ++k;
+  while (k < ci.size() && k < cj.size() && swap_gains(ci[k].p, cj[k].p, dist)) ++k;
   // Free-slot moves with what is left; at most one direction can still gain (else it would swap).
-  std::size_t mi = 0, mj = 0;
-  while (k + mi < ci.size() && ci[k + mi].p > 0.5 * dist + tol && ni - mi > g.cmin && nj + mi < g.cmax) ++mi;
+  std::uint32_t mi = 0, mj = 0;
+  while (k + mi < ci.size() && move_gains(ci[k + mi].p, dist, ni, nj, mi, g.cmin, g.cmax)) ++mi;
   if (mi == 0)
-    while (k + mj < cj.size() && cj[k + mj].p > 0.5 * dist + tol && nj - mj > g.cmin && ni + mj < g.cmax) ++mj;
+    while (k + mj < cj.size() && move_gains(cj[k + mj].p, dist, nj, ni, mj, g.cmin, g.cmax)) ++mj;
   const std::uint32_t changed = std::uint32_t(2 * k + mi + mj);
   if (changed == 0) return 0;
   const auto old_i = g.site[i], old_j = g.site[j];
@@ -288,10 +270,6 @@ std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
 
 namespace {
 
-struct GroupStats {
-  std::uint64_t exchanged = 0, checked = 0, pruned = 0, stable = 0;
-};
-
 // One group: candidate pairs (all pairs of its sites, pruned), swap network, passes in order.
 template <int D>
 GroupStats process_group(Diagram<D>& g, const std::vector<std::uint32_t>& sites) {
@@ -317,61 +295,71 @@ GroupStats process_group(Diagram<D>& g, const std::vector<std::uint32_t>& sites)
         else g.stable[i].push_back({j, g.version[i], g.version[j]});
       }
     }
-  // Forget records of pairs whose sites changed since (they would never match again).
-  for (std::uint32_t s : sites) {
-    auto& v = g.stable[s];
-    v.erase(std::remove_if(v.begin(), v.end(), [&](const StableRecord& r) { return r.version_self != g.version[s]; }),
-            v.end());
-  }
+  for (std::uint32_t s : sites) forget_stale_records(&g.stable[s], g.version[s]);
   return st;
 }
 
 }  // namespace
 
+ExchangeLoop::ExchangeLoop(const Params& p, int dim, StepStats* st)
+    : p_(p), st_(st), cycle_(displacement_cycle(dim)), t0_(Clock::now()),
+      progress_(new Progress("lccvd exchange", std::uint64_t(p.max_iterations), p.progress)) {
+  st_->stop_reason = "iterations";
+}
+
+ExchangeLoop::~ExchangeLoop() = default;
+
+void ExchangeLoop::start(double energy) {
+  if (st_->energy_history.empty()) st_->energy_history.push_back(energy);
+  st_->energy = energy;
+}
+
+bool ExchangeLoop::more(std::size_t sites) {
+  if (done_) return false;
+  if (iteration_ >= p_.max_iterations) return false;
+  if (sites < 2) { st_->stop_reason = "converged"; return false; }
+  return true;
+}
+
+bool ExchangeLoop::finish(const GroupStats& s, double energy) {
+  st_->exchanged += s.exchanged;
+  st_->pairs_checked += s.checked;
+  st_->pairs_pruned += s.pruned;
+  st_->pairs_stable += s.stable;
+  ++st_->iterations;
+  ++iteration_;
+  st_->energy_history.push_back(energy);
+  st_->energy = energy;
+  progress_->advance();
+  quiet_ = s.exchanged == 0 ? quiet_ + 1 : 0;
+  // Converged: a whole cycle of partitions without an exchange, so every pair of sites that
+  // share a group in some partition of the cycle is stable.
+  if (quiet_ >= cycle_) { st_->stop_reason = "converged"; return done_ = true; }
+  const std::size_t h = st_->energy_history.size();
+  if (p_.tolerance > 0 && h > std::size_t(cycle_)) {
+    const double before = st_->energy_history[h - 1 - cycle_];
+    if (before - energy <= p_.tolerance * before) { st_->stop_reason = "tolerance"; return done_ = true; }
+  }
+  if (p_.time_limit > 0 && std::chrono::duration<double>(Clock::now() - t0_).count() > p_.time_limit) {
+    st_->stop_reason = "time";
+    return done_ = true;
+  }
+  return false;
+}
+
 template <int D>
 void exchange(Diagram<D>& g, const Params& p, StepStats* st) {
-  using Clock = std::chrono::steady_clock;
-  const auto t0 = Clock::now();
-  const int cycle = displacement_cycle(D);
-  double energy = refresh_sites(g);
-  if (st->energy_history.empty()) st->energy_history.push_back(energy);
-  std::vector<double> cycle_start_energy;
-  int quiet = 0;  // consecutive iterations without an exchange
-  Progress progress("lccvd exchange", std::uint64_t(p.max_iterations), p.progress);
-  st->stop_reason = "iterations";
-  for (int it = 0; it < p.max_iterations; ++it) {
-    if (g.sites() < 2) { st->stop_reason = "converged"; break; }
+  ExchangeLoop loop(p, D, st);
+  loop.start(refresh_sites(g));
+  while (loop.more(g.sites())) {
     const auto groups = site_groups(g, p.group_size, int(st->iterations));
     std::vector<GroupStats> gs(groups.size());
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k) gs[k] = process_group(g, groups[k]);
-    std::uint64_t changed = 0;
-    for (const auto& s : gs) {  // in group order: deterministic totals
-      changed += s.exchanged;
-      st->pairs_checked += s.checked;
-      st->pairs_pruned += s.pruned;
-      st->pairs_stable += s.stable;
-    }
-    st->exchanged += changed;
-    ++st->iterations;
-    energy = refresh_sites(g);
-    st->energy_history.push_back(energy);
-    progress.advance();
-    quiet = changed == 0 ? quiet + 1 : 0;
-    // Converged: a whole cycle of partitions without an exchange, so every pair of sites that
-    // share a group in some partition of the cycle is stable.
-    if (quiet >= cycle) { st->stop_reason = "converged"; break; }
-    const std::size_t h = st->energy_history.size();
-    if (p.tolerance > 0 && h > std::size_t(cycle)) {
-      const double before = st->energy_history[h - 1 - cycle];
-      if (before - energy <= p.tolerance * before) { st->stop_reason = "tolerance"; break; }
-    }
-    if (p.time_limit > 0 && std::chrono::duration<double>(Clock::now() - t0).count() > p.time_limit) {
-      st->stop_reason = "time";
-      break;
-    }
+    GroupStats total;
+    for (const auto& s : gs) total += s;  // in group order: deterministic totals
+    loop.finish(total, refresh_sites(g));
   }
-  st->energy = energy;
 }
 
 template double refresh_sites<2>(Diagram<2>&);

@@ -1,17 +1,16 @@
 // The domain of a reduction: per-axis box and periodicity, with the minimum-image convention on
 // periodic axes (toroidal distances). Shared by the exchange, the relaxation and the metrics.
+// delta and wrap also run on the GPU (lib/cuda/lccvd_kernel.cu), hence HPV_HD and plain arrays.
 #pragma once
-#include <array>
-#include <cmath>
-
+#include "core/hd.h"
 #include "lccvd/particles.h"
 
 namespace hpv::lccvd {
 
 struct Geometry {
   int dim = 3;
-  std::array<double, 3> lo{0, 0, 0}, len{0, 0, 0};
-  std::array<bool, 3> periodic{false, false, false};
+  double lo[3] = {0, 0, 0}, len[3] = {0, 0, 0};
+  bool periodic[3] = {false, false, false};
   bool any_periodic = false;
 
   static Geometry from(const Particles& p) {
@@ -26,16 +25,17 @@ struct Geometry {
     return g;
   }
   // Difference b - a of coordinates along axis `a`, the nearest image on periodic axes.
-  double delta(int a, double from, double to) const {
+  // (rint rounds half to even as nearbyint does, and exists on the device.)
+  HPV_HD double delta(int a, double from, double to) const {
     double d = to - from;
-    if (periodic[a]) d -= len[a] * std::nearbyint(d / len[a]);
+    if (periodic[a]) d -= len[a] * rint(d / len[a]);
     return d;
   }
   // Wraps a coordinate into [lo, lo + len) on a periodic axis.
-  double wrap(int a, double x) const {
+  HPV_HD double wrap(int a, double x) const {
     if (!periodic[a]) return x;
     double r = x - lo[a];
-    r -= len[a] * std::floor(r / len[a]);
+    r -= len[a] * hfloor(r / len[a]);
     if (r >= len[a]) r = 0;
     return lo[a] + r;
   }
