@@ -22,12 +22,18 @@ enum class Mode { kLccvd, kKmeans };
 // points); kBalzer, Balzer et al. 2009's (the points in random order, each to the nearest site
 // that still has room for its share m of the points).
 enum class Init { kThesis, kBalzer };
+// Where (B) runs: kCpu, OpenMP groups (exchange.cpp); kCuda, groups across the multiprocessors
+// of the GPU, one pair per thread of a warp (exchange_slots.cpp, lib/cuda/lccvd_kernel.cu);
+// kHostSlots, the GPU path's algorithm and slot arrays on the host, one task item after another
+// (tests of the GPU path on machines without one). (A) and (C) run on the CPU, as in the thesis.
+enum class Device { kCpu, kCuda, kHostSlots };
 
 struct Params {
   std::uint32_t points_per_site = 1024;  // M
   double looseness = 0.0;                // L
   Mode mode = Mode::kLccvd;
   Init init = Init::kThesis;
+  Device device = Device::kCpu;
   bool relax = false;       // (C), z = relax_z, at most relax_rounds per frame
   double relax_z = 0.85;
   int relax_rounds = 5;
@@ -68,6 +74,7 @@ struct StepStats {
   double energy_initial = 0, energy = 0;
   std::vector<double> energy_history;  // after initialization and after every iteration
   double seconds_init = 0, seconds_exchange = 0, seconds_relax = 0;
+  std::uint64_t device_bytes = 0;    // kCuda: peak device memory of (B)
   nlohmann::json to_json() const;
 };
 
@@ -77,6 +84,11 @@ struct StepResult {
   std::vector<std::uint32_t> assignment;  // site of every point
   StepStats stats;
 };
+
+// Whether (B) can run on the GPU for `dim`-D points with capacities `cap` and groups of
+// `group_size`: a CUDA build, a usable device, and the c_max slots per site with the candidate
+// scratch fit in 90% of its free memory. `why`: the device name, or why not. Never throws.
+bool cuda_usable(int dim, const Capacity& cap, int group_size, std::string* why);
 
 // Reduces the frames of one particle set in order; keeps the assignment between frames.
 class Solver {

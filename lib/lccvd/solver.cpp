@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "lccvd/diagram.h"
+#include "lccvd/exchange_slots.h"
 
 namespace hpv::lccvd {
 
@@ -45,7 +46,9 @@ void validate_params(const Params& p) {
 nlohmann::json params_json(const Params& p) {
   return {{"points_per_site", p.points_per_site}, {"looseness", p.looseness},
           {"mode", p.mode == Mode::kKmeans ? "kmeans" : "lccvd"},
-          {"init", p.init == Init::kBalzer ? "balzer" : "thesis"}, {"relax", p.relax},
+          {"init", p.init == Init::kBalzer ? "balzer" : "thesis"},
+          {"device", p.device == Device::kCuda ? "cuda" : p.device == Device::kHostSlots ? "host-slots" : "cpu"},
+          {"relax", p.relax},
           {"relax_z", p.relax_z}, {"relax_rounds", p.relax_rounds}, {"seed", p.seed},
           {"group_size", p.group_size}, {"max_iterations", p.max_iterations},
           {"time_limit", p.time_limit}, {"tolerance", p.tolerance}};
@@ -55,7 +58,8 @@ nlohmann::json StepStats::to_json() const {
   return {{"iterations", iterations}, {"exchanged", exchanged}, {"pairs_checked", pairs_checked},
           {"pairs_pruned", pairs_pruned}, {"pairs_stable", pairs_stable}, {"relax_rounds", relax_rounds},
           {"bad_sites", bad_sites}, {"stop_reason", stop_reason}, {"energy_initial", energy_initial},
-          {"energy", energy}, {"seconds", {{"init", seconds_init}, {"exchange", seconds_exchange}, {"relax", seconds_relax}}}};
+          {"energy", energy}, {"device_bytes", device_bytes},
+          {"seconds", {{"init", seconds_init}, {"exchange", seconds_exchange}, {"relax", seconds_relax}}}};
 }
 
 struct Solver::Impl {
@@ -70,6 +74,18 @@ struct Solver::Impl {
     cap = capacity_for(p.count(0), prm);
     if (p.dim == 2) diagram = Diagram<2>{};
     else diagram = Diagram<3>{};
+  }
+
+  template <int D>
+  void run_exchange(Diagram<D>& g, StepStats* st) {
+    if (params.device == Device::kCuda) {
+      exchange_gpu(g, params, st);
+    } else if (params.device == Device::kHostSlots) {
+      auto store = make_host_slot_store<D>(std::uint32_t(g.sites()), g.cmax, g.cmin, g.cmax, g.geo);
+      exchange_slots(g, params, st, *store);
+    } else {
+      exchange(g, params, st);
+    }
   }
 
   template <int D>
@@ -94,7 +110,7 @@ struct Solver::Impl {
     r.stats.energy_initial = refresh_sites(g);
     r.stats.seconds_init = secs(t0);
     t0 = Clock::now();
-    exchange(g, params, &r.stats);
+    run_exchange(g, &r.stats);
     r.stats.seconds_exchange = secs(t0);
     if (params.relax) {
       for (int round = 0; round < params.relax_rounds; ++round) {
@@ -106,7 +122,7 @@ struct Solver::Impl {
         if (bad == 0) break;
         r.stats.energy_history.push_back(refresh_sites(g));  // the relaxation may raise the energy
         t1 = Clock::now();
-        exchange(g, params, &r.stats);
+        run_exchange(g, &r.stats);
         r.stats.seconds_exchange += secs(t1);
       }
     }

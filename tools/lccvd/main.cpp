@@ -6,6 +6,7 @@
 // Writes an "hpvkit.sites/1" artifact in H5MD layout (lib/lccvd/sites_io.h).
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -78,8 +79,8 @@ int run_reduce(int argc, char** argv) {
   if (mode == "kmeans") p.mode = Mode::kKmeans;
   else if (mode != "lccvd") throw InputError("--mode: expected lccvd or kmeans (got '" + mode + "')");
   if (app.count("--threads") && p.threads < 1) throw InputError("--threads: must be in [1, 4096]");
-  if (device == "cuda") throw InputError("--device cuda: the CUDA path of lccvd is not implemented yet (use --device cpu)");
-  if (device != "auto" && device != "cpu") throw InputError("--device: expected auto, cpu or cuda (got '" + device + "')");
+  if (device != "auto" && device != "cpu" && device != "cuda")
+    throw InputError("--device: expected auto, cpu or cuda (got '" + device + "')");
   validate_params(p);
   const std::string ext = hpv::path_extension(output);
   if (ext != ".h5" && ext != ".hdf5" && ext != ".h5md")
@@ -90,8 +91,12 @@ int run_reduce(int argc, char** argv) {
   const Particles parts = read_particles(input, read_options(steps, group));
   const double t_load = seconds_since(t0);
   const std::size_t N = parts.count(0), T = parts.frames.size();
+  const Capacity cap = capacity_for(N, p);
+  std::string gpu_info;
+  const bool gpu_ok = device != "cpu" && cuda_usable(parts.dim, cap, p.group_size, &gpu_info);
+  if (device == "cuda" && !gpu_ok) throw InputError("--device cuda: " + gpu_info);
+  p.device = gpu_ok ? Device::kCuda : Device::kCpu;  // auto: the GPU when it is usable
   Solver solver(parts, p);
-  const Capacity cap = solver.capacity();
   if (!quiet && N < p.points_per_site)
     std::fprintf(stderr, "lccvd: warning: %zu points < M = %u: one site holds every point\n", N, p.points_per_site);
 
@@ -101,7 +106,6 @@ int run_reduce(int argc, char** argv) {
   info.parameters = params_json(p);
   info.parameters["steps"] = steps;
   info.parameters["group"] = group;
-  info.parameters["device"] = "cpu";
   info.parameters["assignment"] = assignment;
   info.parameters["sites"] = cap.sites;
   info.parameters["cmin"] = cap.cmin;
@@ -144,7 +148,11 @@ int run_reduce(int argc, char** argv) {
     j["cmin"] = cap.cmin;
     j["cmax"] = cap.cmax;
     j["threads"] = p.threads > 0 ? p.threads : omp_get_max_threads();
-    j["device"] = "cpu";
+    j["device"] = gpu_ok ? "cuda" : "cpu";
+    if (gpu_ok) j["gpu"] = gpu_info;
+    std::uint64_t device_bytes = 0;
+    for (const auto& f : frames) device_bytes = std::max<std::uint64_t>(device_bytes, f["device_bytes"].get<std::uint64_t>());
+    j["peak_device_bytes"] = device_bytes;
     j["frame_stats"] = frames;
     j["seconds"] = {{"load", t_load}, {"solve", t_solve}, {"write", t_write}, {"total", seconds_since(t_start)}};
     j["peak_rss_bytes"] = hpv::peak_rss_bytes();

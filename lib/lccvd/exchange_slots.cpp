@@ -1,0 +1,241 @@
+// Host side of the slot-array exchange (exchange_slots.h): packing, the per-iteration task
+// items, the bookkeeping of their results, and the host SlotStore.
+#include "lccvd/exchange_slots.h"
+
+#include <string>
+
+#include "core/error.h"
+#include "lccvd/exchange_loop.h"
+#include "lccvd/groups.h"
+
+namespace hpv::lccvd {
+
+std::uint64_t slot_array_bytes(std::size_t sites, std::uint32_t cap, int dim) {
+  const std::uint64_t slot = dim == 2 ? sizeof(Slot<2>) : sizeof(Slot<3>);
+  const std::uint64_t per_site = 4 + 8 * std::uint64_t(dim) * 2 + 8 + 4 + 8;  // count sum site radius version energy
+  return std::uint64_t(sites) * (std::uint64_t(cap) * slot + per_site);
+}
+
+std::uint64_t scratch_bytes(std::size_t groups, std::uint32_t cap) {
+  return std::uint64_t(groups) * kWarpLanes * 2 * std::uint64_t(cap) * sizeof(SlotCandidate);
+}
+
+namespace {
+
+template <int D>
+class HostSlotStore final : public SlotStore<D> {
+ public:
+  HostSlotStore(std::uint32_t S, std::uint32_t cap, std::uint32_t cmin, std::uint32_t cmax, const Geometry& geo)
+      : slots_(std::size_t(S) * cap), count_(S), version_(S), sum_(std::size_t(S) * D), site_(std::size_t(S) * D),
+        radius_(S), energy_(S), ci_(cap), cj_(cap) {
+    v_.slots = slots_.data();
+    v_.count = count_.data();
+    v_.sum = sum_.data();
+    v_.site = site_.data();
+    v_.radius = radius_.data();
+    v_.version = version_.data();
+    v_.energy = energy_.data();
+    v_.cap = cap;
+    v_.cmin = cmin;
+    v_.cmax = cmax;
+    v_.geo = geo;
+  }
+  void upload(const std::vector<Slot<D>>& slots, const SiteSummary& s, const std::vector<double>& sum) override {
+    slots_ = slots;
+    count_ = s.count;
+    version_ = s.version;
+    site_ = s.site;
+    radius_ = s.radius;
+    sum_ = sum;
+  }
+  void download_slots(std::vector<Slot<D>>* slots, std::vector<std::uint32_t>* count) override {
+    *slots = slots_;
+    *count = count_;
+  }
+  void refresh(SiteSummary* out) override {
+    for (std::uint32_t s = 0; s < count_.size(); ++s) refresh_slot_site(v_, s);
+    out->site = site_;
+    out->radius = radius_;
+    out->energy = energy_;
+    out->count = count_;
+    out->version = version_;
+  }
+  void run(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
+           std::vector<TaskResult>* results) override {
+    results->assign(tasks.size(), TaskResult());
+    for (const GroupSteps& gs : groups)
+      for (std::uint32_t k = 0; k < gs.steps; ++k)
+        for (int lane = 0; lane < kWarpLanes; ++lane) {
+          const std::size_t t = (std::size_t(gs.first) + k) * kWarpLanes + lane;
+          (*results)[t] = run_task(v_, tasks[t], ci_.data(), cj_.data());
+        }
+  }
+  std::uint64_t peak_bytes() const override { return 0; }
+
+ private:
+  std::vector<Slot<D>> slots_;
+  std::vector<std::uint32_t> count_, version_;
+  std::vector<double> sum_, site_, radius_, energy_;
+  std::vector<SlotCandidate> ci_, cj_;
+  SlotArrays<D> v_;
+};
+
+// The site state the host partitions and prunes with: positions, radii and versions into g,
+// counts into *count; stale stability records forgotten. Returns the energy (site order).
+template <int D>
+double apply_summary(Diagram<D>& g, const SiteSummary& s, std::vector<std::uint32_t>* count) {
+  double energy = 0;
+  for (std::size_t k = 0; k < g.sites(); ++k) {
+    for (int a = 0; a < D; ++a) g.site[k][a] = s.site[k * D + a];
+    g.radius[k] = s.radius[k];
+    g.version[k] = s.version[k];
+    forget_stale_records(&g.stable[k], g.version[k]);
+    energy += s.energy[k];
+  }
+  *count = s.count;
+  return energy;
+}
+
+template <int D>
+bool pair_may_exchange(const Diagram<D>& g, const std::vector<std::uint32_t>& count, std::uint32_t i, std::uint32_t j) {
+  double d2 = 0;
+  for (int a = 0; a < D; ++a) {
+    const double d = g.geo.delta(a, g.site[i][a], g.site[j][a]);
+    d2 += d * d;
+  }
+  return bounds_allow_exchange(std::sqrt(d2), g.radius[i], g.radius[j], count[i], count[j], g.cmin, g.cmax);
+}
+
+// The task items of one group: its pruned pairs in swap-network order, every pass cut into
+// steps of kWarpLanes items (the last step of a pass padded with empty items).
+template <int D>
+std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& count,
+                              const std::vector<std::uint32_t>& sites, GroupStats* st) {
+  std::vector<SitePair> pairs;  // local indices into `sites`
+  const std::uint32_t n = std::uint32_t(sites.size());
+  for (std::uint32_t a = 0; a < n; ++a)
+    for (std::uint32_t b = a + 1; b < n; ++b) {
+      if (!pair_may_exchange(g, count, sites[a], sites[b])) { ++st->pruned; continue; }
+      pairs.push_back({a, b});
+    }
+  std::vector<Task> tasks;
+  for (const auto& pass : swap_network(pairs))
+    for (std::size_t first = 0; first < pass.size(); first += kWarpLanes) {
+      tasks.resize(tasks.size() + kWarpLanes);
+      Task* step = &tasks[tasks.size() - kWarpLanes];
+      for (std::size_t l = 0; l < kWarpLanes && first + l < pass.size(); ++l) {
+        Task& t = step[l];
+        t.i = sites[pass[first + l].first];  // i < j: groups list sites in index order
+        t.j = sites[pass[first + l].second];
+        if (const StableRecord* r = find_record(g.stable[t.i], t.j)) {
+          t.vi = r->version_self;
+          t.vj = r->version_other;
+        }
+      }
+    }
+  return tasks;
+}
+
+// Statistics and stability records of one group's results, in item order.
+template <int D>
+void tally_results(Diagram<D>& g, const Task* tasks, const TaskResult* results, std::size_t n, GroupStats* st) {
+  for (std::size_t k = 0; k < n; ++k) {
+    const TaskResult& r = results[k];
+    switch (r.status) {
+      case kTaskStable: ++st->stable; break;
+      case kTaskPruned: ++st->pruned; break;
+      case kTaskChanged: ++st->checked; st->exchanged += r.changed; break;
+      case kTaskUnchanged: {
+        ++st->checked;
+        const Task& t = tasks[k];
+        const StableRecord rec{t.j, r.vi, r.vj};
+        if (StableRecord* old = find_record(g.stable[t.i], t.j)) *old = rec;
+        else g.stable[t.i].push_back(rec);
+        break;
+      }
+      default: break;
+    }
+  }
+}
+
+}  // namespace
+
+template <int D>
+std::unique_ptr<SlotStore<D>> make_host_slot_store(std::uint32_t sites, std::uint32_t cap, std::uint32_t cmin,
+                                                   std::uint32_t cmax, const Geometry& geo) {
+  return std::make_unique<HostSlotStore<D>>(sites, cap, cmin, cmax, geo);
+}
+
+template <int D>
+void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store) {
+  const std::uint32_t S = std::uint32_t(g.sites()), cap = g.cmax;
+  refresh_sites(g);  // exact sums and radii to start from
+  std::vector<Slot<D>> slots(std::size_t(S) * cap);
+  SiteSummary sm;
+  sm.site.resize(std::size_t(S) * D);
+  sm.radius = g.radius;
+  sm.version = g.version;
+  sm.count.resize(S);
+  std::vector<double> sum(std::size_t(S) * D);
+  for (std::uint32_t s = 0; s < S; ++s) {
+    require(g.pts[s].size() <= cap, "lccvd", "a site holds more than c_max points");
+    for (std::size_t k = 0; k < g.pts[s].size(); ++k) {
+      require(g.pts[s][k].id != kMovedOut, "lccvd", "too many points for the GPU path");
+      slots[std::size_t(s) * cap + k] = g.pts[s][k];
+    }
+    sm.count[s] = std::uint32_t(g.pts[s].size());
+    for (int a = 0; a < D; ++a) {
+      sm.site[std::size_t(s) * D + a] = g.site[s][a];
+      sum[std::size_t(s) * D + a] = g.sum[s][a];
+    }
+  }
+  store.upload(slots, sm, sum);
+
+  ExchangeLoop loop(p, D, st);
+  std::vector<std::uint32_t> count;
+  store.refresh(&sm);
+  loop.start(apply_summary(g, sm, &count));
+  std::vector<Task> tasks;
+  std::vector<GroupSteps> steps;
+  std::vector<TaskResult> results;
+  while (loop.more(S)) {
+    const auto groups = site_groups(g, p.group_size, int(st->iterations));
+    std::vector<std::vector<Task>> per_group(groups.size());
+    std::vector<GroupStats> gs(groups.size());
+#pragma omp parallel for schedule(dynamic, 1)
+    for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k)
+      per_group[k] = group_tasks(g, count, groups[k], &gs[k]);
+    tasks.clear();
+    steps.clear();
+    for (const auto& t : per_group) {
+      steps.push_back({std::uint32_t(tasks.size() / kWarpLanes), std::uint32_t(t.size() / kWarpLanes)});
+      tasks.insert(tasks.end(), t.begin(), t.end());
+    }
+    store.run(tasks, steps, &results);
+    GroupStats total;
+    for (std::size_t k = 0; k < groups.size(); ++k) {
+      const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
+      tally_results(g, tasks.data() + first, results.data() + first, std::size_t(steps[k].steps) * kWarpLanes, &gs[k]);
+      total += gs[k];
+    }
+    store.refresh(&sm);
+    loop.finish(total, apply_summary(g, sm, &count));
+  }
+  st->device_bytes = std::max(st->device_bytes, store.peak_bytes());
+
+  store.download_slots(&slots, &count);
+  for (std::uint32_t s = 0; s < S; ++s) {
+    const Slot<D>* b = slots.data() + std::size_t(s) * cap;
+    g.pts[s].assign(b, b + count[s]);
+  }
+  refresh_sites(g);
+}
+
+template std::unique_ptr<SlotStore<2>> make_host_slot_store<2>(std::uint32_t, std::uint32_t, std::uint32_t,
+                                                               std::uint32_t, const Geometry&);
+template std::unique_ptr<SlotStore<3>> make_host_slot_store<3>(std::uint32_t, std::uint32_t, std::uint32_t,
+                                                               std::uint32_t, const Geometry&);
+template void exchange_slots<2>(Diagram<2>&, const Params&, StepStats*, SlotStore<2>&);
+template void exchange_slots<3>(Diagram<3>&, const Params&, StepStats*, SlotStore<3>&);
+
+}  // namespace hpv::lccvd
