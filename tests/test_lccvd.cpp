@@ -228,6 +228,27 @@ TEST(LccvdMetrics, RandomSamplingQualityAndLccvdHigher) {
   EXPECT_GT(q, q_random + 0.15) << "LCCVD q " << q << " random " << q_random;
 }
 
+// grid=1: Balzer et al.'s regular grid for constant density, cell centres row by row; a
+// non-square count is a clear error.
+TEST(LccvdGenerators, BalzerConstantRegularGrid) {
+  const Particles p = generate("balzer-constant?n=16&grid=1&periodic=1");
+  ASSERT_EQ(p.count(0), 16u);
+  EXPECT_TRUE(p.box.periodic[0] && p.box.periodic[1]);
+  const auto& x = p.frames[0].pos;
+  EXPECT_FLOAT_EQ(x[0], -0.75f);
+  EXPECT_FLOAT_EQ(x[1], -0.75f);
+  EXPECT_FLOAT_EQ(x[2 * 1], -0.25f);   // next in the row
+  EXPECT_FLOAT_EQ(x[2 * 4 + 1], -0.25f);  // next row
+  EXPECT_FLOAT_EQ(x[2 * 15], 0.75f);
+  EXPECT_FLOAT_EQ(x[2 * 15 + 1], 0.75f);
+  try {
+    generate("balzer-constant?n=15&grid=1");
+    FAIL() << "n=15 accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("square"), std::string::npos) << e.what();
+  }
+}
+
 TEST(LccvdEdgeCases, DuplicateAndIdenticalPointsConverge) {
   Particles p;
   p.dim = 3;

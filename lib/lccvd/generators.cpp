@@ -2,7 +2,10 @@
 // spec syntax and parser, synthetic::parse_query). Random numbers come from SplitMix64 at a
 // counter (synthetic::splitmix64_at), so every data set is a pure function of its keys and the
 // result does not depend on the thread count.
-//   balzer-constant n seed periodic  constant density on [-1,1]^2 (Balzer et al. 2009)
+//   balzer-constant n seed periodic grid  constant density on [-1,1]^2 (Balzer et al. 2009); grid=1:
+//                                    the cell centres of a regular sqrt(n) x sqrt(n) grid instead of
+//                                    uniform random points, as Balzer et al.'s published code does
+//                                    for constant density (n a square; seed unused)
 //   balzer-rho      n seed periodic  rho = exp(-20x^2-20y^2) + 0.2 sin^2(pi x) sin^2(pi y) on [-1,1]^2,
 //                                    by rejection sampling
 //   abc             n seed frames t0 dt radius  ABC flow (A=sqrt3, B=sqrt2, C=1) particles: seeded in a
@@ -77,6 +80,19 @@ std::vector<float> rejection_sample_2d(std::size_t n, std::uint64_t seed, double
   return out;
 }
 
+// The cell centres of a k x k grid on [-1,1]^2, row by row.
+std::vector<float> regular_grid_2d(std::size_t n, const std::string& where) {
+  const std::size_t k = std::size_t(std::llround(std::sqrt(double(n))));
+  require(k * k == n, where, "grid=1 needs a square number of points (got n=" + std::to_string(n) + ")");
+  std::vector<float> out(n * 2);
+  for (std::size_t y = 0; y < k; ++y)
+    for (std::size_t x = 0; x < k; ++x) {
+      out[(y * k + x) * 2] = float((double(x) + 0.5) / double(k) * 2 - 1);
+      out[(y * k + x) * 2 + 1] = float((double(y) + 0.5) / double(k) * 2 - 1);
+    }
+  return out;
+}
+
 Particles balzer(const Args& a, bool rho) {
   Particles p;
   p.dim = 2;
@@ -88,6 +104,7 @@ Particles balzer(const Args& a, bool rho) {
   const std::uint64_t seed = std::uint64_t(a.at("seed"));
   Frame f;
   if (rho) f.pos = rejection_sample_2d(n, seed, 1.2, balzer_rho);  // max rho < 1.2 on [-1,1]^2
+  else if (a.at("grid") != 0) f.pos = regular_grid_2d(n, "synthetic:balzer-constant");
   else f.pos = rejection_sample_2d(n, seed, 1.0, [](double, double) { return 1.0; });
   p.frames.push_back(std::move(f));
   return p;
@@ -248,7 +265,9 @@ struct Generator {
 
 const std::vector<Generator>& generators() {
   static const std::vector<Generator> g = {
-      {"balzer-constant", "constant density on [-1,1]^2", {count_key(1 << 20), seed_key(), periodic_key()},
+      {"balzer-constant", "constant density on [-1,1]^2",
+       {count_key(1 << 20), seed_key(), periodic_key(),
+        {"grid", 0, true, 0, false, 1, "1: a regular sqrt(n) x sqrt(n) grid of points"}},
        [](const Args& a, const ReadOptions&) { return balzer(a, false); }},
       {"balzer-rho", "exp(-20x^2-20y^2) + 0.2 sin^2(pi x) sin^2(pi y) on [-1,1]^2", {count_key(1 << 20), seed_key(), periodic_key()},
        [](const Args& a, const ReadOptions&) { return balzer(a, true); }},
