@@ -47,6 +47,9 @@ struct Diagram {
   std::vector<double> radius;
   std::vector<std::uint32_t> version;
   std::vector<std::vector<StableRecord>> stable;  // kept by the lower site index of a pair
+  // refresh_changed_sites: the version and energy of each site at its last exact refresh.
+  std::vector<std::uint32_t> refreshed;
+  std::vector<double> energy;
 
   std::size_t sites() const { return site.size(); }
   void resize(std::size_t S) {
@@ -56,6 +59,8 @@ struct Diagram {
     radius.assign(S, 0.0);
     version.assign(S, 0);
     stable.assign(S, {});
+    refreshed.assign(S, 0);
+    energy.assign(S, 0.0);
   }
   void set_position_from_sum(std::uint32_t i) {
     const double n = double(pts[i].size());
@@ -68,6 +73,12 @@ struct Diagram {
 // site order.
 template <int D>
 double refresh_sites(Diagram<D>& g);
+
+// The same inside (B)'s iterations, where only exchange_pair changes points (and bumps the
+// versions): sites whose version equals that of their last refresh are skipped, since a
+// refresh of them would recompute the very same values.
+template <int D>
+double refresh_changed_sites(Diagram<D>& g);
 
 // (A) Initialization of frame `pos` (N points): random sites, c_min nearest unassigned points
 // each, the rest to the nearest site below c_max.

@@ -10,8 +10,8 @@
 // p_x = (x - s_i) . u, and a point y of j likewise with q_y = (y - s_j) . (-u). Swapping x and y
 // lowers the energy by d_x + d_y = 2D (p_x + q_y - D); moving x alone (a point for a free slot)
 // by 2D (p_x - D/2). The best k swaps pair the k largest p with the k largest q, so both sides'
-// candidates are sorted and swapped while p_k + q_k > D; then, capacities permitting, points
-// with p > D/2 (or q > D/2) move. Both steps strictly lower the energy with the sites fixed, and
+// candidates are taken largest first (from heaps) and swapped while p_k + q_k > D; then,
+// capacities permitting, points with p > D/2 (or q > D/2) move. Both steps strictly lower the energy with the sites fixed, and
 // moving the sites to their new means lowers it again: the energy never increases.
 // Bounding sphere: p_x <= r_i and q_y <= r_j, so no swap is possible when D >= r_i + r_j and no
 // move from i when D >= 2 r_i (the thesis's criterion, made exact for loose capacities).
@@ -25,16 +25,11 @@
 #include "lccvd/exchange_loop.h"
 #include "lccvd/exchange_rule.h"
 #include "lccvd/groups.h"
+#include "lccvd/slot_arrays.h"
 
 namespace hpv::lccvd {
 
 namespace {
-
-struct Candidate {
-  double p;
-  std::uint32_t slot;
-  bool operator<(const Candidate& o) const { return p > o.p || (p == o.p && slot < o.slot); }  // descending
-};
 
 template <int D>
 struct PairFrame {
@@ -57,38 +52,39 @@ bool pair_frame(const Diagram<D>& g, std::uint32_t i, std::uint32_t j, PairFrame
   return true;
 }
 
-// Scans the points of site s: largest projection onto dir (sign +1 or -1 of u) and exact radius.
+// Scans the points of site s: their projections onto dir (sign +1 or -1 of u) into *proj, the
+// largest projection and the exact radius.
 template <int D>
-void scan_site(const Diagram<D>& g, std::uint32_t s, const double* u, double sign, double* pmax, double* r2max) {
+void scan_site(const Diagram<D>& g, std::uint32_t s, const double* u, double sign, std::vector<double>* proj,
+               double* pmax, double* r2max) {
   double P = -std::numeric_limits<double>::infinity(), R = 0;
   const auto& c = g.site[s];
-  for (const Slot<D>& x : g.pts[s]) {
+  const auto& pts = g.pts[s];
+  proj->resize(pts.size());
+  for (std::size_t k = 0; k < pts.size(); ++k) {
     double p = 0, r2 = 0;
     for (int a = 0; a < D; ++a) {
-      const double v = double(x.x[a]) - c[a];
+      const double v = double(pts[k].x[a]) - c[a];
       p += v * u[a];
       r2 += v * v;
     }
-    P = std::max(P, sign * p);
+    p *= sign;
+    (*proj)[k] = p;
+    P = std::max(P, p);
     R = std::max(R, r2);
   }
   *pmax = P;
   *r2max = R;
 }
 
-template <int D>
-void collect(const Diagram<D>& g, std::uint32_t s, const double* u, double sign, double threshold,
-             std::vector<Candidate>* out) {
+// The slots whose projection exceeds `threshold`, as a heap (slot_arrays.h: largest first, ties
+// by lower slot): only the candidates that are taken get ordered.
+std::uint32_t collect(const std::vector<double>& proj, double threshold, std::vector<SlotCandidate>* out) {
   out->clear();
-  const auto& c = g.site[s];
-  const auto& v = g.pts[s];
-  for (std::size_t k = 0; k < v.size(); ++k) {
-    double p = 0;
-    for (int a = 0; a < D; ++a) p += (double(v[k].x[a]) - c[a]) * u[a];
-    p *= sign;
-    if (p > threshold) out->push_back({p, std::uint32_t(k)});
-  }
-  std::sort(out->begin(), out->end());
+  for (std::size_t k = 0; k < proj.size(); ++k)
+    if (proj[k] > threshold) out->push_back({proj[k], std::uint32_t(k)});
+  make_heap(out->data(), std::uint32_t(out->size()));
+  return std::uint32_t(out->size());
 }
 
 template <int D>
@@ -122,15 +118,18 @@ bool may_exchange(const Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
 
 }  // namespace
 
+namespace {
+
 template <int D>
-double refresh_sites(Diagram<D>& g) {
+double refresh(Diagram<D>& g, bool only_changed) {
   const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
-  std::vector<double> energy(std::size_t(S), 0.0);
 #pragma omp parallel for schedule(dynamic, 64)
   for (std::ptrdiff_t si = 0; si < S; ++si) {
     const std::size_t s = std::size_t(si);
+    if (only_changed && g.refreshed[s] == g.version[s]) continue;
+    g.refreshed[s] = g.version[s];
     auto& v = g.pts[s];
-    if (v.empty()) { g.radius[s] = 0; continue; }
+    if (v.empty()) { g.radius[s] = 0; g.energy[s] = 0; continue; }
     std::array<double, D> sum{};
     for (const auto& x : v)
       for (int a = 0; a < D; ++a) sum[a] += x.x[a];
@@ -156,12 +155,24 @@ double refresh_sites(Diagram<D>& g) {
       e += d2;
       r2 = std::max(r2, d2);
     }
-    energy[s] = e;
+    g.energy[s] = e;
     g.radius[s] = std::sqrt(r2);
   }
   double total = 0;
-  for (double e : energy) total += e;
+  for (double e : g.energy) total += e;
   return total;
+}
+
+}  // namespace
+
+template <int D>
+double refresh_sites(Diagram<D>& g) {
+  return refresh(g, false);
+}
+
+template <int D>
+double refresh_changed_sites(Diagram<D>& g) {
+  return refresh(g, true);
 }
 
 template <int D>
@@ -197,30 +208,45 @@ std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
   if (!pair_frame(g, i, j, &f)) return 0;  // coincident sites: no exchange can gain with sites fixed
   const double dist = f.dist;
   double P, Q, ri2, rj2;
-  scan_site(g, i, f.u, 1.0, &P, &ri2);
-  scan_site(g, j, f.u, -1.0, &Q, &rj2);
+  thread_local std::vector<double> pi, pj;
+  scan_site(g, i, f.u, 1.0, &pi, &P, &ri2);
+  scan_site(g, j, f.u, -1.0, &pj, &Q, &rj2);
   g.radius[i] = std::sqrt(ri2);
   g.radius[j] = std::sqrt(rj2);
   const std::uint32_t ni = std::uint32_t(g.pts[i].size()), nj = std::uint32_t(g.pts[j].size());
   const ExchangeScope scope = exchange_scope(P, Q, dist, ni, nj, g.cmin, g.cmax);
   if (!scope.any) return 0;
-  thread_local std::vector<Candidate> ci, cj;
-  collect(g, i, f.u, 1.0, scope.thr_i, &ci);
-  collect(g, j, f.u, -1.0, scope.thr_j, &cj);
-  std::size_t k = 0;
-  while (k < ci.size() && k < cj.size() && swap_gains(ci[k].p, cj[k].p, dist)) ++k;
+  thread_local std::vector<SlotCandidate> ci, cj;
+  std::uint32_t hi = collect(pi, scope.thr_i, &ci), hj = collect(pj, scope.thr_j, &cj);
+  std::uint32_t k = 0;
+  while (hi > 0 && hj > 0 && swap_gains(ci[0].p, cj[0].p, dist)) {
+    pop_heap(ci.data(), hi--);
+    pop_heap(cj.data(), hj--);
+    ++k;
+  }
   // Free-slot moves with what is left; at most one direction can still gain (else it would swap).
   std::uint32_t mi = 0, mj = 0;
-  while (k + mi < ci.size() && move_gains(ci[k + mi].p, dist, ni, nj, mi, g.cmin, g.cmax)) ++mi;
+  while (hi > 0 && move_gains(ci[0].p, dist, ni, nj, mi, g.cmin, g.cmax)) {
+    pop_heap(ci.data(), hi--);
+    ++mi;
+  }
   if (mi == 0)
-    while (k + mj < cj.size() && move_gains(cj[k + mj].p, dist, nj, ni, mj, g.cmin, g.cmax)) ++mj;
-  const std::uint32_t changed = std::uint32_t(2 * k + mi + mj);
+    while (hj > 0 && move_gains(cj[0].p, dist, nj, ni, mj, g.cmin, g.cmax)) {
+      pop_heap(cj.data(), hj--);
+      ++mj;
+    }
+  const std::uint32_t changed = 2 * k + mi + mj;
   if (changed == 0) return 0;
+  // The taken candidates sit behind the heaps, best last: reversed, ti[t] is the t-th taken.
+  std::reverse(ci.begin() + hi, ci.end());
+  std::reverse(cj.begin() + hj, cj.end());
+  const SlotCandidate* ti = ci.data() + hi;
+  const SlotCandidate* tj = cj.data() + hj;
   const auto old_i = g.site[i], old_j = g.site[j];
   double in_i = 0, in_j = 0;  // farthest incoming point from the old positions
   for (std::size_t t = 0; t < k; ++t) {
-    Slot<D>& x = g.pts[i][ci[t].slot];
-    Slot<D>& y = g.pts[j][cj[t].slot];
+    Slot<D>& x = g.pts[i][ti[t].slot];
+    Slot<D>& y = g.pts[j][tj[t].slot];
     const Slot<D> x2 = shifted(x, f.shift, 1.0), y2 = shifted(y, f.shift, -1.0);
     for (int a = 0; a < D; ++a) {
       g.sum[i][a] += double(y2.x[a]) - double(x.x[a]);
@@ -232,7 +258,7 @@ std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
     in_j = std::max(in_j, distance_to<D>(x2, old_j));
   }
   // Moves: remove from the highest slot down, so the swap-with-last keeps pending slots valid.
-  auto move_side = [&](std::uint32_t from, std::uint32_t to, std::vector<Candidate>& c, std::size_t m, double sign,
+  auto move_side = [&](std::uint32_t from, std::uint32_t to, const SlotCandidate* c, std::size_t m, double sign,
                        double* in_to) {
     if (m == 0) return;
     std::vector<std::uint32_t> slots;
@@ -252,8 +278,8 @@ std::uint32_t exchange_pair(Diagram<D>& g, std::uint32_t i, std::uint32_t j) {
       src.pop_back();
     }
   };
-  move_side(i, j, ci, mi, 1.0, &in_j);
-  move_side(j, i, cj, mj, -1.0, &in_i);
+  move_side(i, j, ti, mi, 1.0, &in_j);
+  move_side(j, i, tj, mj, -1.0, &in_i);
   g.set_position_from_sum(i);
   g.set_position_from_sum(j);
   double mvi = 0, mvj = 0;
@@ -358,12 +384,14 @@ void exchange(Diagram<D>& g, const Params& p, StepStats* st) {
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k) gs[k] = process_group(g, groups[k]);
     GroupStats total;
     for (const auto& s : gs) total += s;  // in group order: deterministic totals
-    loop.finish(total, refresh_sites(g));
+    loop.finish(total, refresh_changed_sites(g));
   }
 }
 
 template double refresh_sites<2>(Diagram<2>&);
 template double refresh_sites<3>(Diagram<3>&);
+template double refresh_changed_sites<2>(Diagram<2>&);
+template double refresh_changed_sites<3>(Diagram<3>&);
 template void move_point<2>(Diagram<2>&, std::uint32_t, std::size_t, std::uint32_t);
 template void move_point<3>(Diagram<3>&, std::uint32_t, std::size_t, std::uint32_t);
 template std::uint32_t exchange_pair<2>(Diagram<2>&, std::uint32_t, std::uint32_t);
