@@ -68,6 +68,11 @@ if(HPV_HAVE_CUDA)
   # against the CPU at the generating direction with another image size). Without contraction
   # the kernel does the same IEEE arithmetic as the CPU build (x86-64 baseline, no FMA).
   set_source_files_properties(cuda/vdi_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
+  # The lccvd exchange decides on sums of projections against a threshold; a contracted
+  # multiply-add can flip a near-tied decision and the run then ends in another local optimum
+  # (as another seed would). Without contraction the kernel does the host's IEEE arithmetic, so
+  # the GPU reproduces the host-slot twin (tests GpuLccvd.*).
+  set_source_files_properties(cuda/lccvd_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
   target_link_libraries(hpv PUBLIC hpv_cuda)
   target_compile_definitions(hpv PUBLIC HPV_HAVE_CUDA=1)
   file(GLOB HPV_CUDA_HOST CONFIGURE_DEPENDS cuda/*_cuda.cpp)

@@ -1,8 +1,7 @@
 // The GPU path of lccvd (slot arrays, consolidated task items one per warp lane) against the CPU
 // path on the same points and seed. Both end in a local optimum of pair exchanges; the orders of
-// the slots inside a site differ (and on the GPU the rounding of contracted multiply-adds), so
-// the results agree in distribution, not bitwise: the same capacity constraints exactly, q
-// within 0.01, energy within kEnergyTol (relative).
+// the slots inside a site differ, so the results agree in distribution, not bitwise: the same
+// capacity constraints exactly, q within 0.01, energy within kEnergyTol (relative).
 //   LccvdSlots.* run the GPU path's algorithm on the host (Device::kHostSlots), in every build.
 //   GpuLccvd.*   run it on the GPU; they skip visibly ("no GPU: <reason>") without one. The CLI
 //                on the GPU is exercised by bench/gpu_lccvd.sh (the bundle has no build tree).
@@ -23,8 +22,9 @@ namespace hpv::lccvd {
 namespace {
 
 // The host slots give the CPU's diagram up to rounding (energies equal to 8 digits on these
-// cases); the GPU's contracted multiply-adds can flip near-tied decisions and so end in another
-// local optimum nearby. 1% still fails a path that stops early or loses points.
+// cases), and so does the GPU, built without contraction. A run that ends in another local
+// optimum (as another seed does) differs by up to 0.05 in q and 4% in energy on these cases, so
+// these tolerances also catch a path that diverges from the CPU's trajectory.
 constexpr double kEnergyTol = 0.01;
 constexpr double kQualityTol = 0.01;
 
@@ -125,6 +125,15 @@ TEST(GpuLccvd, MatchesCpuInDistribution) {
     const StepResult cpu = solve(pts, c, Device::kCpu);
     const StepResult gpu = solve(pts, c, Device::kCuda);
     expect_same_distribution(pts, c, cpu, gpu);
+    // The kernel is built without multiply-add contraction (lib/CMakeLists.txt), so it runs the
+    // host-slot twin's arithmetic: the same diagram (a race or a lost update would not be).
+    const StepResult twin = solve(pts, c, Device::kHostSlots);
+    double max_diff = 0;
+    for (std::size_t k = 0; k < twin.sites.size() && k < gpu.sites.size(); ++k)
+      max_diff = std::max(max_diff, std::abs(gpu.sites[k] - twin.sites[k]));
+    EXPECT_LT(max_diff, 1e-9) << c.spec << ": GPU against its host twin";
+    EXPECT_EQ(gpu.capacity, twin.capacity) << c.spec;
+    EXPECT_EQ(gpu.stats.iterations, twin.stats.iterations) << c.spec;
     EXPECT_GT(gpu.stats.device_bytes, 0u);
     std::printf("[ GpuLccvd ] %s: energy cpu %.6g gpu %.6g, iterations cpu %u gpu %u, exchange s cpu %.3f gpu %.3f\n",
                 c.spec, cpu.stats.energy, gpu.stats.energy, cpu.stats.iterations, gpu.stats.iterations,
