@@ -190,6 +190,9 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     }
   }
   store.upload(slots, sm, sum);
+  // The store holds the points now; the host copies go until the download (peak host memory).
+  for (auto& v : g.pts) std::vector<Slot<D>>().swap(v);
+  std::vector<Slot<D>>().swap(slots);
 
   ExchangeLoop loop(p, D, st);
   std::vector<std::uint32_t> count;
@@ -228,6 +231,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     const Slot<D>* b = slots.data() + std::size_t(s) * cap;
     g.pts[s].assign(b, b + count[s]);
   }
+  std::vector<Slot<D>>().swap(slots);
   refresh_sites(g);
 }
 
