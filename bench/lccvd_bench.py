@@ -7,6 +7,9 @@ Table 3.2 (2-D, Balzer's constant and rho densities): strict CCVD (L = 0) for si
 site in SITES x PPS; records wall time (the tool's solve seconds), alpha and delta_c
 (`lccvd metrics`), peak RSS per point. --quick runs 1024 x 1024 only (both densities).
 Table 3.3 (3-D data sets, L in LOOSENESS, no relaxation): q and time, plus random sampling's q.
+Alpha target (issue 6): strict CCVD of 1024 x 1024 in Balzer et al.'s setup (regular grid of
+points, torus, --init balzer) for seeds TARGET_SEEDS: alpha and time.
+Every run passes --device cpu (--device auto would take a GPU where one is present).
 Writes OUT/lccvd.json, OUT/lccvd_sites.png (2-D site distributions) and copies both into
 bench/results/.
 """
@@ -27,6 +30,8 @@ PPS = [1024, 4096]
 LOOSENESS = [5, 0.5, 0.3, 0.2, 0.1, 0]
 DATA3D = [("abc", "synthetic:abc?n=262144", 512), ("argon", "synthetic:argon?n=262144", 64),
           ("droplets", "synthetic:droplets?n=81672", 24)]
+TARGET_SPEC = "synthetic:balzer-constant?n=1048576&grid=1&periodic=1"
+TARGET_SEEDS = [1, 2, 3]
 DATA3D_QUICK = [("abc", "synthetic:abc?n=65536", 512), ("argon", "synthetic:argon?n=65536", 64),
                 ("droplets", "synthetic:droplets?n=81672", 24)]
 
@@ -39,7 +44,7 @@ def lccvd_run(tool, spec, m, looseness, tmp, tag, extra=()):
     out = os.path.join(tmp, f"{tag}.h5")
     stats = os.path.join(tmp, f"{tag}.json")
     metrics = os.path.join(tmp, f"{tag}.metrics.json")
-    cmd = [tool, spec, "-o", out, "-m", str(m), "-l", str(looseness), "-q", "--stats", stats, *extra]
+    cmd = [tool, spec, "-o", out, "-m", str(m), "-l", str(looseness), "-q", "--device", "cpu", "--stats", stats, *extra]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True)
     wall = time.perf_counter() - t0
@@ -87,7 +92,7 @@ def main():
     args = ap.parse_args()
     tool = os.path.join(args.build, "bin", "lccvd")
     os.makedirs(args.out, exist_ok=True)
-    result = {"machine": host_info(), "quick": args.quick, "table_3_2": [], "table_3_3": []}
+    result = {"machine": host_info(), "quick": args.quick, "table_3_2": [], "table_3_3": [], "alpha_target": []}
     result["machine"]["lccvd_version"] = subprocess.run([tool, "--version"], capture_output=True, text=True).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp:
         cases = [(1024, 1024)] if args.quick else [(s, m) for s in SITES for m in PPS]
@@ -102,6 +107,13 @@ def main():
                     r["plot"] = rep == 0 and sites == cases[0][0] and m == cases[0][1]
                     result["table_3_2"].append(r)
                     log(f"  {r['solve_s']:.2f} s alpha {r['alpha']:.4f} delta_c {r['delta_c']:.5f}")
+        for seed in TARGET_SEEDS:
+            tag = f"target-seed{seed}"
+            log(f"alpha target {tag}")
+            r = lccvd_run(tool, TARGET_SPEC, 1024, 0, tmp, tag, ("--init", "balzer", "--seed", str(seed)))
+            r["seed"] = seed
+            result["alpha_target"].append(r)
+            log(f"  {r['solve_s']:.2f} s alpha {r['alpha']:.4f} delta_c {r['delta_c']:.5f}")
         for name, spec, m in (DATA3D_QUICK if args.quick else DATA3D):
             for L in LOOSENESS:
                 tag = f"{name}-{m}-{L}"
@@ -111,7 +123,7 @@ def main():
                 result["table_3_3"].append(r)
                 log(f"  q {r['q']:.5f} (random {r['q_random']:.5f}) {r['solve_s']:.2f} s")
         plot(result["table_3_2"], os.path.join(args.out, "lccvd_sites.png"))
-    for r in result["table_3_2"] + result["table_3_3"]:
+    for r in result["table_3_2"] + result["table_3_3"] + result["alpha_target"]:
         r.pop("sites_file", None)
     path = os.path.join(args.out, "lccvd.json")
     json.dump(result, open(path, "w"), indent=2)
