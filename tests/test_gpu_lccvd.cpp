@@ -142,7 +142,8 @@ TEST(GpuLccvd, MatchesCpuInDistribution) {
 }
 
 // Time series and (C): frames after the first start from the carried-over assignment, and the
-// relaxation rounds interleave with GPU exchanges; capacities stay within [c_min, c_max].
+// relaxation rounds interleave with GPU exchanges; capacities stay within c_max (the relaxation
+// may leave sites below c_min), and every frame equals the host twin's.
 TEST(GpuLccvd, FramesAndRelaxationKeepCapacities) {
   HPV_REQUIRE_GPU();
   const Particles pts = read_particles("synthetic:argon?n=8192&frames=3&seed=14", ReadOptions{});
@@ -152,9 +153,15 @@ TEST(GpuLccvd, FramesAndRelaxationKeepCapacities) {
   p.relax = true;
   p.device = Device::kCuda;
   Solver solver(pts, p);
+  Params twin_params = p;
+  twin_params.device = Device::kHostSlots;
+  Solver twin(pts, twin_params);
   const Capacity cap = solver.capacity();
   for (std::size_t t = 0; t < pts.frames.size(); ++t) {
     const StepResult r = solver.step(t);
+    const StepResult w = twin.step(t);
+    EXPECT_EQ(r.capacity, w.capacity) << "frame " << t << ": GPU against its host twin";
+    EXPECT_NEAR(r.stats.energy / w.stats.energy, 1.0, 1e-9) << "frame " << t;
     std::size_t total = 0;
     for (auto c : r.capacity) {
       EXPECT_LE(c, cap.cmax);
