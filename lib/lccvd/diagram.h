@@ -13,19 +13,29 @@
 
 #include "lccvd/geometry.h"
 #include "lccvd/lccvd.h"
+#include "lccvd/slot.h"
 
 namespace hpv::lccvd {
-
-template <int D>
-struct Slot {
-  float x[D];
-  std::uint32_t id;
-};
 
 // A pair (site, other) found stable: no exchange at the versions recorded.
 struct StableRecord {
   std::uint32_t other, version_self, version_other;
 };
+
+// The record of (site, other) in the site's list, or null.
+inline StableRecord* find_record(std::vector<StableRecord>& v, std::uint32_t other) {
+  for (auto& r : v)
+    if (r.other == other) return &r;
+  return nullptr;
+}
+
+// Forgets the records of a site whose points changed since (they would never match again).
+inline void forget_stale_records(std::vector<StableRecord>* v, std::uint32_t version_self) {
+  std::size_t w = 0;
+  for (const StableRecord& r : *v)
+    if (r.version_self == version_self) (*v)[w++] = r;
+  v->resize(w);
+}
 
 template <int D>
 struct Diagram {
@@ -37,6 +47,9 @@ struct Diagram {
   std::vector<double> radius;
   std::vector<std::uint32_t> version;
   std::vector<std::vector<StableRecord>> stable;  // kept by the lower site index of a pair
+  // refresh_changed_sites: the version and energy of each site at its last exact refresh.
+  std::vector<std::uint32_t> refreshed;
+  std::vector<double> energy;
 
   std::size_t sites() const { return site.size(); }
   void resize(std::size_t S) {
@@ -46,6 +59,8 @@ struct Diagram {
     radius.assign(S, 0.0);
     version.assign(S, 0);
     stable.assign(S, {});
+    refreshed.assign(S, 0);
+    energy.assign(S, 0.0);
   }
   void set_position_from_sum(std::uint32_t i) {
     const double n = double(pts[i].size());
@@ -58,6 +73,12 @@ struct Diagram {
 // site order.
 template <int D>
 double refresh_sites(Diagram<D>& g);
+
+// The same inside (B)'s iterations, where only exchange_pair changes points (and bumps the
+// versions): sites whose version equals that of their last refresh are skipped, since a
+// refresh of them would recompute the very same values.
+template <int D>
+double refresh_changed_sites(Diagram<D>& g);
 
 // (A) Initialization of frame `pos` (N points): random sites, c_min nearest unassigned points
 // each, the rest to the nearest site below c_max.
@@ -77,6 +98,12 @@ void carry_over(Diagram<D>& g, const float* pos, std::size_t n);
 // (B) Point exchange until convergence; fills iterations/exchanges/pruning and the energy history.
 template <int D>
 void exchange(Diagram<D>& g, const Params& p, StepStats* st);
+
+// (B) on the GPU (lib/cuda/lccvd_gpu_cuda.cpp; builds without CUDA throw InputError): the same
+// iteration, groups and swap network, with the pairs run by the slot-array exchange
+// (slot_arrays.h) one per thread of a warp. Fills `device_bytes` with the peak device memory.
+template <int D>
+void exchange_gpu(Diagram<D>& g, const Params& p, StepStats* st);
 
 // (C) One round of temporary c_min relaxation; returns the number of bad sites treated.
 template <int D>
