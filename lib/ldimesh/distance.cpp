@@ -152,6 +152,52 @@ Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) {
   return p;
 }
 
+namespace {
+
+// Converged: the linearized distance |f| / |grad f| to the surface is below `tol`.
+bool on_surface(const ScalarSource& src, double iso, const Vec3d& p, double tol) {
+  double f = src.value(p) - iso;
+  double g = length(src.gradient(p));
+  return std::isfinite(f) && (f == 0 || (g > 0 && std::fabs(f) / g <= tol));
+}
+
+}  // namespace
+
+bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q) {
+  const double tol = 1e-9 * max_move;
+  Vec3d n = project_to_surface(src, iso, p);
+  if (length(n - p) <= max_move && on_surface(src, iso, n, tol)) {
+    *q = n;
+    return true;
+  }
+  Vec3d g = src.gradient(p);
+  if (!(length(g) > 0)) return false;
+  return snap_along(src, iso, p, normalize(g), max_move, q);
+}
+
+bool snap_along(const ScalarSource& src, double iso, const Vec3d& p, const Vec3d& dir, double max_move, Vec3d* q) {
+  const double f0 = src.value(p) - iso;
+  if (f0 == 0) {
+    *q = p;
+    return true;
+  }
+  const bool pos = f0 > 0;
+  const int steps = 8;
+  for (int k = 1; k <= steps; ++k) {
+    for (double sgn : {1.0, -1.0}) {
+      double b = sgn * max_move * k / steps, a = sgn * max_move * (k - 1) / steps;
+      if ((src.value(p + dir * b) - iso > 0) == pos) continue;
+      for (int it = 0; it < 60; ++it) {  // a on p's side, b beyond the crossing
+        double m = 0.5 * (a + b);
+        if ((src.value(p + dir * m) - iso > 0) == pos) a = m; else b = m;
+      }
+      *q = p + dir * (0.5 * (a + b));
+      return true;
+    }
+  }
+  return false;
+}
+
 Reference make_reference(const ScalarSource& src, double iso, int cells, int threads) {
   Reference r;
   McParams p;

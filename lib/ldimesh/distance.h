@@ -40,6 +40,15 @@ double point_triangle_distance(const Vec3d& p, const Vec3d& a, const Vec3d& b, c
 // Moves p onto f = iso by Newton steps along the gradient; returns the projected point.
 Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p);
 
+// Moves p onto f = iso, at most max_move away: Newton steps (project_to_surface), and where they
+// do not converge within max_move, bisection on the gradient line through p over
+// [-max_move, max_move]. False (q untouched) if neither finds the surface.
+bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q);
+
+// The crossing of f = iso on the line p + t dir (dir a unit vector) nearest to p with
+// |t| <= max_move: scanned outward in steps of max_move / 8, then bisected. False if none.
+bool snap_along(const ScalarSource& src, double iso, const Vec3d& p, const Vec3d& dir, double max_move, Vec3d* q);
+
 struct Reference {
   Mesh mesh;      // dense MC mesh of the source
   int cells = 0;  // its lattice resolution (longest axis)

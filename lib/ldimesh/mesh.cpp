@@ -54,18 +54,22 @@ Mesh triangulate(const Mesh& m) {
       out.faces.push_back(f);
       continue;
     }
-    const auto& v = m.vertices;
-    double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
-    if (d02 <= d13) {
-      out.faces.push_back({f[0], f[1], f[2], -1});
-      out.faces.push_back({f[0], f[2], f[3], -1});
-    } else {
-      out.faces.push_back({f[0], f[1], f[3], -1});
-      out.faces.push_back({f[1], f[2], f[3], -1});
-    }
+    append_quad_split(m, f, out.faces);
   }
   remove_degenerate_faces(out);
   return out;
+}
+
+void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out) {
+  const auto& v = m.vertices;
+  double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
+  if (d02 <= d13) {
+    out.push_back({f[0], f[1], f[2], -1});
+    out.push_back({f[0], f[2], f[3], -1});
+  } else {
+    out.push_back({f[0], f[1], f[3], -1});
+    out.push_back({f[1], f[2], f[3], -1});
+  }
 }
 
 void compact(Mesh& m) {
