@@ -41,6 +41,21 @@ struct HalfEdges {
   }
 };
 
+// Where the surface leaves the domain the patches end about 1.5 pixels inside the box (rays
+// through pixel centres, then the dropped boundary layer): hole edges with both ends within
+// `band` of the same wall are the surface's true border, which the filling must not close.
+struct Walls {
+  Box box;
+  Vec3d band;
+  bool edge(const Vec3d& p, const Vec3d& q) const {
+    for (int a = 0; a < 3; ++a) {
+      if (p[a] - box.lo[a] < band[a] && q[a] - box.lo[a] < band[a]) return true;
+      if (box.hi[a] - p[a] < band[a] && box.hi[a] - q[a] < band[a]) return true;
+    }
+    return false;
+  }
+};
+
 // Faces none of whose edges lacks a twin, i.e. is used by one face only (the thesis's "boundary"
 // layer removal; the patches are consistently oriented).
 std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces) {
@@ -181,18 +196,22 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
   return bridges;
 }
 
+enum class FillResult { closed, wall, open };
+
 // Ear cutting of one loop: repeatedly the ear (a, b, c) with the shortest new edge a-c that is
-// not an existing edge, agrees with the gradient and is at most max_len. Returns false if the
-// loop could not be closed.
-bool fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N, double max_len,
-               const HalfEdges& half, std::unordered_set<std::uint64_t>& edges,
-               std::vector<std::array<int, 4>>& out) {
+// not an existing edge, agrees with the gradient, does not run along a wall (a-b and b-c both
+// wall edges) and is at most the round's length limit. The limit grows over the rounds
+// (`limits`): seams between patches are a few pixels wide, somewhat more where two patches
+// meet at 45 degrees, and the shortest edges first keeps the wide ones for where they are needed.
+// Returns `wall` if only wall edges are left open, `open` if other edges are (both counted).
+FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N,
+                     const std::vector<double>& limits, const Walls& walls, const HalfEdges& half,
+                     std::unordered_set<std::uint64_t>& edges, std::vector<std::array<int, 4>>& out,
+                     std::size_t* wall_edges, std::size_t* open_edges) {
   int count = 0;
-  std::vector<int> members;
   {
     int k = start;
     do {
-      members.push_back(k);
       ++count;
       k = L.next[k];
     } while (k != start && count <= int(L.vert.size()));
@@ -204,47 +223,61 @@ bool fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vect
     double d = length(V[L.vert[L.next[b]]] - V[L.vert[L.prev[b]]]);
     heap.emplace(d, b, ++stamp[b]);
   };
-  for (int b : members) push(b);
   int any = start;
-  while (count > 3 && !heap.empty()) {
-    auto [d, b, s] = heap.top();
-    heap.pop();
-    if (s != stamp[b] || L.next[b] < 0) continue;
-    int a = L.prev[b], c = L.next[b];
-    int va = L.vert[a], vb = L.vert[b], vc = L.vert[c];
-    if (va == vc) {
-      // A spike a -> b -> a (e.g. across a bridge): both edges cancel.
-      int ap = L.prev[a];
-      L.next[ap] = c;
-      L.prev[c] = ap;
-      L.next[a] = L.next[b] = -1;
-      count -= 2;
-      any = c;
-      push(ap);
-      push(c);
-      continue;
+  for (double max_len : limits) {
+    if (count <= 3) break;
+    {
+      int k = any;
+      for (int i = 0; i < count; ++i, k = L.next[k]) push(k);
     }
-    if (d > max_len || vb == va || vb == vc || half.has(va, vc) || half.has(vc, va) || edges.count(ukey(va, vc)))
-      continue;
-    Vec3d n = cross(V[vb] - V[va], V[vc] - V[va]);
-    if (!(dot(n, N[va] + N[vb] + N[vc]) > 0)) continue;
-    out.push_back({va, vb, vc, -1});
-    edges.insert(ukey(va, vc));
-    L.next[a] = c;
-    L.prev[c] = a;
-    L.next[b] = -1;
-    --count;
-    any = a;
-    push(a);
-    push(c);
+    while (count > 3 && !heap.empty()) {
+      auto [d, b, s] = heap.top();
+      heap.pop();
+      if (s != stamp[b] || L.next[b] < 0) continue;
+      int a = L.prev[b], c = L.next[b];
+      int va = L.vert[a], vb = L.vert[b], vc = L.vert[c];
+      if (va == vc) {
+        // A spike a -> b -> a (e.g. across a bridge): both edges cancel.
+        int ap = L.prev[a];
+        L.next[ap] = c;
+        L.prev[c] = ap;
+        L.next[a] = L.next[b] = -1;
+        count -= 2;
+        any = c;
+        push(ap);
+        push(c);
+        continue;
+      }
+      if (d > max_len || vb == va || vb == vc || half.has(va, vc) || half.has(vc, va) ||
+          edges.count(ukey(va, vc)))
+        continue;
+      if (walls.edge(V[va], V[vb]) && walls.edge(V[vb], V[vc])) continue;
+      Vec3d n = cross(V[vb] - V[va], V[vc] - V[va]);
+      if (!(dot(n, N[va] + N[vb] + N[vc]) > 0)) continue;
+      out.push_back({va, vb, vc, -1});
+      edges.insert(ukey(va, vc));
+      L.next[a] = c;
+      L.prev[c] = a;
+      L.next[b] = -1;
+      --count;
+      any = a;
+      push(a);
+      push(c);
+    }
   }
   if (count == 3) {
     int a = any, b = L.next[a], c = L.next[b];
     Vec3d n = cross(V[L.vert[b]] - V[L.vert[a]], V[L.vert[c]] - V[L.vert[a]]);
     if (length(n) > 0) out.push_back({L.vert[a], L.vert[b], L.vert[c], -1});
-    return true;
+    return FillResult::closed;
   }
-  return count < 3;
+  if (count < 3) return FillResult::closed;
+  std::size_t inner = 0;
+  int k = any;
+  for (int i = 0; i < count; ++i, k = L.next[k]) inner += !walls.edge(V[L.vert[k]], V[L.vert[L.next[k]]]);
+  *wall_edges += count - inner;
+  *open_edges += inner;
+  return inner ? FillResult::open : FillResult::wall;
 }
 
 }  // namespace
@@ -259,6 +292,7 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
     if (quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0)) kept.push_back(quads.faces[f]);
   s.quads_trimmed = quads.faces.size() - kept.size();
   std::size_t before = kept.size();
+  const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
   kept = drop_boundary_layer(m.vertices.size(), kept);
   s.quads_boundary_layer = before - kept.size();
   const double max_len = p.max_edge * p.spacing;
@@ -272,8 +306,14 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;
-  for (int first : L.first)
-    if (!fill_loop(L, first, m.vertices, normals, max_len, half, edges, fill)) ++s.open_loops;
+  std::vector<double> limits;
+  for (double w : p.widen) limits.push_back(w * max_len);
+  for (int first : L.first) {
+    FillResult r = fill_loop(L, first, m.vertices, normals, limits, walls, half, edges, fill, &s.wall_edges,
+                             &s.open_edges);
+    if (r == FillResult::open) ++s.open_loops;
+    if (r == FillResult::wall) ++s.wall_loops;
+  }
   s.fill_triangles = fill.size();
   m.faces = std::move(kept);
   m.faces.insert(m.faces.end(), fill.begin(), fill.end());

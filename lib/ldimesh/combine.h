@@ -16,12 +16,22 @@ struct CombineParams {
   // gaps wider than this stay open (e.g. where the surface leaves the domain).
   double max_edge = 3.0;
   double spacing = 0.01;
+  // Hole filling runs in rounds with the edge limit max_edge * widen[k] (shortest edges first,
+  // the wider ones only where a hole cannot close otherwise).
+  std::vector<double> widen{1.0, 1.5, 2.0};
+  // LDI resolution and the band along the domain walls (in pixels of the LDI grid) where hole
+  // edges are the surface's border and stay open.
+  int res = 100;
+  double wall_band = 2.5;
   int threads = 0;  // 0: all
 };
 
 struct CombineStats {
   std::size_t quads_trimmed = 0, quads_boundary_layer = 0, loops = 0, bridges = 0;
-  std::size_t fill_triangles = 0, open_loops = 0;
+  std::size_t fill_triangles = 0;
+  std::size_t open_loops = 0;  // loops the filling could not close
+  std::size_t wall_loops = 0;  // loops left open only along the domain walls (the surface's border)
+  std::size_t wall_edges = 0, open_edges = 0;  // edges left open along the walls / elsewhere
 };
 
 // `quads` are the preview quads (any trimming), `face_axes` their LDI axes, `axes` the LDI
