@@ -10,6 +10,7 @@
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
 #include "ldimesh/quads.h"
+#include "ldimesh/sew_quality.h"
 
 namespace hpv::ldi {
 
@@ -90,6 +91,8 @@ void validate(const PipelineParams& p) {
   require(std::isfinite(p.step) && p.step > 0 && p.step <= 4, "--step", "must be in (0, 4] (got " + fmt(p.step) + ")");
   require(std::isfinite(p.max_match_pixels) && p.max_match_pixels > 0, "--max-match", "must be > 0");
   require(std::isfinite(p.max_bridge_pixels) && p.max_bridge_pixels > 0, "--max-bridge", "must be > 0");
+  require(p.smooth_iterations >= 0 && p.smooth_iterations <= 1000, "--smooth",
+          "must be in [0, 1000] (got " + std::to_string(p.smooth_iterations) + ")");
 }
 
 PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineParams& p) {
@@ -139,12 +142,26 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     cp.threads = p.threads;
     Box b = src.domain();
     cp.spacing = b.size() / p.res;
+    cp.res = p.res;
     CombineStats cs;
     r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
-                     {"open_loops", cs.open_loops}};
+                     {"open_loops", cs.open_loops}, {"wall_loops", cs.wall_loops},
+                     {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges}};
+    auto t2q = Clock::now();
+    SewQualityParams qp;
+    qp.spacing = cp.spacing;
+    qp.smooth_iterations = p.smooth_iterations;
+    qp.threads = p.threads;
+    SewQualityStats qs;
+    r.mesh = improve_sewing(r.mesh, src, iso, qp, &qs);
+    st["seconds"]["combine_quality"] = since(t2q);
+    st["combine_quality"] = {{"quads_split", qs.quads_split}, {"flips", qs.flips}, {"splits", qs.splits},
+                             {"merges", qs.merges},
+                             {"smoothed_moves", qs.smoothed}, {"refused_moves", qs.refused},
+                             {"region_triangles", qs.region_triangles}};
   }
   if (std::find(p.stages.begin(), p.stages.end(), "quads") != p.stages.end()) {
     auto t3 = Clock::now();

@@ -28,6 +28,8 @@ struct PipelineParams {
   double max_match_pixels = 4.0;
   // combine: longest bridge / hole-filling edge in pixel spacings.
   double max_bridge_pixels = 5.0;
+  // combine: Laplacian smoothing iterations of the sewing region (0: flips and merges only).
+  int smooth_iterations = 5;
   std::vector<std::string> stages{"preview"};
   int threads = 0;
 };

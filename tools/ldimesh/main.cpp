@@ -70,6 +70,8 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--max-match", pp.max_match_pixels, "largest accepted depth-prediction error in pixels (default 4)");
   app.add_option("--max-bridge", pp.max_bridge_pixels,
                  "combine: longest bridge and hole-filling edge in pixel spacings (default 5)");
+  app.add_option("--smooth", pp.smooth_iterations,
+                 "combine: Laplacian smoothing iterations of the sewing region, projected onto the surface (default 5)");
   app.add_flag("--quads", quads, "write quads (default: triangles, each quad split along its shorter diagonal)");
   app.add_flag("--ascii", ascii, "ASCII PLY (default binary little-endian)");
   app.add_option("--method", method, "ldi (default) or mc (Marching Cubes baseline)");
@@ -124,6 +126,7 @@ int run_mesh(int argc, char** argv) {
     params["step"] = pp.step;
     params["max_match"] = pp.max_match_pixels;
     params["max_bridge"] = pp.max_bridge_pixels;
+    params["smooth"] = pp.smooth_iterations;
   }
   params["quads"] = quads;
   auto t_tri = Clock::now();

@@ -1,0 +1,495 @@
+#include "ldimesh/sew_quality.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <deque>
+#include <queue>
+#include <unordered_map>
+#include <vector>
+
+#include "ldimesh/distance.h"
+
+namespace hpv::ldi {
+
+namespace {
+
+using Tri = std::array<int, 3>;
+using Face = std::array<int, 4>;
+
+std::uint64_t ukey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
+}
+
+int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+
+// The mesh split into quads that stay and the triangles of the sewing region: the fill
+// triangles and the quads within `rings` vertex rings of them, split along the shorter diagonal.
+struct Region {
+  std::vector<Face> quads;
+  std::vector<Tri> tris;  // {-1, -1, -1}: removed by a merge
+  std::vector<char> in_region;  // per vertex: used by a region triangle
+  std::size_t quads_split = 0;
+};
+
+// Estimated deviation of the chord a-b from the surface (a circular arc between the end
+// normals: l * angle / 8).
+double chord_deviation(const Vec3d& a, const Vec3d& b, const Vec3d& na, const Vec3d& nb) {
+  return length(a - b) * length(na - nb) / 8;
+}
+
+// A quad of a patch that straddles a feature sharper than its pixel (e.g. a crest of
+// Marschner-Lobb between two rays): some side or diagonal deviates more than max_dev.
+bool quad_too_coarse(const Face& q, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N, double max_dev) {
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j)
+      if (chord_deviation(V[q[i]], V[q[j]], N[q[i]], N[q[j]]) > max_dev) return true;
+  return false;
+}
+
+// The region's seeds are the fill triangles and the quads too coarse for the surface.
+Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings, double max_dev) {
+  Region r;
+  const std::size_t nv = m.vertices.size();
+  std::vector<char> mark(nv, 0), split(m.faces.size(), 0);
+  for (std::size_t f = 0; f < m.faces.size(); ++f)
+    if (Mesh::is_triangle(m.faces[f]) || quad_too_coarse(m.faces[f], m.vertices, N, max_dev)) {
+      split[f] = 1;
+      for (int c = 0; c < corners(m.faces[f]); ++c) mark[m.faces[f][c]] = 1;
+    }
+  for (int ring = 0; ring < rings; ++ring) {
+    std::vector<std::size_t> grow;
+    for (std::size_t f = 0; f < m.faces.size(); ++f) {
+      if (split[f]) continue;
+      const Face& q = m.faces[f];
+      if (mark[q[0]] || mark[q[1]] || mark[q[2]] || mark[q[3]]) grow.push_back(f);
+    }
+    for (std::size_t f : grow) {
+      split[f] = 1;
+      for (int c = 0; c < 4; ++c) mark[m.faces[f][c]] = 1;
+    }
+  }
+  std::vector<Face> tris;
+  for (std::size_t f = 0; f < m.faces.size(); ++f) {
+    const Face& q = m.faces[f];
+    if (Mesh::is_triangle(q)) {
+      tris.push_back(q);
+    } else if (split[f]) {
+      append_quad_split(m, q, tris);
+      ++r.quads_split;
+    } else {
+      r.quads.push_back(q);
+    }
+  }
+  r.in_region.assign(nv, 0);
+  for (const Face& t : tris) {
+    r.tris.push_back({t[0], t[1], t[2]});
+    for (int c = 0; c < 3; ++c) r.in_region[t[c]] = 1;
+  }
+  return r;
+}
+
+// Per edge of the region: its region triangles and the number of faces (quads included).
+struct EdgeUse {
+  int t[2] = {-1, -1};
+  int faces = 0;
+  void replace(int from, int to) {
+    if (t[0] == from) t[0] = to; else if (t[1] == from) t[1] = to;
+  }
+};
+using EdgeMap = std::unordered_map<std::uint64_t, EdgeUse>;
+
+EdgeMap region_edges(const Region& r) {
+  EdgeMap em;
+  em.reserve(r.tris.size() * 2);
+  for (int t = 0; t < int(r.tris.size()); ++t)
+    for (int c = 0; c < 3; ++c) {
+      EdgeUse& e = em[ukey(r.tris[t][c], r.tris[t][(c + 1) % 3])];
+      if (e.t[0] < 0) e.t[0] = t; else if (e.t[1] < 0) e.t[1] = t;
+      ++e.faces;
+    }
+  for (const Face& q : r.quads) {
+    if (!(r.in_region[q[0]] || r.in_region[q[1]] || r.in_region[q[2]] || r.in_region[q[3]])) continue;
+    for (int c = 0; c < 4; ++c) ++em[ukey(q[c], q[(c + 1) % 4])].faces;
+  }
+  return em;
+}
+
+// How well triangle (a, b, c) agrees with the surface: the smallest cosine between its normal
+// and the gradient normals at its corners (-inf without area).
+double agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na, const Vec3d& nb,
+                 const Vec3d& nc) {
+  Vec3d n = cross(b - a, c - a);
+  double len = length(n);
+  if (!(len > 0)) return -std::numeric_limits<double>::infinity();
+  n = n * (1 / len);
+  return std::min({dot(n, na), dot(n, nb), dot(n, nc)});
+}
+
+// A flip or merge must leave triangles at least this close to the surface's orientation (about
+// 75 degrees at most between a triangle and the gradient).
+constexpr double kMinAgreement = 0.25;
+
+struct Geometry {
+  std::vector<Vec3d>& V;
+  std::vector<Vec3d>& N;
+  double agree(const Tri& t) const { return agreement(V[t[0]], V[t[1]], V[t[2]], N[t[0]], N[t[1]], N[t[2]]); }
+};
+
+// The corner after u -> v in triangle x, or -1 if x has no edge u -> v.
+int third_corner(const Tri& x, int u, int v) {
+  for (int c = 0; c < 3; ++c)
+    if (x[c] == u && x[(c + 1) % 3] == v) return x[(c + 2) % 3];
+  return -1;
+}
+
+// Edge (a, b) of triangles (a, b, c) and (b, a, d) becomes (c, d) if that is shorter: triangles
+// (a, d, c) and (d, b, c).
+bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c_out, int* d_out) {
+  auto it = em.find(k);
+  if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0) return false;
+  int t1 = it->second.t[0], t2 = it->second.t[1];
+  int a = int(k >> 32), b = int(k & 0xffffffffu);
+  int c = third_corner(r.tris[t1], a, b);
+  if (c < 0) {
+    std::swap(t1, t2);
+    c = third_corner(r.tris[t1], a, b);
+  }
+  int d = third_corner(r.tris[t2], b, a);
+  if (c < 0 || d < 0 || c == d || em.count(ukey(c, d))) return false;
+  if (!(length(g.V[c] - g.V[d]) < length(g.V[a] - g.V[b]))) return false;
+  Tri n1{a, d, c}, n2{d, b, c};
+  if (g.agree(n1) < kMinAgreement || g.agree(n2) < kMinAgreement) return false;
+  r.tris[t1] = n1;
+  r.tris[t2] = n2;
+  em.erase(it);
+  EdgeUse cd;
+  cd.t[0] = t1;
+  cd.t[1] = t2;
+  cd.faces = 2;
+  em[ukey(c, d)] = cd;
+  em[ukey(a, d)].replace(t2, t1);
+  em[ukey(b, c)].replace(t1, t2);
+  *c_out = c;
+  *d_out = d;
+  return true;
+}
+
+// Flips until no edge improves: all edges in key order first, then the edges around each flip
+// (a worklist, so later rounds touch only where something changed).
+std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t max_flips) {
+  std::deque<std::uint64_t> work;
+  for (const auto& [k, e] : em)
+    if (e.faces == 2 && e.t[1] >= 0) work.push_back(k);
+  std::sort(work.begin(), work.end());  // the map's order is not part of the result
+  std::size_t flips = 0;
+  while (!work.empty() && flips < max_flips) {
+    std::uint64_t k = work.front();
+    work.pop_front();
+    int a = int(k >> 32), b = int(k & 0xffffffffu);
+    int c = -1, d = -1;
+    if (!try_flip(r, em, g, k, &c, &d)) continue;
+    ++flips;
+    for (std::uint64_t x : {ukey(a, d), ukey(d, b), ukey(b, c), ukey(c, a)}) work.push_back(x);
+  }
+  return flips;
+}
+
+// Splits region edges longer than max_len, or longer than min_len and deviating more than
+// max_dev from the surface, most urgent first, at their midpoint projected onto the surface (a
+// new sample of the exact source): the fill triangles span gaps of several pixels without
+// samples, and on a curved surface (e.g. the sharp crests of Marschner-Lobb, where trimming with
+// r = 1 leaves no patch) their error grows with the square of their size.
+// Only edges between two region triangles are split (no hanging vertex on a quad).
+std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSource& src, double iso,
+                             double max_len, double min_len, double max_dev, std::size_t max_splits) {
+  using Item = std::pair<double, std::uint64_t>;
+  std::priority_queue<Item> heap;
+  // Urgency > 1: too long, or (longer than min_len) too far from the surface, the chord's
+  // deviation estimated from the end normals as for a circular arc (l * angle / 8).
+  auto urgency = [&](std::uint64_t k) {
+    int a = int(k >> 32), b = int(k & 0xffffffffu);
+    double l = length(g.V[a] - g.V[b]);
+    double u = l / max_len;
+    if (l > min_len) u = std::max(u, chord_deviation(g.V[a], g.V[b], g.N[a], g.N[b]) / max_dev);
+    return u;
+  };
+  auto consider = [&](std::uint64_t k) {
+    const EdgeUse& e = em[k];
+    double u = urgency(k);
+    if (e.faces == 2 && e.t[1] >= 0 && u > 1) heap.emplace(u, k);
+  };
+  {
+    std::vector<std::uint64_t> keys;
+    for (const auto& [k, e] : em) keys.push_back(k);
+    std::sort(keys.begin(), keys.end());
+    for (std::uint64_t k : keys) consider(k);
+  }
+  std::size_t splits = 0;
+  while (!heap.empty() && splits < max_splits) {
+    auto [u, k] = heap.top();
+    heap.pop();
+    auto it = em.find(k);
+    if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0 || urgency(k) != u) continue;
+    int a = int(k >> 32), b = int(k & 0xffffffffu);
+    const double l = length(g.V[a] - g.V[b]);
+    int t1 = it->second.t[0], t2 = it->second.t[1];
+    int c = third_corner(r.tris[t1], a, b);
+    if (c < 0) {
+      std::swap(t1, t2);
+      c = third_corner(r.tris[t1], a, b);
+    }
+    int d = third_corner(r.tris[t2], b, a);
+    if (c < 0 || d < 0) continue;
+    Vec3d q;
+    // Along the mean of the end normals: across a crest the gradient at the chord's midpoint
+    // points sideways (onto a flank), the mean normal toward the crest.
+    Vec3d dir = g.N[a] + g.N[b];
+    if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &q))
+      continue;
+    const int m = int(g.V.size());
+    g.V.push_back(q);
+    g.N.push_back(normalize(src.gradient(q)));
+    const Tri n1{a, m, c}, n3{m, b, c}, n2{b, m, d}, n4{m, a, d};
+    // A split adds a point of the surface, so only a fold is refused (at sharp features the
+    // corners' normals differ too much for kMinAgreement).
+    if (!(std::min({g.agree(n1), g.agree(n2), g.agree(n3), g.agree(n4)}) > 0)) {
+      g.V.pop_back();
+      g.N.pop_back();
+      continue;
+    }
+    const int t3 = int(r.tris.size()), t4 = t3 + 1;
+    r.tris[t1] = n1;
+    r.tris[t2] = n2;
+    r.tris.push_back(n3);
+    r.tris.push_back(n4);
+    r.in_region.push_back(1);
+    em.erase(it);
+    auto set = [&](int u, int v, int x, int y) {
+      EdgeUse e;
+      e.t[0] = x;
+      e.t[1] = y;
+      e.faces = 2;
+      em[ukey(u, v)] = e;
+    };
+    set(a, m, t1, t4);
+    set(m, b, t3, t2);
+    set(m, c, t1, t3);
+    set(m, d, t2, t4);
+    em[ukey(b, c)].replace(t1, t3);
+    em[ukey(a, d)].replace(t2, t4);
+    for (int x : {a, b, c, d}) consider(ukey(m, x));
+    ++splits;
+  }
+  return splits;
+}
+
+// 3-to-1 merges: a vertex inside a closed fan of three region triangles (v, p0, p1), (v, p1, p2),
+// (v, p2, p0) that lies within `tol` of the plane of p0 p1 p2 is removed; one triangle remains.
+std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol) {
+  const std::size_t nv = r.in_region.size();
+  std::vector<char> on_quad(nv, 0);
+  for (const Face& q : r.quads)
+    for (int c = 0; c < 4; ++c) on_quad[q[c]] = 1;
+  std::vector<std::vector<int>> inc(nv);
+  for (int t = 0; t < int(r.tris.size()); ++t)
+    if (r.tris[t][0] >= 0)
+      for (int c = 0; c < 3; ++c) inc[r.tris[t][c]].push_back(t);
+  std::size_t merges = 0;
+  auto drop = [&](int v, int t) { inc[v].erase(std::find(inc[v].begin(), inc[v].end(), t)); };
+  for (int v = 0; v < int(nv); ++v) {
+    if (inc[v].size() != 3 || on_quad[v]) continue;
+    // Rotate each triangle to (v, p, q) and chain them around v.
+    int p[3], q[3], t[3];
+    for (int i = 0; i < 3; ++i) {
+      const Tri& x = r.tris[inc[v][i]];
+      int c = x[0] == v ? 0 : (x[1] == v ? 1 : 2);
+      t[i] = inc[v][i];
+      p[i] = x[(c + 1) % 3];
+      q[i] = x[(c + 2) % 3];
+    }
+    int order[3] = {0, -1, -1};
+    for (int i = 1; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (p[j] == q[order[i - 1]]) order[i] = j;
+    if (order[1] < 0 || order[2] < 0 || order[1] == order[2] || q[order[2]] != p[order[0]]) continue;
+    int p0 = p[order[0]], p1 = p[order[1]], p2 = p[order[2]];
+    int t0 = t[order[0]], t1 = t[order[1]], t2 = t[order[2]];
+    bool interior = true;
+    for (int x : {p0, p1, p2}) interior &= em[ukey(v, x)].faces == 2;
+    if (!interior) continue;
+    // The new triangle must not already exist on the other side (a closed tetrahedron).
+    bool exists = false;
+    const std::array<int, 4> sides[3] = {{p0, p1, p2, t0}, {p1, p2, p0, t1}, {p2, p0, p1, t2}};
+    for (const auto& [x, y, z, own] : sides) {
+      const EdgeUse& e = em[ukey(x, y)];
+      for (int s : e.t)
+        if (s >= 0 && s != own) {
+          const Tri& o = r.tris[s];
+          exists |= o[0] == z || o[1] == z || o[2] == z;
+        }
+    }
+    if (exists) continue;
+    const Vec3d &a = g.V[p0], &b = g.V[p1], &c = g.V[p2], &o = g.V[v];
+    Vec3d n = cross(b - a, c - a);
+    double area2 = length(n);
+    if (!(area2 > 0) || std::fabs(dot(n, o - a)) / area2 > tol) continue;
+    Tri merged{p0, p1, p2};
+    if (g.agree(merged) < kMinAgreement) continue;
+    r.tris[t0] = merged;
+    r.tris[t1] = r.tris[t2] = {-1, -1, -1};
+    for (int x : {p0, p1, p2}) em.erase(ukey(v, x));
+    em[ukey(p1, p2)].replace(t1, t0);
+    em[ukey(p2, p0)].replace(t2, t0);
+    drop(p0, t2);
+    drop(p1, t1);
+    drop(p2, t1);
+    drop(p2, t2);
+    inc[p2].push_back(t0);
+    inc[v].clear();
+    ++merges;
+  }
+  return merges;
+}
+
+// Cosine-agreement score of a face with corner `v` at position `pv` (normal `nv`): the smallest
+// over its corner triangles (all four of a quad, so both diagonal splits stay valid).
+double face_score(const Face& f, int v, const Vec3d& pv, const Vec3d& nv, const Geometry& g) {
+  const int n = corners(f);
+  auto P = [&](int x) -> const Vec3d& { return x == v ? pv : g.V[x]; };
+  auto Nn = [&](int x) -> const Vec3d& { return x == v ? nv : g.N[x]; };
+  double s = std::numeric_limits<double>::infinity();
+  for (int c = 0; c < (n == 3 ? 1 : 4); ++c) {
+    int a = f[(c + n - 1) % n], b = f[c], d = f[(c + 1) % n];
+    s = std::min(s, agreement(P(a), P(b), P(d), Nn(a), Nn(b), Nn(d)));
+  }
+  return s;
+}
+
+struct SmoothResult {
+  std::size_t moved = 0, refused = 0;
+};
+
+// Uniform Laplacian smoothing of the region's interior vertices, each step projected onto the
+// isosurface. Proposals are computed in parallel from the previous positions (Jacobi); they are
+// accepted in vertex order if no incident face gets worse than min(its score, kMinAgreement), so
+// the result does not depend on the thread count.
+SmoothResult smooth_region(const Region& r, const EdgeMap& em, Geometry& g, const ScalarSource& src, double iso,
+                           const SewQualityParams& p) {
+  SmoothResult res;
+  std::vector<Face> faces;
+  for (const Tri& t : r.tris)
+    if (t[0] >= 0) faces.push_back({t[0], t[1], t[2], -1});
+  for (const Face& q : r.quads)
+    if (r.in_region[q[0]] || r.in_region[q[1]] || r.in_region[q[2]] || r.in_region[q[3]]) faces.push_back(q);
+  const std::size_t nv = g.V.size();
+  // Movable: region vertices whose edges all have two faces (not on a hole or the surface border).
+  std::vector<char> movable(nv, 0);
+  for (const Tri& t : r.tris)
+    for (int c = 0; c < 3; ++c)
+      if (t[0] >= 0) movable[t[c]] = 1;
+  for (const auto& [k, e] : em)
+    if (e.faces != 2) movable[k >> 32] = movable[k & 0xffffffffu] = 0;
+  std::vector<int> verts;
+  std::vector<int> local(nv, -1);
+  for (int v = 0; v < int(nv); ++v)
+    if (movable[v]) {
+      local[v] = int(verts.size());
+      verts.push_back(v);
+    }
+  // Per movable vertex: incident faces and edge neighbours (each twice in a closed fan).
+  std::vector<std::vector<int>> inc(verts.size()), nbr(verts.size());
+  for (int f = 0; f < int(faces.size()); ++f) {
+    const int n = corners(faces[f]);
+    for (int c = 0; c < n; ++c) {
+      int l = local[faces[f][c]];
+      if (l < 0) continue;
+      inc[l].push_back(f);
+      nbr[l].push_back(faces[f][(c + 1) % n]);
+      nbr[l].push_back(faces[f][(c + n - 1) % n]);
+    }
+  }
+  const long nm = long(verts.size());
+  std::vector<Vec3d> prop(verts.size()), prop_n(verts.size());
+  std::vector<char> ok(verts.size());
+  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
+  for (int it = 0; it < p.smooth_iterations; ++it) {
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
+    for (long i = 0; i < nm; ++i) {
+      const Vec3d& x = g.V[verts[i]];
+      Vec3d avg{0, 0, 0};
+      for (int u : nbr[i]) avg = avg + g.V[u];
+      avg = avg * (1.0 / double(nbr[i].size()));
+      Vec3d q;
+      ok[i] = snap_to_surface(src, iso, x + (avg - x) * p.smooth_lambda, p.spacing, &q);
+      if (ok[i]) {
+        prop[i] = q;
+        prop_n[i] = normalize(src.gradient(q));
+      }
+    }
+    for (long i = 0; i < nm; ++i) {
+      const int v = verts[i];
+      bool accept = ok[i];
+      for (int f : inc[i]) {
+        if (!accept) break;
+        double before = face_score(faces[f], v, g.V[v], g.N[v], g);
+        double after = face_score(faces[f], v, prop[i], prop_n[i], g);
+        accept = after >= std::min(before, kMinAgreement);
+      }
+      if (accept) {
+        g.V[v] = prop[i];
+        g.N[v] = prop_n[i];
+        ++res.moved;
+      } else {
+        ++res.refused;
+      }
+    }
+  }
+  return res;
+}
+
+}  // namespace
+
+Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const SewQualityParams& p,
+                    SewQualityStats* st) {
+  SewQualityStats s;
+  std::vector<Vec3d> V = m.vertices, N(V.size());
+  const long nv = long(V.size());
+  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (long v = 0; v < nv; ++v) N[v] = normalize(src.gradient(V[v]));
+  const double max_dev = p.max_deviation_pixels * p.spacing;
+  Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL);
+  s.quads_split = r.quads_split;
+  Geometry g{V, N};
+  EdgeMap em = region_edges(r);
+  const std::size_t max_flips = 8 * r.tris.size() + 1024;  // a bound only; flips shorten edges
+  s.flips = flip_edges(r, em, g, max_flips);
+  if (p.split_pixels > 0) {
+    s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024);
+    s.flips += flip_edges(r, em, g, max_flips);
+  }
+  s.merges = merge_triples(r, em, g, p.merge_tol * p.spacing);
+  if (s.merges) s.flips += flip_edges(r, em, g, max_flips);
+  SmoothResult sm = smooth_region(r, em, g, src, iso, p);
+  s.smoothed = sm.moved;
+  s.refused = sm.refused;
+  Mesh out;
+  out.vertices = std::move(V);
+  out.faces = std::move(r.quads);
+  for (const Tri& t : r.tris)
+    if (t[0] >= 0) {
+      out.faces.push_back({t[0], t[1], t[2], -1});
+      ++s.region_triangles;
+    }
+  remove_degenerate_faces(out);
+  compact(out);
+  if (st) *st = s;
+  return out;
+}
+
+}  // namespace hpv::ldi
