@@ -9,11 +9,14 @@
 #include <random>
 
 #include "core/error.h"
+#include "ldimesh/combine.h"
 #include "ldimesh/distance.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/marching_cubes.h"
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
+#include "ldimesh/preview.h"
+#include "ldimesh/sew_quality.h"
 #include "ldimesh/topology.h"
 #include "support/run_tool.h"
 
@@ -57,7 +60,9 @@ TEST(LdimeshPreview, SphereVerticesOnSurfaceAt64) {
 
 TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
   auto src = L::make_source("implicit:sphere");
-  for (int res : {32, 64, 128}) {
+  // 256: the seams where two patches meet at 45 degrees are wider than max-bridge there; the
+  // widening rounds of the hole filling close them.
+  for (int res : {32, 64, 128, 256}) {
     L::PipelineParams p;
     p.res = res;
     p.stages = {"preview", "combine"};
@@ -72,8 +77,127 @@ TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
     EXPECT_EQ(t.components, 1u) << res;
     EXPECT_EQ(t.euler, 2) << res;
     EXPECT_GT(signed_volume(r.mesh), 0.0);
-    // Combination adds no vertex: every one is still an LDI sample on the sphere.
+    // Every vertex is an LDI sample or a point the quality pass put onto the sphere.
     for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-12);
+    EXPECT_EQ(r.stats["combine"]["open_loops"], 0) << res;
+  }
+}
+
+// The combination before its quality pass, as run_pipeline builds it.
+L::Mesh combined_patches(const L::ScalarSource& src, double iso, int res, L::CombineStats* cs = nullptr) {
+  std::vector<L::Ldi> ldis;
+  L::LdiParams lp;
+  lp.n = res;
+  for (int a : {0, 1, 2}) ldis.push_back(L::build_ldi(src, iso, a, lp));
+  std::vector<int> face_axes;
+  L::Mesh preview = L::preview_mesh(ldis, L::PreviewParams{}, nullptr, &face_axes);
+  L::CombineParams cp;
+  cp.spacing = src.domain().size() / res;
+  cp.res = res;
+  cp.max_edge = L::PipelineParams{}.max_bridge_pixels;
+  return L::combine_patches(preview, face_axes, {0, 1, 2}, src, cp, cs);
+}
+
+TEST(LdimeshSewQuality, SphereStaysClosedOnTheSurfaceAndGetsCloser) {
+  auto src = L::make_source("implicit:sphere");
+  const int res = 64;
+  L::Mesh base = combined_patches(*src, 0.75, res);
+  L::SewQualityParams qp;
+  qp.spacing = src->domain().size() / res;
+  L::SewQualityStats qs;
+  L::Mesh m = L::improve_sewing(base, *src, 0.75, qp, &qs);
+  std::printf("sphere N=%d quality pass: %zu quads split, %zu flips, %zu splits, %zu merges, %zu moves (%zu refused)\n",
+              res, qs.quads_split, qs.flips, qs.splits, qs.merges, qs.smoothed, qs.refused);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  EXPECT_EQ(L::validate_mesh(L::triangulate(m)), "");
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(signed_volume(m), 0.0);
+  EXPECT_GT(qs.flips, 0u);
+  EXPECT_GT(qs.splits, 0u);
+  EXPECT_GT(qs.merges, 0u);
+  EXPECT_GT(qs.smoothed, 0u);
+  // Smoothed and new vertices are projected onto the exact surface.
+  for (const auto& v : m.vertices) ASSERT_NEAR(length(v), 0.75, 1e-10);
+  // The fill triangles spanned gaps of up to 10 pixels without samples; after the pass the
+  // largest backward distance (a point of the sphere to the mesh) at least halves (measured:
+  // 2.1e-3 -> 3.0e-4 of the domain size) and the mean drops.
+  L::Reference ref = L::make_reference(*src, 0.75, 128, 0);
+  L::Accuracy before = L::measure_accuracy(base, *src, 0.75, ref, 0);
+  L::Accuracy after = L::measure_accuracy(m, *src, 0.75, ref, 0);
+  std::printf("backward mean %.3g -> %.3g, max %.3g -> %.3g\n", before.backward.mean, after.backward.mean,
+              before.backward.max, after.backward.max);
+  EXPECT_LT(after.backward.max, 0.5 * before.backward.max);
+  EXPECT_LT(after.backward.mean, before.backward.mean);
+}
+
+TEST(LdimeshSewQuality, FlipsAloneShortenEdgesAndKeepVertices) {
+  // Without splits and smoothing the pass only flips and merges: no vertex moves or appears,
+  // and the total edge length of the mesh does not grow.
+  auto src = L::make_source("implicit:sphere");
+  const int res = 48;
+  L::Mesh base = combined_patches(*src, 0.75, res);
+  L::SewQualityParams qp;
+  qp.spacing = src->domain().size() / res;
+  qp.split_pixels = 0;
+  qp.smooth_iterations = 0;
+  qp.rings = 0;  // no quad is split: the triangulated fill alone
+  L::SewQualityStats qs;
+  L::Mesh m = L::improve_sewing(base, *src, 0.75, qp, &qs);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(qs.flips, 0u);
+  EXPECT_EQ(qs.quads_split, 0u);
+  EXPECT_EQ(m.faces.size() + 2 * qs.merges, base.faces.size());
+  auto total_length = [](const L::Mesh& x) {
+    double s = 0;
+    for (const auto& f : x.faces) {
+      int n = L::Mesh::is_triangle(f) ? 3 : 4;
+      for (int c = 0; c < n; ++c) s += length(x.vertices[f[(c + 1) % n]] - x.vertices[f[c]]);
+    }
+    return s;
+  };
+  EXPECT_LT(total_length(m), total_length(base));
+  for (const auto& v : m.vertices) ASSERT_NEAR(length(v), 0.75, 1e-12);
+}
+
+TEST(LdimeshSewQuality, SnapFindsTheSurfaceOnlyWithinReach) {
+  auto src = L::make_source("implicit:sphere");
+  Vec3d q;
+  ASSERT_TRUE(L::snap_along(*src, 0.75, {0.7, 0, 0}, {1, 0, 0}, 0.1, &q));
+  EXPECT_NEAR(q.x, 0.75, 1e-14);
+  EXPECT_FALSE(L::snap_along(*src, 0.75, {0.5, 0, 0}, {1, 0, 0}, 0.1, &q));
+  ASSERT_TRUE(L::snap_to_surface(*src, 0.75, {0.3, 0.4, 0.1}, 0.5, &q));
+  EXPECT_NEAR(length(q), 0.75, 1e-12);
+  EXPECT_FALSE(L::snap_to_surface(*src, 0.75, {0.1, 0.1, 0.1}, 0.1, &q));
+}
+
+TEST(LdimeshCombine, WallEdgesOfMarschnerLobbStayOpen) {
+  // The surface leaves the domain box: the loops along the walls must stay open, and the
+  // filling counts them apart from the edges it failed to close.
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::CombineStats cs;
+  L::Mesh m = combined_patches(*src, 0.5, 64, &cs);
+  L::Topology t = L::topology(m);
+  std::printf("Marschner-Lobb N=64 combined: %zu boundary edges (%zu along walls, %zu elsewhere)\n",
+              t.boundary_edges, cs.wall_edges, cs.open_edges);
+  EXPECT_GT(cs.wall_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  // No fill triangle lies along a wall with all three corners in the band.
+  const double band = 2.5 * 2.0 / 64;
+  for (const auto& f : m.faces) {
+    if (!L::Mesh::is_triangle(f)) continue;
+    for (int a = 0; a < 3; ++a)
+      for (double wall : {-1.0, 1.0}) {
+        bool all = true;
+        for (int c = 0; c < 3; ++c) all &= std::fabs(m.vertices[f[c]][a] - wall) < band;
+        EXPECT_FALSE(all);
+      }
   }
 }
 
@@ -108,7 +232,13 @@ TEST(LdimeshCombine, SameMeshForAnyThreadCount) {
   p.threads = 2;
   L::Mesh b = L::run_pipeline(*src, 0.5, p).mesh;
   EXPECT_EQ(a.faces, b.faces);
-  EXPECT_EQ(a.vertices.size(), b.vertices.size());
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  // The smoothing projects in parallel but accepts moves in vertex order: same positions.
+  for (std::size_t i = 0; i < a.vertices.size(); ++i) {
+    ASSERT_EQ(a.vertices[i].x, b.vertices[i].x) << i;
+    ASSERT_EQ(a.vertices[i].y, b.vertices[i].y) << i;
+    ASSERT_EQ(a.vertices[i].z, b.vertices[i].z) << i;
+  }
 }
 
 TEST(LdimeshCombine, MarschnerLobbStaysValidAndManifold) {
