@@ -95,7 +95,7 @@ L::Mesh combined_patches(const L::ScalarSource& src, double iso, int res, L::Com
   cp.spacing = src.domain().size() / res;
   cp.res = res;
   cp.max_edge = L::PipelineParams{}.max_bridge_pixels;
-  return L::combine_patches(preview, face_axes, {0, 1, 2}, src, cp, cs);
+  return L::combine_patches(preview, face_axes, {0, 1, 2}, src, iso, cp, cs);
 }
 
 TEST(LdimeshSewQuality, SphereStaysClosedOnTheSurfaceAndGetsCloser) {

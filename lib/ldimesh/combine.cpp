@@ -10,6 +10,7 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include "ldimesh/distance.h"
 #include "ldimesh/preview.h"
 
 namespace hpv::ldi {
@@ -198,6 +199,25 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
 
 enum class FillResult { closed, wall, open };
 
+struct Surface {
+  const ScalarSource& src;
+  double iso;
+};
+
+// Whether triangle (a, b, c) is oriented like the surface: its normal against the sum of the
+// corners' gradient normals; where these differ by more than 60 degrees (the triangle spans a
+// sharp crest, whose flanks face away from each other, and the sum points to one flank) against
+// the gradient at the surface point found from the centroid along the triangle's normal.
+bool agrees_with_surface(const Surface& s, const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na,
+                         const Vec3d& nb, const Vec3d& nc, double reach) {
+  Vec3d n = cross(b - a, c - a);
+  if (std::min({dot(na, nb), dot(nb, nc), dot(nc, na)}) > 0.5) return dot(n, na + nb + nc) > 0;
+  if (!(length(n) > 0)) return false;
+  Vec3d q;
+  if (!snap_along(s.src, s.iso, (a + b + c) * (1.0 / 3), normalize(n), reach, &q)) return false;
+  return dot(n, s.src.gradient(q)) > 0;
+}
+
 // Ear cutting of one loop: repeatedly the ear (a, b, c) with the shortest new edge a-c that is
 // not an existing edge, agrees with the gradient, does not run along a wall (a-b and b-c both
 // wall edges) and is at most the round's length limit. The limit grows over the rounds
@@ -205,7 +225,7 @@ enum class FillResult { closed, wall, open };
 // meet at 45 degrees, and the shortest edges first keeps the wide ones for where they are needed.
 // Returns `wall` if only wall edges are left open, `open` if other edges are (both counted).
 FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N,
-                     const std::vector<double>& limits, const Walls& walls, const HalfEdges& half,
+                     const Surface& surf, const std::vector<double>& limits, const Walls& walls, const HalfEdges& half,
                      std::unordered_set<std::uint64_t>& edges, std::vector<std::array<int, 4>>& out,
                      std::size_t* wall_edges, std::size_t* open_edges) {
   int count = 0;
@@ -252,8 +272,7 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
           edges.count(ukey(va, vc)))
         continue;
       if (walls.edge(V[va], V[vb]) && walls.edge(V[vb], V[vc])) continue;
-      Vec3d n = cross(V[vb] - V[va], V[vc] - V[va]);
-      if (!(dot(n, N[va] + N[vb] + N[vc]) > 0)) continue;
+      if (!agrees_with_surface(surf, V[va], V[vb], V[vc], N[va], N[vb], N[vc], max_len)) continue;
       out.push_back({va, vb, vc, -1});
       edges.insert(ukey(va, vc));
       L.next[a] = c;
@@ -283,7 +302,7 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
 }  // namespace
 
 Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
-                     const ScalarSource& src, const CombineParams& p, CombineStats* st) {
+                     const ScalarSource& src, double iso, const CombineParams& p, CombineStats* st) {
   CombineStats s;
   Mesh m;
   m.vertices = quads.vertices;
@@ -309,7 +328,7 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   std::vector<double> limits;
   for (double w : p.widen) limits.push_back(w * max_len);
   for (int first : L.first) {
-    FillResult r = fill_loop(L, first, m.vertices, normals, limits, walls, half, edges, fill, &s.wall_edges,
+    FillResult r = fill_loop(L, first, m.vertices, normals, Surface{src, iso}, limits, walls, half, edges, fill, &s.wall_edges,
                              &s.open_edges);
     if (r == FillResult::open) ++s.open_loops;
     if (r == FillResult::wall) ++s.wall_loops;

@@ -144,7 +144,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     cp.spacing = b.size() / p.res;
     cp.res = p.res;
     CombineStats cs;
-    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, cp, &cs);
+    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, iso, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
