@@ -4,10 +4,11 @@
     /usr/bin/python3 bench/ldimesh_bench.py --build build --out bench/out [--quick] [--data DIR]
 
 For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
-`ldimesh SOURCE --res N --stats` (the stages that exist: LDI generation and the preview mesh)
+`ldimesh SOURCE --res N --stats` (LDI generation and the preview mesh), `--quads`, and
+`--stages preview,combine` (combination with its quality pass; stage seconds from `--stats`)
 and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
-same source with a lattice chosen for the same triangle count (`--method mc --mc-triangles T`,
-within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
+same source with lattices chosen for the preview's and for the combined mesh's triangle counts
+(`--method mc --mc-triangles T`, within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
 vertices, and separately triangle centroids, to the true surface; backward: reference surface points to the candidate mesh; units of
 the domain size). Writes OUT/ldimesh.json and OUT/ldimesh_error.png (error against triangle count,
 both methods) and copies both to bench/results/.
@@ -44,6 +45,8 @@ def datasets(args):
         sets.append({"name": "nucleon", "source": vol, "res": [64, 128]})
     else:
         log(f"skipping nucleon: {vol} missing")
+    if args.only:
+        sets = [s for s in sets if s["name"] in args.only.split(",")]
     if args.quick:
         for s in sets:
             s["res"] = [r for r in s["res"] if r <= 128]
@@ -88,14 +91,17 @@ def bench_one(tool, ds, n, tmp, ref_cells):
         return row
     row["ours"].update(compare(tool, ours_mesh, ds, tmp, ref_cells))
     row["combined"] = {"seconds": comb["seconds"], "triangles": comb["triangles"], "faces": comb["faces"],
-                       "combine": comb.get("combine"), "peak_rss_bytes": comb["peak_rss_bytes"], "wall": comb["wall"]}
+                       "combine": comb.get("combine"), "combine_quality": comb.get("combine_quality"),
+                       "peak_rss_bytes": comb["peak_rss_bytes"], "wall": comb["wall"]}
     row["combined"].update(compare(tool, comb_mesh, ds, tmp, ref_cells))
-    mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
-    mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(tri), "-q", "-o", mc_mesh,
-                   "--stats", mc_stats], mc_stats)
-    row["mc"] = {"seconds": mc["seconds"], "triangles": mc["triangles"], "cells": mc["parameters"]["mc_cells"],
-                 "peak_rss_bytes": mc["peak_rss_bytes"], "wall": mc["wall"]}
-    row["mc"].update(compare(tool, mc_mesh, ds, tmp, ref_cells))
+    # Marching Cubes at the preview's and at the combined mesh's triangle count.
+    for key, count in (("mc", tri), ("mc_comb", comb["triangles"])):
+        mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
+        mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(count), "-q", "-o", mc_mesh,
+                       "--stats", mc_stats], mc_stats)
+        row[key] = {"seconds": mc["seconds"], "triangles": mc["triangles"], "cells": mc["parameters"]["mc_cells"],
+                    "peak_rss_bytes": mc["peak_rss_bytes"], "wall": mc["wall"]}
+        row[key].update(compare(tool, mc_mesh, ds, tmp, ref_cells))
     return row
 
 
@@ -109,13 +115,16 @@ def plot(rows, path):
         rs = sorted([r for r in rows if r["dataset"] == name and "mc" in r], key=lambda r: r["ours"]["triangles"])
         for row_i, kind in enumerate(("forward", "backward")):
             ax = axes[row_i][c]
-            labels = {"ours": "LDI preview", "combined": "LDI preview+combine", "mc": "Marching Cubes"}
+            labels = {"ours": "LDI preview", "combined": "LDI preview+combine (with quality pass)", "mc": "Marching Cubes"}
             for method, marker in (("ours", "o"), ("combined", "^"), ("mc", "s")):
-                xs = [r[method]["triangles"] for r in rs]
-                ys = [max(r[method][kind]["mean"], 1e-18) for r in rs]
+                # MC's curve through both of its lattices per row (preview and combined counts).
+                pts = sorted((r[m]["triangles"], r[m]) for r in rs for m in ([method] if method != "mc" else
+                             [k for k in ("mc", "mc_comb") if k in r]))
+                xs = [t for t, _ in pts]
+                ys = [max(x[kind]["mean"], 1e-18) for _, x in pts]
                 ax.loglog(xs, ys, marker=marker, linestyle="-", label=labels[method])
                 if kind == "forward":
-                    ys = [max(r[method]["forward_centroids"]["mean"], 1e-18) for r in rs]
+                    ys = [max(x["forward_centroids"]["mean"], 1e-18) for _, x in pts]
                     ax.loglog(xs, ys, marker=marker, linestyle=":", alpha=0.6, label=labels[method] + " (centroids)")
             ax.set_title(f"{name}: {kind} mean")
             ax.set_xlabel("triangles")
@@ -132,6 +141,7 @@ def main():
     ap.add_argument("--out", default="bench/out")
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", default="", help="comma-separated data set names (default: all)")
     ap.add_argument("--replot", action="store_true", help="only redraw the PNG from OUT/ldimesh.json")
     args = ap.parse_args()
     if args.replot:
@@ -150,13 +160,19 @@ def main():
             for n in ds["res"]:
                 log(f"{ds['name']} N={n}")
                 rows.append(bench_one(tool, ds, n, tmp, ref))
-    doc = {"machine": info, "quick": args.quick, "ref_cells_implicit": REF_CELLS_IMPLICIT,
+                write_doc(args, info, rows)  # after each row: a long run interrupted keeps its rows
+    jpath, ppath = write_doc(args, info, rows)
+    plot(rows, ppath)
+    return copy_results([jpath, ppath])
+
+
+def write_doc(args, info, rows):
+    doc = {"machine": info, "quick": args.quick, "only": args.only, "ref_cells_implicit": REF_CELLS_IMPLICIT,
            "note": "timings on a shared 2-core machine: noisy", "runs": rows}
     jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
     with open(jpath, "w") as f:
         json.dump(doc, f, indent=1)
-    plot(rows, ppath)
-    return copy_results([jpath, ppath])
+    return jpath, ppath
 
 
 def copy_results(paths):
