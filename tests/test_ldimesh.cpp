@@ -16,6 +16,7 @@
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quads.h"
 #include "ldimesh/sew_quality.h"
 #include "ldimesh/topology.h"
 #include "support/run_tool.h"
@@ -207,19 +208,59 @@ TEST(LdimeshQuads, PairingKeepsTheSphereClosed) {
   p.res = 64;
   p.stages = {"preview", "combine"};
   L::Mesh combined = L::run_pipeline(*src, 0.75, p).mesh;
+  L::QuadStats qs;
+  L::Mesh paired = L::pair_triangles(combined, &qs);
+  EXPECT_EQ(L::validate_mesh(paired), "");
+  std::printf("pairing on the sphere N=64: triangles %zu -> %zu\n", qs.triangles_in, qs.triangles_left);
+  EXPECT_LT(qs.triangles_left, qs.triangles_in);
+  EXPECT_EQ(paired.triangle_count(), combined.triangle_count());  // pairs only: same surface
+  L::Topology t = L::topology(paired);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+}
+
+TEST(LdimeshQuads, PathSplittingLeavesFewTrianglesOnTheSphere) {
+  // After pairing about 14% of the triangles are left (measured 1008 of 7160); Dijkstra paths
+  // between them turn nearly all into quads, with the new vertices on the sphere.
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineParams p;
+  p.res = 64;
   p.stages = {"preview", "combine", "quads"};
   L::PipelineResult r = L::run_pipeline(*src, 0.75, p);
   EXPECT_EQ(L::validate_mesh(r.mesh), "");
-  std::size_t tri_before = 0, tri_after = 0;
-  for (const auto& f : combined.faces) tri_before += L::Mesh::is_triangle(f);
-  for (const auto& f : r.mesh.faces) tri_after += L::Mesh::is_triangle(f);
-  std::printf("quads stage on the sphere N=64: triangles %zu -> %zu\n", tri_before, tri_after);
-  EXPECT_LT(tri_after, tri_before);
-  EXPECT_EQ(r.mesh.triangle_count(), combined.triangle_count());
+  EXPECT_EQ(L::validate_mesh(L::triangulate(r.mesh)), "");
+  std::size_t tris = 0;
+  for (const auto& f : r.mesh.faces) tris += L::Mesh::is_triangle(f);
+  const std::size_t before = r.stats["quads"]["triangles_left"];
+  std::printf("quads stage on the sphere N=64: %zu triangles after pairing, %zu after paths, %zu faces\n", before,
+              tris, r.mesh.faces.size());
+  EXPECT_GT(before, 100u);
+  EXPECT_LE(tris, before / 20);
+  EXPECT_EQ(std::size_t(r.stats["quad_paths"]["triangles_left"]), tris);
   L::Topology t = L::topology(r.mesh);
   EXPECT_EQ(t.boundary_edges, 0u);
   EXPECT_EQ(t.non_manifold_edges, 0u);
   EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(signed_volume(r.mesh), 0.0);
+  for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-10);
+}
+
+TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {
+  // An open surface: the paths must not cross the border, so its edges stay as they were.
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::PipelineParams p;
+  p.res = 48;
+  p.stages = {"preview", "combine"};
+  L::Topology before = L::topology(L::run_pipeline(*src, 0.5, p).mesh);
+  p.stages = {"preview", "combine", "quads"};
+  L::PipelineResult r = L::run_pipeline(*src, 0.5, p);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  L::Topology after = L::topology(r.mesh);
+  EXPECT_EQ(after.boundary_edges, before.boundary_edges);
+  EXPECT_EQ(after.non_manifold_edges, 0u);
+  EXPECT_EQ(after.euler, before.euler);
+  EXPECT_GT(std::size_t(r.stats["quad_paths"]["paths"]), 0u);
 }
 
 TEST(LdimeshCombine, SameMeshForAnyThreadCount) {

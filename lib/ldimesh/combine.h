@@ -1,8 +1,8 @@
-// Combination of the per-direction patches into one mesh (thesis Sec. 5.2.3), the parts this
-// version implements: trimming with r = 1, removal of the boundary layer, bridges between close
-// boundary loops (a doubled connecting edge, spanning-forest order by length), and ear-cutting
-// hole filling (shortest new edge first). Not implemented: splitting quads next to fill
-// triangles, edge flips, 3-to-1 merges (quad conversion is the separate stage in quads.h).
+// Combination of the per-direction patches into one mesh (thesis Sec. 5.2.3 (i), (ii)): trimming
+// with r = 1, removal of the boundary layer, bridges between close boundary loops (a doubled
+// connecting edge, spanning-forest order by length), and ear-cutting hole filling (shortest new
+// edge first). The quality pass (iii) is sew_quality.h, quad conversion (iv) quads.h and
+// quad_paths.h.
 #pragma once
 #include <vector>
 

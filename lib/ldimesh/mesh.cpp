@@ -63,7 +63,12 @@ Mesh triangulate(const Mesh& m) {
 void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out) {
   const auto& v = m.vertices;
   double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
-  if (d02 <= d13) {
+  // The shorter diagonal, unless it leaves a triangle without area (a quad with a straight
+  // angle, e.g. a triangle whose edge got a new vertex on it).
+  auto area = [&](int a, int b, int c) { return length(cross(v[b] - v[a], v[c] - v[a])); };
+  bool ok02 = area(f[0], f[1], f[2]) > 0 && area(f[0], f[2], f[3]) > 0;
+  bool ok13 = area(f[0], f[1], f[3]) > 0 && area(f[1], f[2], f[3]) > 0;
+  if (ok02 != ok13 ? ok02 : d02 <= d13) {
     out.push_back({f[0], f[1], f[2], -1});
     out.push_back({f[0], f[2], f[3], -1});
   } else {

@@ -9,6 +9,7 @@
 #include "ldimesh/combine.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quad_paths.h"
 #include "ldimesh/quads.h"
 #include "ldimesh/sew_quality.h"
 
@@ -67,8 +68,13 @@ std::vector<std::string> parse_stages(const std::string& list) {
   require(st.front() == "preview", "--stages", "the list must start with 'preview' (every later stage works on its mesh)");
   for (const auto& s : st) {
     const auto& impl = implemented_stages();
+    const std::string why = s == "refine"
+                                ? ": the quadtree / quad 2-refinement templates with LDI extension samples "
+                                  "(thesis Sec. 5.2.2) are missing; combine splits edges at new surface "
+                                  "points where the mesh is too coarse instead"
+                                : "";
     require(std::find(impl.begin(), impl.end(), s) != impl.end(), "--stages",
-            "stage '" + s + "' is not implemented in this version (implemented: " + join(impl) + ")");
+            "stage '" + s + "' is not implemented in this version" + why + " (implemented: " + join(impl) + ")");
   }
   return st;
 }
@@ -169,6 +175,14 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     r.mesh = pair_triangles(r.mesh, &qs);
     st["seconds"]["quads"] = since(t3);
     st["quads"] = {{"triangles_in", qs.triangles_in}, {"pairs", qs.pairs}, {"triangles_left", qs.triangles_left}};
+    auto t4 = Clock::now();
+    QuadPathParams qpp;
+    qpp.max_path = p.max_quad_path_pixels * src.domain().size() / p.res;
+    QuadPathStats ps2;
+    r.mesh = split_along_paths(r.mesh, src, iso, qpp, &ps2);
+    st["seconds"]["quad_paths"] = since(t4);
+    st["quad_paths"] = {{"triangles_in", ps2.triangles_in}, {"paths", ps2.paths},
+                        {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added}};
   }
   return r;
 }

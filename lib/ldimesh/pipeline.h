@@ -30,6 +30,8 @@ struct PipelineParams {
   double max_bridge_pixels = 5.0;
   // combine: Laplacian smoothing iterations of the sewing region (0: flips and merges only).
   int smooth_iterations = 5;
+  // quads: longest Dijkstra path between two leftover triangles, in pixel spacings.
+  double max_quad_path_pixels = 20.0;
   std::vector<std::string> stages{"preview"};
   int threads = 0;
 };

@@ -65,7 +65,7 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--res", pp.res, "LDI resolution N (N x N rays per direction, default 128)");
   app.add_option("--dirs", dirs, "LDI directions (default x,y,z)");
   app.add_option("--trim", pp.trim, "trimming parameter r in [0, 1] (default 0.5)");
-  app.add_option("--stages", stages, "pipeline stages in order, from preview,refine,combine,quads (default preview; implemented: preview,combine)");
+  app.add_option("--stages", stages, "pipeline stages in order, from preview,refine,combine,quads (default preview; refine is not implemented)");
   app.add_option("--step", pp.step, "ray step in pixel spacings for finding crossings (default 0.5)");
   app.add_option("--max-match", pp.max_match_pixels, "largest accepted depth-prediction error in pixels (default 4)");
   app.add_option("--max-bridge", pp.max_bridge_pixels,

@@ -1,0 +1,252 @@
+#include "ldimesh/quad_paths.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <queue>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "ldimesh/distance.h"
+
+namespace hpv::ldi {
+
+namespace {
+
+using Face = std::array<int, 4>;
+
+int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+std::uint64_t ukey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
+}
+
+// The faces of each edge (the first two; n counts all, so n != 2 marks a border or a
+// non-manifold edge, which no path crosses).
+struct EdgeFaces {
+  int f[2] = {-1, -1};
+  int n = 0;
+};
+
+// The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
+class Work {
+ public:
+  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso) {
+    mesh.vertices = m.vertices;
+    for (const Face& f : m.faces) add(f);
+  }
+
+  Mesh mesh;
+  std::vector<char> alive;
+
+  void add(const Face& f) {
+    const int id = int(mesh.faces.size());
+    mesh.faces.push_back(f);
+    alive.push_back(1);
+    for (int c = 0; c < corners(f); ++c) {
+      EdgeFaces& e = edges_[ukey(f[c], f[(c + 1) % corners(f)])];
+      if (e.n < 2) e.f[e.n] = id;
+      ++e.n;
+    }
+  }
+  void remove(int id) {
+    alive[id] = 0;
+    const Face& f = mesh.faces[id];
+    for (int c = 0; c < corners(f); ++c) {
+      EdgeFaces& e = edges_[ukey(f[c], f[(c + 1) % corners(f)])];
+      if (e.f[0] == id) {
+        e.f[0] = e.f[1];
+        e.f[1] = -1;
+      } else if (e.f[1] == id) {
+        e.f[1] = -1;
+      }
+      --e.n;
+    }
+  }
+  // The face across corner c's edge of face id, or -1 (border, non-manifold).
+  int across(int id, int c) const {
+    const Face& f = mesh.faces[id];
+    const EdgeFaces& e = edges_.at(ukey(f[c], f[(c + 1) % corners(f)]));
+    if (e.n != 2) return -1;
+    return e.f[0] == id ? e.f[1] : e.f[0];
+  }
+  Vec3d centroid(int id) const {
+    const Face& f = mesh.faces[id];
+    Vec3d s{0, 0, 0};
+    for (int c = 0; c < corners(f); ++c) s = s + mesh.vertices[f[c]];
+    return s * (1.0 / corners(f));
+  }
+  Vec3d normal_at(int v) const { return normalize(src_.gradient(mesh.vertices[v])); }
+  // A new vertex on the surface near p, found along dir (p itself if the surface is out of reach).
+  int new_vertex(const Vec3d& p, const Vec3d& dir, double reach) {
+    Vec3d q = p;
+    if (length(dir) > 1e-6) snap_along(src_, iso_, p, normalize(dir), reach, &q);
+    mesh.vertices.push_back(q);
+    return int(mesh.vertices.size()) - 1;
+  }
+
+ private:
+  const ScalarSource& src_;
+  double iso_;
+  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+};
+
+// A path of faces and the edges it crosses (crossed[i] between faces[i] and faces[i + 1]; two
+// faces may share two edges, so the edge is recorded, not found again).
+struct Path {
+  std::vector<int> faces;
+  std::vector<std::uint64_t> crossed;
+};
+
+// Dijkstra over faces from triangle s through quads to the nearest other triangle; returns the
+// path s ... t (empty if none within max_path).
+Path shortest_path(const Work& w, int s, double max_path) {
+  std::unordered_map<int, double> dist;
+  std::unordered_map<int, std::pair<int, std::uint64_t>> from;
+  using Item = std::pair<double, int>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> pq;
+  dist[s] = 0;
+  pq.emplace(0, s);
+  while (!pq.empty()) {
+    auto [d, f] = pq.top();
+    pq.pop();
+    if (d > dist[f]) continue;
+    if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
+      Path p;
+      for (int x = f; x != s; x = from[x].first) {
+        p.faces.push_back(x);
+        p.crossed.push_back(from[x].second);
+      }
+      p.faces.push_back(s);
+      std::reverse(p.faces.begin(), p.faces.end());
+      std::reverse(p.crossed.begin(), p.crossed.end());
+      return p;
+    }
+    const Face& ff = w.mesh.faces[f];
+    for (int c = 0; c < corners(ff); ++c) {
+      int g = w.across(f, c);
+      if (g < 0 || !w.alive[g]) continue;
+      double nd = d + length(w.centroid(g) - w.centroid(f));
+      if (nd > max_path) continue;
+      auto it = dist.find(g);
+      if (it != dist.end() && it->second <= nd) continue;
+      dist[g] = nd;
+      from[g] = {f, ukey(ff[c], ff[(c + 1) % corners(ff)])};
+      pq.emplace(nd, g);
+    }
+  }
+  return {};
+}
+
+// The corner of face f whose edge has key k.
+int corner_of_edge(const Face& f, std::uint64_t k) {
+  for (int c = 0; c < corners(f); ++c)
+    if (ukey(f[c], f[(c + 1) % corners(f)]) == k) return c;
+  return -1;
+}
+
+Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
+
+// The faces replacing face f when the edges at corners `cut` (one for a triangle, two for a
+// quad) are split at the vertices mid[] (mid[i] on the edge at cut[i]).
+std::vector<Face> split_face(Work& w, const Face& f, const std::vector<int>& cut, const std::vector<int>& mid) {
+  if (Mesh::is_triangle(f)) {
+    int c = cut[0];
+    int x = f[c], y = f[(c + 1) % 3], z = f[(c + 2) % 3];
+    return {{mid[0], y, z, x}};  // starts at the new vertex: both halves along 0-2 have area
+  }
+  int a = cut[0], b = cut[1], ma = mid[0], mb = mid[1];
+  if ((b - a + 4) % 4 == 2) {  // straight through: two quads
+    Face q = rotated(f, a);
+    return {{q[0], ma, mb, q[3]}, {ma, q[1], q[2], mb}};
+  }
+  if ((a - b + 4) % 4 == 1) {  // order the two cut edges as (0, 1) and (1, 2)
+    std::swap(a, b);
+    std::swap(ma, mb);
+  }
+  Face q = rotated(f, a);
+  Vec3d centre = (w.mesh.vertices[q[0]] + w.mesh.vertices[q[1]] + w.mesh.vertices[q[2]] + w.mesh.vertices[q[3]]) * 0.25;
+  Vec3d dir = w.normal_at(q[0]) + w.normal_at(q[1]) + w.normal_at(q[2]) + w.normal_at(q[3]);
+  double reach = 0.5 * length(w.mesh.vertices[q[2]] - w.mesh.vertices[q[0]]);
+  int o = w.new_vertex(centre, dir, reach);
+  return {{ma, q[1], mb, o}, {q[0], ma, o, q[3]}, {o, mb, q[2], q[3]}};
+}
+
+// Faces that keep the mesh valid: no degenerate face, each oriented like the gradient.
+bool acceptable(const Work& w, const std::vector<Face>& faces) {
+  for (const Face& f : faces) {
+    if (is_degenerate(w.mesh, f)) return false;
+    const auto& V = w.mesh.vertices;
+    Vec3d n = cross(V[f[2]] - V[f[0]], V[f[3]] - V[f[1]]);
+    Vec3d ref = w.normal_at(f[0]) + w.normal_at(f[1]) + w.normal_at(f[2]) + w.normal_at(f[3]);
+    if (!(dot(n, ref) > 0)) return false;
+  }
+  return true;
+}
+
+// Converts the path's faces; false (nothing changed) if a new face would be invalid.
+bool convert_path(Work& w, const Path& path) {
+  const std::size_t vertices_before = w.mesh.vertices.size();
+  const std::size_t k = path.faces.size();
+  // The vertex on each crossed edge, shared by the faces on both sides.
+  std::vector<int> mids;
+  for (std::uint64_t e : path.crossed) {
+    int u = int(e >> 32), v = int(e & 0xffffffffu);
+    const Vec3d &pu = w.mesh.vertices[u], &pv = w.mesh.vertices[v];
+    mids.push_back(w.new_vertex((pu + pv) * 0.5, w.normal_at(u) + w.normal_at(v), 0.5 * length(pu - pv)));
+  }
+  std::vector<Face> made;
+  for (std::size_t i = 0; i < k; ++i) {
+    const Face& f = w.mesh.faces[path.faces[i]];
+    std::vector<int> cut, mid;
+    if (i > 0) {
+      cut.push_back(corner_of_edge(f, path.crossed[i - 1]));
+      mid.push_back(mids[i - 1]);
+    }
+    if (i + 1 < k) {
+      cut.push_back(corner_of_edge(f, path.crossed[i]));
+      mid.push_back(mids[i]);
+    }
+    for (const Face& g : split_face(w, f, cut, mid)) made.push_back(g);
+  }
+  if (!acceptable(w, made)) {
+    w.mesh.vertices.resize(vertices_before);
+    return false;
+  }
+  for (int f : path.faces) w.remove(f);
+  for (const Face& f : made) w.add(f);
+  return true;
+}
+
+}  // namespace
+
+Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
+                       QuadPathStats* st) {
+  QuadPathStats s;
+  Work w(m, src, iso);
+  const std::size_t nf = w.mesh.faces.size();
+  for (std::size_t f = 0; f < nf; ++f) s.triangles_in += Mesh::is_triangle(w.mesh.faces[f]);
+  // Triangles in face order; each search starts from a triangle still present.
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (!w.alive[f] || !Mesh::is_triangle(w.mesh.faces[f])) continue;
+    Path path = shortest_path(w, int(f), p.max_path);
+    if (path.faces.empty()) continue;
+    std::size_t before = w.mesh.vertices.size();
+    if (convert_path(w, path)) {
+      ++s.paths;
+      s.vertices_added += w.mesh.vertices.size() - before;
+    }
+  }
+  Mesh out;
+  out.vertices = std::move(w.mesh.vertices);
+  for (std::size_t f = 0; f < w.mesh.faces.size(); ++f)
+    if (w.alive[f]) {
+      out.faces.push_back(w.mesh.faces[f]);
+      s.triangles_left += Mesh::is_triangle(w.mesh.faces[f]);
+    }
+  compact(out);
+  if (st) *st = s;
+  return out;
+}
+
+}  // namespace hpv::ldi

@@ -1,0 +1,28 @@
+// Quad conversion, second part of thesis Sec. 5.2.3 (iv): the triangles greedy pairing leaves are
+// joined in pairs along the shortest edge-connected path of faces between them (Dijkstra on the
+// face graph, centroid distances). Every edge the path crosses is split at a new point of the
+// surface: the two end triangles become quads, a quad passed straight becomes two, a quad
+// passed around a corner three (with a centre vertex; the quad 2-refinement template of
+// Fig. 5.8(d)). Not implemented: merging quads that share two edges, valence flips, smoothing.
+#pragma once
+#include <cstddef>
+
+#include "ldimesh/mesh.h"
+#include "ldimesh/source.h"
+
+namespace hpv::ldi {
+
+struct QuadPathParams {
+  // Paths longer than this (world units, sum of centroid distances) are not searched: the
+  // triangle stays.
+  double max_path = 0.1;
+};
+
+struct QuadPathStats {
+  std::size_t triangles_in = 0, paths = 0, triangles_left = 0, vertices_added = 0;
+};
+
+Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
+                       QuadPathStats* st = nullptr);
+
+}  // namespace hpv::ldi
