@@ -5,7 +5,8 @@
 
 For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
 `ldimesh SOURCE --res N --stats` (LDI generation and the preview mesh), `--quads`, and
-`--stages preview,combine` (combination with its quality pass; stage seconds from `--stats`)
+`--stages preview,combine` (combination with its quality pass) and `--stages preview,combine,quads
+--quads` (stage seconds from `--stats`)
 and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
 same source with lattices chosen for the preview's and for the combined mesh's triangle counts
 (`--method mc --mc-triangles T`, within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
@@ -94,6 +95,14 @@ def bench_one(tool, ds, n, tmp, ref_cells):
                        "combine": comb.get("combine"), "combine_quality": comb.get("combine_quality"),
                        "peak_rss_bytes": comb["peak_rss_bytes"], "wall": comb["wall"]}
     row["combined"].update(compare(tool, comb_mesh, ds, tmp, ref_cells))
+    # The whole pipeline with quad output (combine, then pairing and Dijkstra path splitting).
+    full_mesh, full_stats = os.path.join(tmp, "full.ply"), os.path.join(tmp, "full.json")
+    full = stats_of([tool, ds["source"], "--res", str(n), "--stages", "preview,combine,quads", "--quads", "-q",
+                     "-o", full_mesh, "--stats", full_stats], full_stats)
+    row["full_quads"] = {"seconds": full["seconds"], "faces": full["faces"], "triangles": full["triangles"],
+                         "quads": full.get("quads"), "quad_paths": full.get("quad_paths"),
+                         "peak_rss_bytes": full["peak_rss_bytes"], "wall": full["wall"]}
+    row["full_quads"].update(compare(tool, full_mesh, ds, tmp, ref_cells))
     # Marching Cubes at the preview's and at the combined mesh's triangle count.
     for key, count in (("mc", tri), ("mc_comb", comb["triangles"])):
         mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
