@@ -261,6 +261,11 @@ TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {
   EXPECT_EQ(after.non_manifold_edges, 0u);
   EXPECT_EQ(after.euler, before.euler);
   EXPECT_GT(std::size_t(r.stats["quad_paths"]["paths"]), 0u);
+  // New and smoothed vertices are on the surface (a path whose new point cannot be put there
+  // is given up): distances by Newton projection, as the forward error.
+  double worst = 0;
+  for (const auto& v : r.mesh.vertices) worst = std::max(worst, length(L::project_to_surface(*src, 0.5, v) - v));
+  EXPECT_LT(worst, 1e-10);
 }
 
 TEST(LdimeshCombine, SameMeshForAnyThreadCount) {

@@ -177,12 +177,16 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     st["quads"] = {{"triangles_in", qs.triangles_in}, {"pairs", qs.pairs}, {"triangles_left", qs.triangles_left}};
     auto t4 = Clock::now();
     QuadPathParams qpp;
-    qpp.max_path = p.max_quad_path_pixels * src.domain().size() / p.res;
+    qpp.spacing = src.domain().size() / p.res;
+    qpp.max_path = p.max_quad_path_pixels * qpp.spacing;
+    qpp.smooth_iterations = p.smooth_iterations;
+    qpp.threads = p.threads;
     QuadPathStats ps2;
     r.mesh = split_along_paths(r.mesh, src, iso, qpp, &ps2);
     st["seconds"]["quad_paths"] = since(t4);
     st["quad_paths"] = {{"triangles_in", ps2.triangles_in}, {"paths", ps2.paths},
-                        {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added}};
+                        {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added},
+                        {"smoothed_moves", ps2.smoothed}, {"refused_moves", ps2.refused}};
   }
   return r;
 }

@@ -28,7 +28,8 @@ struct PipelineParams {
   double max_match_pixels = 4.0;
   // combine: longest bridge / hole-filling edge in pixel spacings.
   double max_bridge_pixels = 5.0;
-  // combine: Laplacian smoothing iterations of the sewing region (0: flips and merges only).
+  // combine and quads: Laplacian smoothing iterations (projected onto the surface) of the sewing
+  // region and of the faces the quad paths made (0: none).
   int smooth_iterations = 5;
   // quads: longest Dijkstra path between two leftover triangles, in pixel spacings.
   double max_quad_path_pixels = 20.0;

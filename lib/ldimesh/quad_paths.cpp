@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
 
@@ -77,10 +78,12 @@ class Work {
     return s * (1.0 / corners(f));
   }
   Vec3d normal_at(int v) const { return normalize(src_.gradient(mesh.vertices[v])); }
-  // A new vertex on the surface near p, found along dir (p itself if the surface is out of reach).
+  // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
+  // surface is out of reach.
   int new_vertex(const Vec3d& p, const Vec3d& dir, double reach) {
-    Vec3d q = p;
-    if (length(dir) > 1e-6) snap_along(src_, iso_, p, normalize(dir), reach, &q);
+    Vec3d q;
+    bool found = length(dir) > 1e-6 && snap_along(src_, iso_, p, normalize(dir), reach, &q);
+    if (!found && !snap_to_surface(src_, iso_, p, reach, &q)) return -1;
     mesh.vertices.push_back(q);
     return int(mesh.vertices.size()) - 1;
   }
@@ -148,7 +151,8 @@ int corner_of_edge(const Face& f, std::uint64_t k) {
 Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
 
 // The faces replacing face f when the edges at corners `cut` (one for a triangle, two for a
-// quad) are split at the vertices mid[] (mid[i] on the edge at cut[i]).
+// quad) are split at the vertices mid[] (mid[i] on the edge at cut[i]); empty if a quad's
+// centre vertex cannot be put on the surface.
 std::vector<Face> split_face(Work& w, const Face& f, const std::vector<int>& cut, const std::vector<int>& mid) {
   if (Mesh::is_triangle(f)) {
     int c = cut[0];
@@ -169,6 +173,7 @@ std::vector<Face> split_face(Work& w, const Face& f, const std::vector<int>& cut
   Vec3d dir = w.normal_at(q[0]) + w.normal_at(q[1]) + w.normal_at(q[2]) + w.normal_at(q[3]);
   double reach = 0.5 * length(w.mesh.vertices[q[2]] - w.mesh.vertices[q[0]]);
   int o = w.new_vertex(centre, dir, reach);
+  if (o < 0) return {};  // no centre on the surface: the path is given up
   return {{ma, q[1], mb, o}, {q[0], ma, o, q[3]}, {o, mb, q[2], q[3]}};
 }
 
@@ -194,6 +199,10 @@ bool convert_path(Work& w, const Path& path) {
     int u = int(e >> 32), v = int(e & 0xffffffffu);
     const Vec3d &pu = w.mesh.vertices[u], &pv = w.mesh.vertices[v];
     mids.push_back(w.new_vertex((pu + pv) * 0.5, w.normal_at(u) + w.normal_at(v), 0.5 * length(pu - pv)));
+    if (mids.back() < 0) {
+      w.mesh.vertices.resize(vertices_before);
+      return false;
+    }
   }
   std::vector<Face> made;
   for (std::size_t i = 0; i < k; ++i) {
@@ -207,7 +216,12 @@ bool convert_path(Work& w, const Path& path) {
       cut.push_back(corner_of_edge(f, path.crossed[i]));
       mid.push_back(mids[i]);
     }
-    for (const Face& g : split_face(w, f, cut, mid)) made.push_back(g);
+    std::vector<Face> parts = split_face(w, f, cut, mid);
+    if (parts.empty()) {
+      w.mesh.vertices.resize(vertices_before);
+      return false;
+    }
+    made.insert(made.end(), parts.begin(), parts.end());
   }
   if (!acceptable(w, made)) {
     w.mesh.vertices.resize(vertices_before);
@@ -216,6 +230,34 @@ bool convert_path(Work& w, const Path& path) {
   for (int f : path.faces) w.remove(f);
   for (const Face& f : made) w.add(f);
   return true;
+}
+
+// Smoothing of the corners of the faces the paths made (the new vertices sit on edge midpoints
+// and quad centres, the converted triangles have a straight angle there).
+SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const std::vector<char>& alive,
+                                    const ScalarSource& src, double iso, const QuadPathParams& p) {
+  std::vector<char> candidate(out.vertices.size(), 0);
+  // out.faces lists the alive faces in order; the made ones are those appended to the work mesh.
+  std::size_t kept_original = 0;
+  for (std::size_t f = 0; f < original_faces; ++f) kept_original += alive[f];
+  for (std::size_t f = kept_original; f < out.faces.size(); ++f)
+    for (int c = 0; c < corners(out.faces[f]); ++c) candidate[out.faces[f][c]] = 1;
+  std::vector<Face> faces;
+  for (const Face& f : out.faces) {
+    bool touch = false;
+    for (int c = 0; c < corners(f); ++c) touch |= candidate[f[c]] != 0;
+    if (touch) faces.push_back(f);
+  }
+  std::vector<Vec3d> N(out.vertices.size());
+  for (std::size_t v = 0; v < N.size(); ++v)
+    if (candidate[v]) N[v] = normalize(src.gradient(out.vertices[v]));
+  for (const Face& f : faces)
+    for (int c = 0; c < corners(f); ++c) N[f[c]] = normalize(src.gradient(out.vertices[f[c]]));
+  SurfaceSmoothParams sp;
+  sp.iterations = p.smooth_iterations;
+  sp.spacing = p.spacing;
+  sp.threads = p.threads;
+  return smooth_on_surface(faces, candidate, out.vertices, N, src, iso, sp);
 }
 
 }  // namespace
@@ -244,6 +286,11 @@ Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const
       out.faces.push_back(w.mesh.faces[f]);
       s.triangles_left += Mesh::is_triangle(w.mesh.faces[f]);
     }
+  if (p.smooth_iterations > 0) {
+    SurfaceSmoothStats sm = smooth_new_faces(out, nf, w.alive, src, iso, p);
+    s.smoothed = sm.moved;
+    s.refused = sm.refused;
+  }
   compact(out);
   if (st) *st = s;
   return out;

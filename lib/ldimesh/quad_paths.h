@@ -3,7 +3,8 @@
 // face graph, centroid distances). Every edge the path crosses is split at a new point of the
 // surface: the two end triangles become quads, a quad passed straight becomes two, a quad
 // passed around a corner three (with a centre vertex; the quad 2-refinement template of
-// Fig. 5.8(d)). Not implemented: merging quads that share two edges, valence flips, smoothing.
+// Fig. 5.8(d)); then Laplacian smoothing on the surface of the faces made. Not implemented:
+// merging quads that share two edges, valence-improving quad flips.
 #pragma once
 #include <cstddef>
 
@@ -16,10 +17,15 @@ struct QuadPathParams {
   // Paths longer than this (world units, sum of centroid distances) are not searched: the
   // triangle stays.
   double max_path = 0.1;
+  // Laplacian smoothing (projected onto the surface) of the corners of the faces made.
+  int smooth_iterations = 5;
+  double spacing = 0.01;  // LDI pixel size: the farthest a projection may move a point
+  int threads = 0;
 };
 
 struct QuadPathStats {
   std::size_t triangles_in = 0, paths = 0, triangles_left = 0, vertices_added = 0;
+  std::size_t smoothed = 0, refused = 0;  // smoothing moves accepted / refused
 };
 
 Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
 
@@ -119,25 +120,10 @@ EdgeMap region_edges(const Region& r) {
   return em;
 }
 
-// How well triangle (a, b, c) agrees with the surface: the smallest cosine between its normal
-// and the gradient normals at its corners (-inf without area).
-double agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na, const Vec3d& nb,
-                 const Vec3d& nc) {
-  Vec3d n = cross(b - a, c - a);
-  double len = length(n);
-  if (!(len > 0)) return -std::numeric_limits<double>::infinity();
-  n = n * (1 / len);
-  return std::min({dot(n, na), dot(n, nb), dot(n, nc)});
-}
-
-// A flip or merge must leave triangles at least this close to the surface's orientation (about
-// 75 degrees at most between a triangle and the gradient).
-constexpr double kMinAgreement = 0.25;
-
 struct Geometry {
   std::vector<Vec3d>& V;
   std::vector<Vec3d>& N;
-  double agree(const Tri& t) const { return agreement(V[t[0]], V[t[1]], V[t[2]], N[t[0]], N[t[1]], N[t[2]]); }
+  double agree(const Tri& t) const { return triangle_agreement(V[t[0]], V[t[1]], V[t[2]], N[t[0]], N[t[1]], N[t[2]]); }
 };
 
 // The corner after u -> v in triangle x, or -1 if x has no edge u -> v.
@@ -356,100 +342,24 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
   return merges;
 }
 
-// Cosine-agreement score of a face with corner `v` at position `pv` (normal `nv`): the smallest
-// over its corner triangles (all four of a quad, so both diagonal splits stay valid).
-double face_score(const Face& f, int v, const Vec3d& pv, const Vec3d& nv, const Geometry& g) {
-  const int n = corners(f);
-  auto P = [&](int x) -> const Vec3d& { return x == v ? pv : g.V[x]; };
-  auto Nn = [&](int x) -> const Vec3d& { return x == v ? nv : g.N[x]; };
-  double s = std::numeric_limits<double>::infinity();
-  for (int c = 0; c < (n == 3 ? 1 : 4); ++c) {
-    int a = f[(c + n - 1) % n], b = f[c], d = f[(c + 1) % n];
-    s = std::min(s, agreement(P(a), P(b), P(d), Nn(a), Nn(b), Nn(d)));
-  }
-  return s;
-}
-
-struct SmoothResult {
-  std::size_t moved = 0, refused = 0;
-};
-
-// Uniform Laplacian smoothing of the region's interior vertices, each step projected onto the
-// isosurface. Proposals are computed in parallel from the previous positions (Jacobi); they are
-// accepted in vertex order if no incident face gets worse than min(its score, kMinAgreement), so
-// the result does not depend on the thread count.
-SmoothResult smooth_region(const Region& r, const EdgeMap& em, Geometry& g, const ScalarSource& src, double iso,
-                           const SewQualityParams& p) {
-  SmoothResult res;
+// Laplacian smoothing of the region's interior vertices, projected onto the surface.
+SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSource& src, double iso,
+                                 const SewQualityParams& p) {
   std::vector<Face> faces;
+  std::vector<char> candidate(g.V.size(), 0);
   for (const Tri& t : r.tris)
-    if (t[0] >= 0) faces.push_back({t[0], t[1], t[2], -1});
+    if (t[0] >= 0) {
+      faces.push_back({t[0], t[1], t[2], -1});
+      for (int c = 0; c < 3; ++c) candidate[t[c]] = 1;
+    }
   for (const Face& q : r.quads)
-    if (r.in_region[q[0]] || r.in_region[q[1]] || r.in_region[q[2]] || r.in_region[q[3]]) faces.push_back(q);
-  const std::size_t nv = g.V.size();
-  // Movable: region vertices whose edges all have two faces (not on a hole or the surface border).
-  std::vector<char> movable(nv, 0);
-  for (const Tri& t : r.tris)
-    for (int c = 0; c < 3; ++c)
-      if (t[0] >= 0) movable[t[c]] = 1;
-  for (const auto& [k, e] : em)
-    if (e.faces != 2) movable[k >> 32] = movable[k & 0xffffffffu] = 0;
-  std::vector<int> verts;
-  std::vector<int> local(nv, -1);
-  for (int v = 0; v < int(nv); ++v)
-    if (movable[v]) {
-      local[v] = int(verts.size());
-      verts.push_back(v);
-    }
-  // Per movable vertex: incident faces and edge neighbours (each twice in a closed fan).
-  std::vector<std::vector<int>> inc(verts.size()), nbr(verts.size());
-  for (int f = 0; f < int(faces.size()); ++f) {
-    const int n = corners(faces[f]);
-    for (int c = 0; c < n; ++c) {
-      int l = local[faces[f][c]];
-      if (l < 0) continue;
-      inc[l].push_back(f);
-      nbr[l].push_back(faces[f][(c + 1) % n]);
-      nbr[l].push_back(faces[f][(c + n - 1) % n]);
-    }
-  }
-  const long nm = long(verts.size());
-  std::vector<Vec3d> prop(verts.size()), prop_n(verts.size());
-  std::vector<char> ok(verts.size());
-  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
-  for (int it = 0; it < p.smooth_iterations; ++it) {
-#pragma omp parallel for schedule(dynamic, 256) num_threads(threads)
-    for (long i = 0; i < nm; ++i) {
-      const Vec3d& x = g.V[verts[i]];
-      Vec3d avg{0, 0, 0};
-      for (int u : nbr[i]) avg = avg + g.V[u];
-      avg = avg * (1.0 / double(nbr[i].size()));
-      Vec3d q;
-      ok[i] = snap_to_surface(src, iso, x + (avg - x) * p.smooth_lambda, p.spacing, &q);
-      if (ok[i]) {
-        prop[i] = q;
-        prop_n[i] = normalize(src.gradient(q));
-      }
-    }
-    for (long i = 0; i < nm; ++i) {
-      const int v = verts[i];
-      bool accept = ok[i];
-      for (int f : inc[i]) {
-        if (!accept) break;
-        double before = face_score(faces[f], v, g.V[v], g.N[v], g);
-        double after = face_score(faces[f], v, prop[i], prop_n[i], g);
-        accept = after >= std::min(before, kMinAgreement);
-      }
-      if (accept) {
-        g.V[v] = prop[i];
-        g.N[v] = prop_n[i];
-        ++res.moved;
-      } else {
-        ++res.refused;
-      }
-    }
-  }
-  return res;
+    if (candidate[q[0]] || candidate[q[1]] || candidate[q[2]] || candidate[q[3]]) faces.push_back(q);
+  SurfaceSmoothParams sp;
+  sp.iterations = p.smooth_iterations;
+  sp.lambda = p.smooth_lambda;
+  sp.spacing = p.spacing;
+  sp.threads = p.threads;
+  return smooth_on_surface(faces, candidate, g.V, g.N, src, iso, sp);
 }
 
 }  // namespace
@@ -475,7 +385,7 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
   }
   s.merges = merge_triples(r, em, g, p.merge_tol * p.spacing);
   if (s.merges) s.flips += flip_edges(r, em, g, max_flips);
-  SmoothResult sm = smooth_region(r, em, g, src, iso, p);
+  SurfaceSmoothStats sm = smooth_region(r, g, src, iso, p);
   s.smoothed = sm.moved;
   s.refused = sm.refused;
   Mesh out;

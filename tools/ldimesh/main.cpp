@@ -71,7 +71,7 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--max-bridge", pp.max_bridge_pixels,
                  "combine: longest bridge and hole-filling edge in pixel spacings (default 5)");
   app.add_option("--smooth", pp.smooth_iterations,
-                 "combine: Laplacian smoothing iterations of the sewing region, projected onto the surface (default 5)");
+                 "combine, quads: Laplacian smoothing iterations of the new faces, projected onto the surface (default 5)");
   app.add_flag("--quads", quads, "write quads (default: triangles, each quad split along its shorter diagonal)");
   app.add_flag("--ascii", ascii, "ASCII PLY (default binary little-endian)");
   app.add_option("--method", method, "ldi (default) or mc (Marching Cubes baseline)");
