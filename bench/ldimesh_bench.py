@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """ldimesh benchmark: LDI meshes against Marching Cubes (thesis Sec. 5.2.4, Table 5.3, Fig. 5.12/5.13).
 
-    /usr/bin/python3 bench/ldimesh_bench.py --build build --out bench/out [--quick] [--data DIR]
+    /usr/bin/python3 bench/ldimesh_bench.py --build build --out bench/out [--quick] [--only NAMES] [--res NS] [--data DIR]
 
 For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
 `ldimesh SOURCE --res N --stats` (LDI generation and the preview mesh), `--quads`, and
@@ -48,6 +48,9 @@ def datasets(args):
         log(f"skipping nucleon: {vol} missing")
     if args.only:
         sets = [s for s in sets if s["name"] in args.only.split(",")]
+    if args.res:
+        for s in sets:
+            s["res"] = [int(r) for r in args.res.split(",")]
     if args.quick:
         for s in sets:
             s["res"] = [r for r in s["res"] if r <= 128]
@@ -151,6 +154,7 @@ def main():
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated data set names (default: all)")
+    ap.add_argument("--res", default="", help="comma-separated resolutions N (default: each data set's list)")
     ap.add_argument("--replot", action="store_true", help="only redraw the PNG from OUT/ldimesh.json")
     args = ap.parse_args()
     if args.replot:
@@ -176,7 +180,7 @@ def main():
 
 
 def write_doc(args, info, rows):
-    doc = {"machine": info, "quick": args.quick, "only": args.only, "ref_cells_implicit": REF_CELLS_IMPLICIT,
+    doc = {"machine": info, "quick": args.quick, "only": args.only, "res": args.res, "ref_cells_implicit": REF_CELLS_IMPLICIT,
            "note": "timings on a shared 2-core machine: noisy", "runs": rows}
     jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
     with open(jpath, "w") as f:
