@@ -261,6 +261,10 @@ TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {
   EXPECT_EQ(after.non_manifold_edges, 0u);
   EXPECT_EQ(after.euler, before.euler);
   EXPECT_GT(std::size_t(r.stats["quad_paths"]["paths"]), 0u);
+  // Split into triangles (the default output) it stays manifold: no diagonal is used twice.
+  L::Topology tri = L::topology(L::triangulate(r.mesh));
+  EXPECT_EQ(tri.non_manifold_edges, 0u);
+  EXPECT_EQ(tri.euler, before.euler);
   // New and smoothed vertices are on the surface (a path whose new point cannot be put there
   // is given up): distances by Newton projection, as the forward error.
   double worst = 0;

@@ -1,6 +1,8 @@
 #include "ldimesh/mesh.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 namespace hpv::ldi {
 
@@ -45,13 +47,54 @@ std::string validate_mesh(const Mesh& m) {
   return "";
 }
 
+namespace {
+
+// The polygon edges at each vertex (compressed rows): a diagonal that is already an edge must not
+// split a quad.
+struct VertexEdges {
+  std::vector<std::uint32_t> start;
+  std::vector<int> to;
+  explicit VertexEdges(const Mesh& m) : start(m.vertices.size() + 1, 0) {
+    for (const auto& f : m.faces)
+      for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
+    for (std::size_t v = 0; v + 1 < start.size(); ++v) start[v + 1] += start[v];
+    to.resize(start.back());
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (const auto& f : m.faces)
+      for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
+  }
+  bool has(int u, int v) const {
+    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
+      if (to[k] == v) return true;
+    for (std::uint32_t k = start[v]; k < start[v + 1]; ++k)
+      if (to[k] == u) return true;
+    return false;
+  }
+};
+
+}  // namespace
+
 Mesh triangulate(const Mesh& m) {
   Mesh out;
   out.vertices = m.vertices;
   out.faces.reserve(m.triangle_count());
+  const VertexEdges edges(m);
   for (const auto& f : m.faces) {
     if (Mesh::is_triangle(f)) {
       out.faces.push_back(f);
+      continue;
+    }
+    // A quad with a straight angle (a triangle whose edge got a new vertex) has the old edge as
+    // a diagonal, which the neighbour across it also uses: split along the other one.
+    const bool diag02_exists = edges.has(f[0], f[2]), diag13_exists = edges.has(f[1], f[3]);
+    if (diag02_exists != diag13_exists) {
+      if (diag13_exists) {
+        out.faces.push_back({f[0], f[1], f[2], -1});
+        out.faces.push_back({f[0], f[2], f[3], -1});
+      } else {
+        out.faces.push_back({f[0], f[1], f[3], -1});
+        out.faces.push_back({f[1], f[2], f[3], -1});
+      }
       continue;
     }
     append_quad_split(m, f, out.faces);
@@ -63,12 +106,19 @@ Mesh triangulate(const Mesh& m) {
 void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out) {
   const auto& v = m.vertices;
   double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
-  // The shorter diagonal, unless it leaves a triangle without area (a quad with a straight
-  // angle, e.g. a triangle whose edge got a new vertex on it).
-  auto area = [&](int a, int b, int c) { return length(cross(v[b] - v[a], v[c] - v[a])); };
-  bool ok02 = area(f[0], f[1], f[2]) > 0 && area(f[0], f[2], f[3]) > 0;
-  bool ok13 = area(f[0], f[1], f[3]) > 0 && area(f[1], f[2], f[3]) > 0;
-  if (ok02 != ok13 ? ok02 : d02 <= d13) {
+  // The shorter diagonal, unless it leaves a sliver where the other does not: a quad with a
+  // (nearly) straight angle, e.g. a triangle whose edge got a new vertex, would be split along
+  // the old edge, which the neighbour across it also uses (a non-manifold edge).
+  auto quality = [&](int a, int b, int c) {  // 4 sqrt(3) area / sum of squared edges, 0..1
+    double l2 = dot(v[b] - v[a], v[b] - v[a]) + dot(v[c] - v[b], v[c] - v[b]) + dot(v[a] - v[c], v[a] - v[c]);
+    return l2 > 0 ? 2 * std::sqrt(3.0) * length(cross(v[b] - v[a], v[c] - v[a])) / l2 : 0.0;
+  };
+  double q02 = std::min(quality(f[0], f[1], f[2]), quality(f[0], f[2], f[3]));
+  double q13 = std::min(quality(f[0], f[1], f[3]), quality(f[1], f[2], f[3]));
+  bool use02 = d02 <= d13;
+  if (use02 && q02 < 0.1 * q13) use02 = false;
+  if (!use02 && q13 < 0.1 * q02) use02 = true;
+  if (use02) {
     out.push_back({f[0], f[1], f[2], -1});
     out.push_back({f[0], f[2], f[3], -1});
   } else {

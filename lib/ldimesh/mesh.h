@@ -24,8 +24,8 @@ std::string validate_mesh(const Mesh& m);
 
 // Splits every quad along its shorter diagonal.
 Mesh triangulate(const Mesh& m);
-// The two triangles of quad q split along its shorter diagonal (the other one if only that
-// leaves both with area), appended to out.
+// The two triangles of quad q split along its shorter diagonal (the other one where the
+// shorter leaves a sliver), appended to out.
 void append_quad_split(const Mesh& m, const std::array<int, 4>& q, std::vector<std::array<int, 4>>& out);
 
 // Drops vertices no face uses and renumbers (faces keep their order).

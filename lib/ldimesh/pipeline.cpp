@@ -186,7 +186,8 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     st["seconds"]["quad_paths"] = since(t4);
     st["quad_paths"] = {{"triangles_in", ps2.triangles_in}, {"paths", ps2.paths},
                         {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added},
-                        {"smoothed_moves", ps2.smoothed}, {"refused_moves", ps2.refused}};
+                        {"smoothed_moves", ps2.smoothed}, {"refused_moves", ps2.refused},
+                        {"merges", ps2.merges}};
   }
   return r;
 }

@@ -115,6 +115,9 @@ Path shortest_path(const Work& w, int s, double max_path) {
     pq.pop();
     if (d > dist[f]) continue;
     if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
+      // A neighbour of s: the two would become two quads sharing two edges around a valence-2
+      // vertex (pairing already refused them as one quad); look farther.
+      if (from[f].first == s) continue;
       Path p;
       for (int x = f; x != s; x = from[x].first) {
         p.faces.push_back(x);
@@ -232,6 +235,52 @@ bool convert_path(Work& w, const Path& path) {
   return true;
 }
 
+// Quads sharing two edges around a vertex of valence 2, (v, a, x, b) and (v, b, y, a), become
+// one quad (a, x, b, y) (the thesis's last clean-up; split along its diagonal the pair would
+// use that diagonal twice). Returns the merges; faces are marked dead in `alive`.
+std::size_t merge_double_neighbours(Mesh& out, const ScalarSource& src) {
+  const std::size_t nv = out.vertices.size();
+  std::vector<std::vector<int>> inc(nv);
+  for (int f = 0; f < int(out.faces.size()); ++f)
+    for (int c = 0; c < corners(out.faces[f]); ++c) inc[out.faces[f][c]].push_back(f);
+  std::vector<char> dead(out.faces.size(), 0);
+  std::size_t merges = 0;
+  for (std::size_t v = 0; v < nv; ++v) {
+    if (inc[v].size() != 2) continue;
+    int f1 = inc[v][0], f2 = inc[v][1];
+    if (dead[f1] || dead[f2] || Mesh::is_triangle(out.faces[f1]) || Mesh::is_triangle(out.faces[f2])) continue;
+    auto from_v = [&](int f) {
+      const Face& q = out.faces[f];
+      int c = 0;
+      while (q[c] != int(v)) ++c;
+      return rotated(q, c);
+    };
+    Face q1 = from_v(f1), q2 = from_v(f2);  // (v, a, x, b) and (v, b, y, a)
+    if (q2[1] != q1[3] || q2[3] != q1[1]) continue;
+    Face merged{q1[1], q1[2], q1[3], q2[2]};
+    if (merged[1] == merged[3] || is_degenerate(out, merged)) continue;
+    const auto& V = out.vertices;
+    Vec3d n = cross(V[merged[2]] - V[merged[0]], V[merged[3]] - V[merged[1]]);
+    Vec3d ref{0, 0, 0};
+    for (int c = 0; c < 4; ++c) ref = ref + normalize(src.gradient(V[merged[c]]));
+    if (!(dot(n, ref) > 0)) continue;
+    out.faces[f1] = merged;
+    dead[f2] = 1;
+    for (int c = 0; c < 4; ++c) {
+      auto& l = inc[q2[c]];
+      l.erase(std::remove(l.begin(), l.end(), f2), l.end());
+      if (q2[c] != int(v) && std::find(l.begin(), l.end(), f1) == l.end()) l.push_back(f1);
+    }
+    inc[v].clear();
+    ++merges;
+  }
+  std::size_t w = 0;
+  for (std::size_t f = 0; f < out.faces.size(); ++f)
+    if (!dead[f]) out.faces[w++] = out.faces[f];
+  out.faces.resize(w);
+  return merges;
+}
+
 // Smoothing of the corners of the faces the paths made (the new vertices sit on edge midpoints
 // and quad centres, the converted triangles have a straight angle there).
 SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const std::vector<char>& alive,
@@ -291,6 +340,7 @@ Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const
     s.smoothed = sm.moved;
     s.refused = sm.refused;
   }
+  s.merges = merge_double_neighbours(out, src);
   compact(out);
   if (st) *st = s;
   return out;

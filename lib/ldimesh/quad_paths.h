@@ -3,8 +3,8 @@
 // face graph, centroid distances). Every edge the path crosses is split at a new point of the
 // surface: the two end triangles become quads, a quad passed straight becomes two, a quad
 // passed around a corner three (with a centre vertex; the quad 2-refinement template of
-// Fig. 5.8(d)); then Laplacian smoothing on the surface of the faces made. Not implemented:
-// merging quads that share two edges, valence-improving quad flips.
+// Fig. 5.8(d)); then Laplacian smoothing on the surface of the faces made, and quads sharing two
+// edges are merged. Not implemented: valence-improving quad flips.
 #pragma once
 #include <cstddef>
 
@@ -26,6 +26,7 @@ struct QuadPathParams {
 struct QuadPathStats {
   std::size_t triangles_in = 0, paths = 0, triangles_left = 0, vertices_added = 0;
   std::size_t smoothed = 0, refused = 0;  // smoothing moves accepted / refused
+  std::size_t merges = 0;  // quads sharing two edges merged
 };
 
 Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
