@@ -130,8 +130,8 @@ def plot(rows, path):
             labels = {"ours": "LDI preview", "combined": "LDI preview+combine (with quality pass)", "mc": "Marching Cubes"}
             for method, marker in (("ours", "o"), ("combined", "^"), ("mc", "s")):
                 # MC's curve through both of its lattices per row (preview and combined counts).
-                pts = sorted((r[m]["triangles"], r[m]) for r in rs for m in ([method] if method != "mc" else
-                             [k for k in ("mc", "mc_comb") if k in r]))
+                keys = lambda r: [method] if method != "mc" else [k for k in ("mc", "mc_comb") if k in r]
+                pts = sorted([(r[m]["triangles"], r[m]) for r in rs for m in keys(r)], key=lambda t: t[0])
                 xs = [t for t, _ in pts]
                 ys = [max(x[kind]["mean"], 1e-18) for _, x in pts]
                 ax.loglog(xs, ys, marker=marker, linestyle="-", label=labels[method])
