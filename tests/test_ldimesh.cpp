@@ -276,14 +276,14 @@ TEST(LdimeshCombine, SameMeshForAnyThreadCount) {
   auto src = L::make_source("implicit:marschner-lobb");
   L::PipelineParams p;
   p.res = 48;
-  p.stages = {"preview", "combine"};
+  p.stages = {"preview", "combine", "quads"};  // every stage after the preview
   p.threads = 1;
   L::Mesh a = L::run_pipeline(*src, 0.5, p).mesh;
   p.threads = 2;
   L::Mesh b = L::run_pipeline(*src, 0.5, p).mesh;
   EXPECT_EQ(a.faces, b.faces);
   ASSERT_EQ(a.vertices.size(), b.vertices.size());
-  // The smoothing projects in parallel but accepts moves in vertex order: same positions.
+  // The smoothings project in parallel but accept moves in vertex order: same positions.
   for (std::size_t i = 0; i < a.vertices.size(); ++i) {
     ASSERT_EQ(a.vertices[i].x, b.vertices[i].x) << i;
     ASSERT_EQ(a.vertices[i].y, b.vertices[i].y) << i;
