@@ -7,6 +7,7 @@
 #include <fstream>
 #include <limits>
 #include <random>
+#include <set>
 
 #include "core/error.h"
 #include "ldimesh/combine.h"
@@ -244,6 +245,21 @@ TEST(LdimeshQuads, PathSplittingLeavesFewTrianglesOnTheSphere) {
   EXPECT_EQ(t.euler, 2);
   EXPECT_GT(signed_volume(r.mesh), 0.0);
   for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-10);
+  // Valence flips: fewer vertices of valence != 4 (closed mesh: all interior), counted here.
+  std::vector<std::set<int>> nbrs(r.mesh.vertices.size());
+  for (const auto& f : r.mesh.faces) {
+    int n = L::Mesh::is_triangle(f) ? 3 : 4;
+    for (int c = 0; c < n; ++c) {
+      nbrs[f[c]].insert(f[(c + 1) % n]);
+      nbrs[f[(c + 1) % n]].insert(f[c]);
+    }
+  }
+  std::size_t irregular = 0;
+  for (const auto& s : nbrs) irregular += !s.empty() && s.size() != 4;
+  const std::size_t before_flips = r.stats["quad_flips"]["irregular_before"];
+  std::printf("valence != 4: %zu vertices before the flips, %zu after\n", before_flips, irregular);
+  EXPECT_EQ(std::size_t(r.stats["quad_flips"]["irregular_after"]), irregular);
+  EXPECT_LT(irregular, before_flips);
 }
 
 TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {

@@ -9,6 +9,7 @@
 #include "ldimesh/combine.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quad_flips.h"
 #include "ldimesh/quad_paths.h"
 #include "ldimesh/quads.h"
 #include "ldimesh/sew_quality.h"
@@ -188,6 +189,12 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
                         {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added},
                         {"smoothed_moves", ps2.smoothed}, {"refused_moves", ps2.refused},
                         {"merges", ps2.merges}};
+    auto t5 = Clock::now();
+    QuadFlipStats fs;
+    flip_quads_for_valence(r.mesh, src, 4, &fs);
+    st["seconds"]["quad_flips"] = since(t5);
+    st["quad_flips"] = {{"flips", fs.flips}, {"irregular_before", fs.irregular_before},
+                        {"irregular_after", fs.irregular_after}};
   }
   return r;
 }

@@ -4,7 +4,7 @@
 // surface: the two end triangles become quads, a quad passed straight becomes two, a quad
 // passed around a corner three (with a centre vertex; the quad 2-refinement template of
 // Fig. 5.8(d)); then Laplacian smoothing on the surface of the faces made, and quads sharing two
-// edges are merged. Not implemented: valence-improving quad flips.
+// edges are merged. Valence-improving flips follow in quad_flips.h.
 #pragma once
 #include <cstddef>
 

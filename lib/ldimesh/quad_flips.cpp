@@ -1,0 +1,175 @@
+#include "ldimesh/quad_flips.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <unordered_map>
+#include <vector>
+
+#include "ldimesh/surface_smooth.h"
+
+namespace hpv::ldi {
+
+namespace {
+
+using Face = std::array<int, 4>;
+
+std::uint64_t ukey(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
+}
+int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
+
+struct EdgeFaces {
+  int f[2] = {-1, -1};
+  int n = 0;
+};
+
+class QuadMesh {
+ public:
+  QuadMesh(Mesh& m, const ScalarSource& src) : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0) {
+    for (int f = 0; f < int(m.faces.size()); ++f) link(f);
+    for (const auto& [k, e] : edges_) {
+      ++valence_[k >> 32];
+      ++valence_[k & 0xffffffffu];
+      if (e.n != 2) border_[k >> 32] = border_[k & 0xffffffffu] = 1;
+    }
+    normals_.resize(m.vertices.size());
+    for (std::size_t v = 0; v < normals_.size(); ++v) normals_[v] = normalize(src.gradient(m.vertices[v]));
+  }
+
+  std::size_t irregular() const {
+    std::size_t n = 0;
+    for (std::size_t v = 0; v < valence_.size(); ++v) n += !border_[v] && valence_[v] > 0 && valence_[v] != 4;
+    return n;
+  }
+
+  std::vector<std::uint64_t> edge_keys() const {
+    std::vector<std::uint64_t> keys;
+    for (const auto& [k, e] : edges_) keys.push_back(k);
+    std::sort(keys.begin(), keys.end());
+    return keys;
+  }
+
+  // Turns edge k if that improves the valences; returns whether it did.
+  bool try_flip(std::uint64_t k) {
+    auto it = edges_.find(k);
+    if (it == edges_.end() || it->second.n != 2) return false;
+    int fa = it->second.f[0], fb = it->second.f[1];
+    if (Mesh::is_triangle(m_.faces[fa]) || Mesh::is_triangle(m_.faces[fb])) return false;
+    int u = int(k >> 32), v = int(k & 0xffffffffu);
+    Face A = from_edge(m_.faces[fa], u, v), B = from_edge(m_.faces[fb], v, u);
+    if (A[0] < 0) {  // the edge runs v -> u in fa
+      std::swap(fa, fb);
+      A = from_edge(m_.faces[fa], u, v);
+      B = from_edge(m_.faces[fb], v, u);
+    }
+    if (A[0] < 0 || B[0] < 0) return false;
+    // Hexagon v, a1, a2, u, b1, b2 (A = u v a1 a2, B = v u b1 b2).
+    const int h[6] = {v, A[2], A[3], u, B[2], B[3]};
+    for (int x : h)
+      if (border_[x]) return false;
+    for (int i = 0; i < 6; ++i)
+      for (int j = i + 1; j < 6; ++j)
+        if (h[i] == h[j]) return false;
+    auto energy = [&](const int* dv) {
+      int e = 0;
+      for (int i = 0; i < 6; ++i) e += (valence_[h[i]] + dv[i] - 4) * (valence_[h[i]] + dv[i] - 4);
+      return e;
+    };
+    const int none[6] = {0, 0, 0, 0, 0, 0};
+    const int e0 = energy(none);
+    // Diagonal h1-h4 or h2-h5 instead of h0-h3.
+    int best = -1, best_e = e0;
+    for (int s = 1; s <= 2; ++s) {
+      int dv[6] = {-1, 0, 0, -1, 0, 0};
+      dv[s] = dv[s + 3] = 1;
+      int e = energy(dv);
+      // Not at the cost of shape: the new middle edge at most 20% longer than the old one.
+      double len = length(m_.vertices[h[s]] - m_.vertices[h[s + 3]]);
+      if (e < best_e && len <= 1.2 * length(m_.vertices[u] - m_.vertices[v]) && !edges_.count(ukey(h[s], h[s + 3]))) {
+        best = s;
+        best_e = e;
+      }
+    }
+    if (best < 0) return false;
+    const int s = best;
+    Face qa{h[s], h[s + 1], h[s + 2], h[s + 3]}, qb{h[s + 3], h[(s + 4) % 6], h[(s + 5) % 6], h[s]};
+    if (!valid(qa) || !valid(qb)) return false;
+    unlink(fa);
+    unlink(fb);
+    m_.faces[fa] = qa;
+    m_.faces[fb] = qb;
+    link(fa);
+    link(fb);
+    --valence_[u];
+    --valence_[v];
+    ++valence_[h[s]];
+    ++valence_[h[s + 3]];
+    return true;
+  }
+
+ private:
+  // q rotated so that it starts with the edge a -> b, or {-1, ...} if it has no such edge.
+  static Face from_edge(const Face& q, int a, int b) {
+    for (int c = 0; c < 4; ++c)
+      if (q[c] == a && q[(c + 1) % 4] == b) return rotated(q, c);
+    return {-1, -1, -1, -1};
+  }
+  // Convex and close to the surface's orientation at every corner, not degenerate.
+  bool valid(const Face& q) const {
+    if (is_degenerate(m_, q)) return false;
+    const auto& V = m_.vertices;
+    for (int c = 0; c < 4; ++c) {
+      int a = q[(c + 3) % 4], b = q[c], d = q[(c + 1) % 4];
+      if (triangle_agreement(V[a], V[b], V[d], normals_[a], normals_[b], normals_[d]) < kMinAgreement) return false;
+    }
+    return true;
+  }
+  void link(int f) {
+    const Face& q = m_.faces[f];
+    for (int c = 0; c < corners(q); ++c) {
+      EdgeFaces& e = edges_[ukey(q[c], q[(c + 1) % corners(q)])];
+      if (e.n < 2) e.f[e.n] = f;
+      ++e.n;
+    }
+  }
+  void unlink(int f) {
+    const Face& q = m_.faces[f];
+    for (int c = 0; c < corners(q); ++c) {
+      auto it = edges_.find(ukey(q[c], q[(c + 1) % corners(q)]));
+      EdgeFaces& e = it->second;
+      if (e.f[0] == f) {
+        e.f[0] = e.f[1];
+        e.f[1] = -1;
+      } else if (e.f[1] == f) {
+        e.f[1] = -1;
+      }
+      if (--e.n == 0) edges_.erase(it);
+    }
+  }
+
+  Mesh& m_;
+  std::vector<int> valence_;
+  std::vector<char> border_;
+  std::vector<Vec3d> normals_;
+  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+};
+
+}  // namespace
+
+void flip_quads_for_valence(Mesh& m, const ScalarSource& src, int passes, QuadFlipStats* st) {
+  QuadFlipStats s;
+  QuadMesh q(m, src);
+  s.irregular_before = q.irregular();
+  for (int pass = 0; pass < passes; ++pass) {
+    std::size_t done = 0;
+    for (std::uint64_t k : q.edge_keys()) done += q.try_flip(k);
+    s.flips += done;
+    if (done == 0) break;
+  }
+  s.irregular_after = q.irregular();
+  if (st) *st = s;
+}
+
+}  // namespace hpv::ldi
