@@ -7,13 +7,18 @@
 #include <fstream>
 #include <limits>
 #include <random>
+#include <set>
 
 #include "core/error.h"
+#include "ldimesh/combine.h"
 #include "ldimesh/distance.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/marching_cubes.h"
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
+#include "ldimesh/preview.h"
+#include "ldimesh/quads.h"
+#include "ldimesh/sew_quality.h"
 #include "ldimesh/topology.h"
 #include "support/run_tool.h"
 
@@ -57,7 +62,9 @@ TEST(LdimeshPreview, SphereVerticesOnSurfaceAt64) {
 
 TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
   auto src = L::make_source("implicit:sphere");
-  for (int res : {32, 64, 128}) {
+  // 256: the seams where two patches meet at 45 degrees are wider than max-bridge there; the
+  // widening rounds of the hole filling close them.
+  for (int res : {32, 64, 128, 256}) {
     L::PipelineParams p;
     p.res = res;
     p.stages = {"preview", "combine"};
@@ -72,8 +79,127 @@ TEST(LdimeshCombine, SphereIsClosedAfterCombination) {
     EXPECT_EQ(t.components, 1u) << res;
     EXPECT_EQ(t.euler, 2) << res;
     EXPECT_GT(signed_volume(r.mesh), 0.0);
-    // Combination adds no vertex: every one is still an LDI sample on the sphere.
+    // Every vertex is an LDI sample or a point the quality pass put onto the sphere.
     for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-12);
+    EXPECT_EQ(r.stats["combine"]["open_loops"], 0) << res;
+  }
+}
+
+// The combination before its quality pass, as run_pipeline builds it.
+L::Mesh combined_patches(const L::ScalarSource& src, double iso, int res, L::CombineStats* cs = nullptr) {
+  std::vector<L::Ldi> ldis;
+  L::LdiParams lp;
+  lp.n = res;
+  for (int a : {0, 1, 2}) ldis.push_back(L::build_ldi(src, iso, a, lp));
+  std::vector<int> face_axes;
+  L::Mesh preview = L::preview_mesh(ldis, L::PreviewParams{}, nullptr, &face_axes);
+  L::CombineParams cp;
+  cp.spacing = src.domain().size() / res;
+  cp.res = res;
+  cp.max_edge = L::PipelineParams{}.max_bridge_pixels;
+  return L::combine_patches(preview, face_axes, {0, 1, 2}, src, iso, cp, cs);
+}
+
+TEST(LdimeshSewQuality, SphereStaysClosedOnTheSurfaceAndGetsCloser) {
+  auto src = L::make_source("implicit:sphere");
+  const int res = 64;
+  L::Mesh base = combined_patches(*src, 0.75, res);
+  L::SewQualityParams qp;
+  qp.spacing = src->domain().size() / res;
+  L::SewQualityStats qs;
+  L::Mesh m = L::improve_sewing(base, *src, 0.75, qp, &qs);
+  std::printf("sphere N=%d quality pass: %zu quads split, %zu flips, %zu splits, %zu merges, %zu moves (%zu refused)\n",
+              res, qs.quads_split, qs.flips, qs.splits, qs.merges, qs.smoothed, qs.refused);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  EXPECT_EQ(L::validate_mesh(L::triangulate(m)), "");
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(signed_volume(m), 0.0);
+  EXPECT_GT(qs.flips, 0u);
+  EXPECT_GT(qs.splits, 0u);
+  EXPECT_GT(qs.merges, 0u);
+  EXPECT_GT(qs.smoothed, 0u);
+  // Smoothed and new vertices are projected onto the exact surface.
+  for (const auto& v : m.vertices) ASSERT_NEAR(length(v), 0.75, 1e-10);
+  // The fill triangles spanned gaps of up to 10 pixels without samples; after the pass the
+  // largest backward distance (a point of the sphere to the mesh) at least halves (measured:
+  // 2.1e-3 -> 3.0e-4 of the domain size) and the mean drops.
+  L::Reference ref = L::make_reference(*src, 0.75, 128, 0);
+  L::Accuracy before = L::measure_accuracy(base, *src, 0.75, ref, 0);
+  L::Accuracy after = L::measure_accuracy(m, *src, 0.75, ref, 0);
+  std::printf("backward mean %.3g -> %.3g, max %.3g -> %.3g\n", before.backward.mean, after.backward.mean,
+              before.backward.max, after.backward.max);
+  EXPECT_LT(after.backward.max, 0.5 * before.backward.max);
+  EXPECT_LT(after.backward.mean, before.backward.mean);
+}
+
+TEST(LdimeshSewQuality, FlipsAloneShortenEdgesAndKeepVertices) {
+  // Without splits and smoothing the pass only flips and merges: no vertex moves or appears,
+  // and the total edge length of the mesh does not grow.
+  auto src = L::make_source("implicit:sphere");
+  const int res = 48;
+  L::Mesh base = combined_patches(*src, 0.75, res);
+  L::SewQualityParams qp;
+  qp.spacing = src->domain().size() / res;
+  qp.split_pixels = 0;
+  qp.smooth_iterations = 0;
+  qp.rings = 0;  // no quad is split: the triangulated fill alone
+  L::SewQualityStats qs;
+  L::Mesh m = L::improve_sewing(base, *src, 0.75, qp, &qs);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(qs.flips, 0u);
+  EXPECT_EQ(qs.quads_split, 0u);
+  EXPECT_EQ(m.faces.size() + 2 * qs.merges, base.faces.size());
+  auto total_length = [](const L::Mesh& x) {
+    double s = 0;
+    for (const auto& f : x.faces) {
+      int n = L::Mesh::is_triangle(f) ? 3 : 4;
+      for (int c = 0; c < n; ++c) s += length(x.vertices[f[(c + 1) % n]] - x.vertices[f[c]]);
+    }
+    return s;
+  };
+  EXPECT_LT(total_length(m), total_length(base));
+  for (const auto& v : m.vertices) ASSERT_NEAR(length(v), 0.75, 1e-12);
+}
+
+TEST(LdimeshSewQuality, SnapFindsTheSurfaceOnlyWithinReach) {
+  auto src = L::make_source("implicit:sphere");
+  Vec3d q;
+  ASSERT_TRUE(L::snap_along(*src, 0.75, {0.7, 0, 0}, {1, 0, 0}, 0.1, &q));
+  EXPECT_NEAR(q.x, 0.75, 1e-14);
+  EXPECT_FALSE(L::snap_along(*src, 0.75, {0.5, 0, 0}, {1, 0, 0}, 0.1, &q));
+  ASSERT_TRUE(L::snap_to_surface(*src, 0.75, {0.3, 0.4, 0.1}, 0.5, &q));
+  EXPECT_NEAR(length(q), 0.75, 1e-12);
+  EXPECT_FALSE(L::snap_to_surface(*src, 0.75, {0.1, 0.1, 0.1}, 0.1, &q));
+}
+
+TEST(LdimeshCombine, WallEdgesOfMarschnerLobbStayOpen) {
+  // The surface leaves the domain box: the loops along the walls must stay open, and the
+  // filling counts them apart from the edges it failed to close.
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::CombineStats cs;
+  L::Mesh m = combined_patches(*src, 0.5, 64, &cs);
+  L::Topology t = L::topology(m);
+  std::printf("Marschner-Lobb N=64 combined: %zu boundary edges (%zu along walls, %zu elsewhere)\n",
+              t.boundary_edges, cs.wall_edges, cs.open_edges);
+  EXPECT_GT(cs.wall_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(L::validate_mesh(m), "");
+  // No fill triangle lies along a wall with all three corners in the band.
+  const double band = 2.5 * 2.0 / 64;
+  for (const auto& f : m.faces) {
+    if (!L::Mesh::is_triangle(f)) continue;
+    for (int a = 0; a < 3; ++a)
+      for (double wall : {-1.0, 1.0}) {
+        bool all = true;
+        for (int c = 0; c < 3; ++c) all &= std::fabs(m.vertices[f[c]][a] - wall) < band;
+        EXPECT_FALSE(all);
+      }
   }
 }
 
@@ -83,32 +209,102 @@ TEST(LdimeshQuads, PairingKeepsTheSphereClosed) {
   p.res = 64;
   p.stages = {"preview", "combine"};
   L::Mesh combined = L::run_pipeline(*src, 0.75, p).mesh;
+  L::QuadStats qs;
+  L::Mesh paired = L::pair_triangles(combined, &qs);
+  EXPECT_EQ(L::validate_mesh(paired), "");
+  std::printf("pairing on the sphere N=64: triangles %zu -> %zu\n", qs.triangles_in, qs.triangles_left);
+  EXPECT_LT(qs.triangles_left, qs.triangles_in);
+  EXPECT_EQ(paired.triangle_count(), combined.triangle_count());  // pairs only: same surface
+  L::Topology t = L::topology(paired);
+  EXPECT_EQ(t.boundary_edges, 0u);
+  EXPECT_EQ(t.non_manifold_edges, 0u);
+  EXPECT_EQ(t.euler, 2);
+}
+
+TEST(LdimeshQuads, PathSplittingLeavesFewTrianglesOnTheSphere) {
+  // After pairing about 14% of the triangles are left (measured 1008 of 7160); Dijkstra paths
+  // between them turn nearly all into quads, with the new vertices on the sphere.
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineParams p;
+  p.res = 64;
   p.stages = {"preview", "combine", "quads"};
   L::PipelineResult r = L::run_pipeline(*src, 0.75, p);
   EXPECT_EQ(L::validate_mesh(r.mesh), "");
-  std::size_t tri_before = 0, tri_after = 0;
-  for (const auto& f : combined.faces) tri_before += L::Mesh::is_triangle(f);
-  for (const auto& f : r.mesh.faces) tri_after += L::Mesh::is_triangle(f);
-  std::printf("quads stage on the sphere N=64: triangles %zu -> %zu\n", tri_before, tri_after);
-  EXPECT_LT(tri_after, tri_before);
-  EXPECT_EQ(r.mesh.triangle_count(), combined.triangle_count());
+  EXPECT_EQ(L::validate_mesh(L::triangulate(r.mesh)), "");
+  std::size_t tris = 0;
+  for (const auto& f : r.mesh.faces) tris += L::Mesh::is_triangle(f);
+  const std::size_t before = r.stats["quads"]["triangles_left"];
+  std::printf("quads stage on the sphere N=64: %zu triangles after pairing, %zu after paths, %zu faces\n", before,
+              tris, r.mesh.faces.size());
+  EXPECT_GT(before, 100u);
+  EXPECT_LE(tris, before / 20);
+  EXPECT_EQ(std::size_t(r.stats["quad_paths"]["triangles_left"]), tris);
   L::Topology t = L::topology(r.mesh);
   EXPECT_EQ(t.boundary_edges, 0u);
   EXPECT_EQ(t.non_manifold_edges, 0u);
   EXPECT_EQ(t.euler, 2);
+  EXPECT_GT(signed_volume(r.mesh), 0.0);
+  for (const auto& v : r.mesh.vertices) ASSERT_NEAR(length(v), 0.75, 1e-10);
+  // Valence flips: fewer vertices of valence != 4 (closed mesh: all interior), counted here.
+  std::vector<std::set<int>> nbrs(r.mesh.vertices.size());
+  for (const auto& f : r.mesh.faces) {
+    int n = L::Mesh::is_triangle(f) ? 3 : 4;
+    for (int c = 0; c < n; ++c) {
+      nbrs[f[c]].insert(f[(c + 1) % n]);
+      nbrs[f[(c + 1) % n]].insert(f[c]);
+    }
+  }
+  std::size_t irregular = 0;
+  for (const auto& s : nbrs) irregular += !s.empty() && s.size() != 4;
+  const std::size_t before_flips = r.stats["quad_flips"]["irregular_before"];
+  std::printf("valence != 4: %zu vertices before the flips, %zu after\n", before_flips, irregular);
+  EXPECT_EQ(std::size_t(r.stats["quad_flips"]["irregular_after"]), irregular);
+  EXPECT_LT(irregular, before_flips);
+}
+
+TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {
+  // An open surface: the paths must not cross the border, so its edges stay as they were.
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::PipelineParams p;
+  p.res = 48;
+  p.stages = {"preview", "combine"};
+  L::Topology before = L::topology(L::run_pipeline(*src, 0.5, p).mesh);
+  p.stages = {"preview", "combine", "quads"};
+  L::PipelineResult r = L::run_pipeline(*src, 0.5, p);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  L::Topology after = L::topology(r.mesh);
+  EXPECT_EQ(after.boundary_edges, before.boundary_edges);
+  EXPECT_EQ(after.non_manifold_edges, 0u);
+  EXPECT_EQ(after.euler, before.euler);
+  EXPECT_GT(std::size_t(r.stats["quad_paths"]["paths"]), 0u);
+  // Split into triangles (the default output) it stays manifold: no diagonal is used twice.
+  L::Topology tri = L::topology(L::triangulate(r.mesh));
+  EXPECT_EQ(tri.non_manifold_edges, 0u);
+  EXPECT_EQ(tri.euler, before.euler);
+  // New and smoothed vertices are on the surface (a path whose new point cannot be put there
+  // is given up): distances by Newton projection, as the forward error.
+  double worst = 0;
+  for (const auto& v : r.mesh.vertices) worst = std::max(worst, length(L::project_to_surface(*src, 0.5, v) - v));
+  EXPECT_LT(worst, 1e-10);
 }
 
 TEST(LdimeshCombine, SameMeshForAnyThreadCount) {
   auto src = L::make_source("implicit:marschner-lobb");
   L::PipelineParams p;
   p.res = 48;
-  p.stages = {"preview", "combine"};
+  p.stages = {"preview", "combine", "quads"};  // every stage after the preview
   p.threads = 1;
   L::Mesh a = L::run_pipeline(*src, 0.5, p).mesh;
   p.threads = 2;
   L::Mesh b = L::run_pipeline(*src, 0.5, p).mesh;
   EXPECT_EQ(a.faces, b.faces);
-  EXPECT_EQ(a.vertices.size(), b.vertices.size());
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  // The smoothings project in parallel but accept moves in vertex order: same positions.
+  for (std::size_t i = 0; i < a.vertices.size(); ++i) {
+    ASSERT_EQ(a.vertices[i].x, b.vertices[i].x) << i;
+    ASSERT_EQ(a.vertices[i].y, b.vertices[i].y) << i;
+    ASSERT_EQ(a.vertices[i].z, b.vertices[i].z) << i;
+  }
 }
 
 TEST(LdimeshCombine, MarschnerLobbStaysValidAndManifold) {

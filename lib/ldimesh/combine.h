@@ -1,8 +1,8 @@
-// Combination of the per-direction patches into one mesh (thesis Sec. 5.2.3), the parts this
-// version implements: trimming with r = 1, removal of the boundary layer, bridges between close
-// boundary loops (a doubled connecting edge, spanning-forest order by length), and ear-cutting
-// hole filling (shortest new edge first). Not implemented: splitting quads next to fill
-// triangles, edge flips, 3-to-1 merges (quad conversion is the separate stage in quads.h).
+// Combination of the per-direction patches into one mesh (thesis Sec. 5.2.3 (i), (ii)): trimming
+// with r = 1, removal of the boundary layer, bridges between close boundary loops (a doubled
+// connecting edge, spanning-forest order by length), and ear-cutting hole filling (shortest new
+// edge first). The quality pass (iii) is sew_quality.h, quad conversion (iv) quads.h and
+// quad_paths.h.
 #pragma once
 #include <vector>
 
@@ -16,17 +16,27 @@ struct CombineParams {
   // gaps wider than this stay open (e.g. where the surface leaves the domain).
   double max_edge = 3.0;
   double spacing = 0.01;
+  // Hole filling runs in rounds with the edge limit max_edge * widen[k] (shortest edges first,
+  // the wider ones only where a hole cannot close otherwise).
+  std::vector<double> widen{1.0, 1.5, 2.0};
+  // LDI resolution and the band along the domain walls (in pixels of the LDI grid) where hole
+  // edges are the surface's border and stay open.
+  int res = 100;
+  double wall_band = 2.5;
   int threads = 0;  // 0: all
 };
 
 struct CombineStats {
   std::size_t quads_trimmed = 0, quads_boundary_layer = 0, loops = 0, bridges = 0;
-  std::size_t fill_triangles = 0, open_loops = 0;
+  std::size_t fill_triangles = 0;
+  std::size_t open_loops = 0;  // loops the filling could not close
+  std::size_t wall_loops = 0;  // loops left open only along the domain walls (the surface's border)
+  std::size_t wall_edges = 0, open_edges = 0;  // edges left open along the walls / elsewhere
 };
 
 // `quads` are the preview quads (any trimming), `face_axes` their LDI axes, `axes` the LDI
 // directions. The source orients fill triangles (their normal must agree with the gradient).
 Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
-                     const ScalarSource& src, const CombineParams& p, CombineStats* st);
+                     const ScalarSource& src, double iso, const CombineParams& p, CombineStats* st);
 
 }  // namespace hpv::ldi

@@ -9,7 +9,10 @@
 #include "ldimesh/combine.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quad_flips.h"
+#include "ldimesh/quad_paths.h"
 #include "ldimesh/quads.h"
+#include "ldimesh/sew_quality.h"
 
 namespace hpv::ldi {
 
@@ -66,8 +69,13 @@ std::vector<std::string> parse_stages(const std::string& list) {
   require(st.front() == "preview", "--stages", "the list must start with 'preview' (every later stage works on its mesh)");
   for (const auto& s : st) {
     const auto& impl = implemented_stages();
+    const std::string why = s == "refine"
+                                ? ": the quadtree / quad 2-refinement templates with LDI extension samples "
+                                  "(thesis Sec. 5.2.2) are missing; combine splits edges at new surface "
+                                  "points where the mesh is too coarse instead"
+                                : "";
     require(std::find(impl.begin(), impl.end(), s) != impl.end(), "--stages",
-            "stage '" + s + "' is not implemented in this version (implemented: " + join(impl) + ")");
+            "stage '" + s + "' is not implemented in this version" + why + " (implemented: " + join(impl) + ")");
   }
   return st;
 }
@@ -90,6 +98,8 @@ void validate(const PipelineParams& p) {
   require(std::isfinite(p.step) && p.step > 0 && p.step <= 4, "--step", "must be in (0, 4] (got " + fmt(p.step) + ")");
   require(std::isfinite(p.max_match_pixels) && p.max_match_pixels > 0, "--max-match", "must be > 0");
   require(std::isfinite(p.max_bridge_pixels) && p.max_bridge_pixels > 0, "--max-bridge", "must be > 0");
+  require(p.smooth_iterations >= 0 && p.smooth_iterations <= 1000, "--smooth",
+          "must be in [0, 1000] (got " + std::to_string(p.smooth_iterations) + ")");
 }
 
 PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineParams& p) {
@@ -139,12 +149,26 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     cp.threads = p.threads;
     Box b = src.domain();
     cp.spacing = b.size() / p.res;
+    cp.res = p.res;
     CombineStats cs;
-    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, cp, &cs);
+    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, iso, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
-                     {"open_loops", cs.open_loops}};
+                     {"open_loops", cs.open_loops}, {"wall_loops", cs.wall_loops},
+                     {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges}};
+    auto t2q = Clock::now();
+    SewQualityParams qp;
+    qp.spacing = cp.spacing;
+    qp.smooth_iterations = p.smooth_iterations;
+    qp.threads = p.threads;
+    SewQualityStats qs;
+    r.mesh = improve_sewing(r.mesh, src, iso, qp, &qs);
+    st["seconds"]["combine_quality"] = since(t2q);
+    st["combine_quality"] = {{"quads_split", qs.quads_split}, {"flips", qs.flips}, {"splits", qs.splits},
+                             {"merges", qs.merges},
+                             {"smoothed_moves", qs.smoothed}, {"refused_moves", qs.refused},
+                             {"region_triangles", qs.region_triangles}};
   }
   if (std::find(p.stages.begin(), p.stages.end(), "quads") != p.stages.end()) {
     auto t3 = Clock::now();
@@ -152,6 +176,25 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     r.mesh = pair_triangles(r.mesh, &qs);
     st["seconds"]["quads"] = since(t3);
     st["quads"] = {{"triangles_in", qs.triangles_in}, {"pairs", qs.pairs}, {"triangles_left", qs.triangles_left}};
+    auto t4 = Clock::now();
+    QuadPathParams qpp;
+    qpp.spacing = src.domain().size() / p.res;
+    qpp.max_path = p.max_quad_path_pixels * qpp.spacing;
+    qpp.smooth_iterations = p.smooth_iterations;
+    qpp.threads = p.threads;
+    QuadPathStats ps2;
+    r.mesh = split_along_paths(r.mesh, src, iso, qpp, &ps2);
+    st["seconds"]["quad_paths"] = since(t4);
+    st["quad_paths"] = {{"triangles_in", ps2.triangles_in}, {"paths", ps2.paths},
+                        {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added},
+                        {"smoothed_moves", ps2.smoothed}, {"refused_moves", ps2.refused},
+                        {"merges", ps2.merges}};
+    auto t5 = Clock::now();
+    QuadFlipStats fs;
+    flip_quads_for_valence(r.mesh, src, 4, &fs);
+    st["seconds"]["quad_flips"] = since(t5);
+    st["quad_flips"] = {{"flips", fs.flips}, {"irregular_before", fs.irregular_before},
+                        {"irregular_after", fs.irregular_after}};
   }
   return r;
 }
