@@ -189,6 +189,11 @@ struct VdiAccum {
     c = c + Vec3<R>(R(s.r), R(s.g), R(s.b)) * (trans * a);
     trans = trans * (R(1) - a);
   }
+  // The ray's colour over the background, and its opacity.
+  HPV_HD Vec4<R> result(Vec3f background) const {
+    return Vec4<R>(c.x + trans * R(background.x), c.y + trans * R(background.y), c.z + trans * R(background.z),
+                   R(1) - trans);
+  }
 };
 
 // First index in list[0, n) whose t_back exceeds x (lists are sorted and disjoint).
@@ -273,8 +278,7 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
       if (!(ax.next <= ay.next ? ax.advance() : ay.advance())) break;
     }
   }
-  return Vec4<R>(acc.c.x + acc.trans * R(p.background.x), acc.c.y + acc.trans * R(p.background.y),
-                 acc.c.z + acc.trans * R(p.background.z), R(1) - acc.trans);
+  return acc.result(p.background);
 }
 
 }  // namespace hpv
