@@ -2,6 +2,7 @@
 // from the generating and from new views, files and the command line. GPU tests (VdiGpu.*) skip
 // visibly when this build or machine has no GPU.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <cmath>
 #include <cstdint>
@@ -23,6 +24,8 @@
 #include "vdi/half.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_io.h"
+#include "vdi/vdi_march.h"
+#include "vdi/vdi_splat.h"
 
 namespace hpv {
 namespace {
@@ -273,7 +276,7 @@ TEST(VdiGenerate, MaxSupersegmentsCapsListsAndKeepsTheComposite) {
 // xy extent: each list is one supersegment spanning the box's depth. From any new view the
 // frustums tile the box, so the opacity must be 1 - (1 - alpha)^(L / l) with the chord L of the
 // new ray through the box, and the colour c times that. Exercises the length correction, the cell
-// walk and (from below) the reversed lists.
+// walk and (from below) the reversed lists. Both renderers (march and splat).
 TEST(VdiRender, ConstantBoxMatchesTheAnalyticChord) {
   const Vec3d spacing(1.0, 1.25, 0.75);
   const Volume<float> box = test::constant_volume(32, 24, 16, spacing, 0.5f);
@@ -290,7 +293,8 @@ TEST(VdiRender, ConstantBoxMatchesTheAnalyticChord) {
     ASSERT_EQ(vdi.nonempty_lists(), vdi.pixels());
     for (auto ae : {std::pair{35.0, 40.0}, {-120.0, 25.0}, {70.0, -50.0}, {10.0, 80.0}}) {
       const Camera cam = orbit(g, ae.first, ae.second, 48, 40);
-      const Image img = render_vdi_cpu(vdi, cam, o);
+      for (VdiMethod method : {VdiMethod::March, VdiMethod::Splat}) {
+      const Image img = render_vdi(vdi, cam, o, nullptr, method);
       const RayGen<double> rg = make_raygen<double>(cam);
       double worst = 0;
       int hit = 0;
@@ -306,7 +310,9 @@ TEST(VdiRender, ConstantBoxMatchesTheAnalyticChord) {
           worst = std::max({worst, std::fabs(px[3] - a), std::fabs(px[0] - 0.9 * a), std::fabs(px[2] - 0.2 * a)});
         }
       EXPECT_GT(hit, cam.width * cam.height / 4);
-      EXPECT_LE(worst, 2e-4) << "view " << ae.first << "," << ae.second << " gamma " << gamma;
+      EXPECT_LE(worst, 2e-4) << "view " << ae.first << "," << ae.second << " gamma " << gamma << " "
+                             << vdi_method_name(method);
+      }
     }
   }
 }
@@ -382,10 +388,135 @@ TEST(VdiRender, CameraInsideTheVolume) {
   EXPECT_LE(rmse(render_vdi_cpu(vdi, inside, o), render_cpu(vol, tf, inside, o)), 1e-4);
   Camera turned = inside;
   turned.center = inside.eye + Vec3d(-0.5, 1, -0.1);
+  EXPECT_LE(rmse(render_vdi_splat_cpu(vdi, inside, o), render_cpu(vol, tf, inside, o)), 1e-4);
   for (const Camera& cam : {turned, orbit(g, 0, 10, 40, 32)}) {
     const Image img = render_vdi_cpu(vdi, cam, o);
     for (float x : img.rgba) ASSERT_TRUE(std::isfinite(x) && x >= 0 && x <= 1.0001f);
+    // The splat's footprints of frustums around the new eye fall back to the whole screen.
+    const ImageError e = compare_images(render_vdi_splat_cpu(vdi, cam, o), img, true);
+    EXPECT_LE(e.rmse, 1e-5);
+    EXPECT_LE(e.max_abs, 1e-3);
   }
+}
+
+// ------------------------------------------------------------------ splatting
+
+// The march in double precision (march_vdi_ray<double>): the exact function both renderers
+// compute, up to rounding.
+Image march_reference(const Vdi& v, const Camera& cam, const RenderOptions& o) {
+  const std::vector<float> sigma = vdi_extinction(v);
+  VdiView<double> view;
+  view.offsets = v.offsets.data();
+  view.counts = v.counts.data();
+  view.segs = v.segments.data();
+  view.sigma = sigma.data();
+  view.gen = make_raygen<double>(v.camera);
+  const RayGen<double> rg = make_raygen<double>(cam);
+  const RayParams p = vdi_ray_params(v, o);
+  Image img(cam.width, cam.height);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      Vec3d ro, rd;
+      rg.ray(x, y, &ro, &rd);
+      VdiRayStats st;
+      const Vec4d c = march_vdi_ray<double>(view, ro, rd, p, &st);
+      float* px = img.pixel(x, y);
+      px[0] = float(c.x);
+      px[1] = float(c.y);
+      px[2] = float(c.z);
+      px[3] = float(c.w);
+    }
+  return img;
+}
+
+// The splat renderer computes the march's function by another route (per frustum instead of per
+// ray): the images must agree up to rounding, from the generating view, small and large
+// rotations, from behind and from below, for perspective and orthographic VDIs and new views, with
+// and without early termination. The reference is the march in double precision: the float march
+// itself is off by up to 7e-3 in a few pixels at 90 degrees (its DDA's crossing parameters), where
+// the float splat is within 1e-4 of the double march.
+TEST(VdiSplat, MatchesTheMarch) {
+  for (const Scene& s : bench_scenes(40)) {
+    const Grid& g = grid_of(s.vol);
+    Camera ortho_gen = orbit(g, 30, 20, 44, 40);
+    ortho_gen.projection = Projection::Orthographic;
+    for (const Camera& gen : {orbit(g, 30, 20, 44, 40), ortho_gen}) {
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(0.5));
+      Camera ortho_new = orbit(g, 75, 35, 40, 36);
+      ortho_new.projection = Projection::Orthographic;
+      for (const Camera& cam : {gen, orbit(g, 35, 20, 40, 36), orbit(g, 60, 20, 40, 36), orbit(g, 120, 20, 40, 36),
+                                orbit(g, 210, 20, 40, 36), orbit(g, 30, -70, 40, 36), ortho_new}) {
+        for (double ert : {0.99, 1.0}) {
+          const RenderOptions o = cpu_options(ert);
+          VdiRenderStats ss;
+          const Image march = march_reference(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
+          const ImageError e = compare_images(splat, march, true);
+          EXPECT_LE(e.rmse, 1e-5) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
+          EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
+          EXPECT_EQ(ss.method, "splat");
+          EXPECT_GT(ss.fragments, 0u);
+          if (ert == 1.0) EXPECT_EQ(ss.composited, ss.fragments);  // no termination: every fragment composited
+        }
+      }
+    }
+  }
+}
+
+// Bins list their supersegments in index order and every pixel sorts its fragments by a total
+// order, so the image is the same bit for bit whatever the thread count or tile size.
+TEST(VdiSplat, SameImageForAnyThreadsAndTiles) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=40");
+  const Grid& g = grid_of(vol);
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 40, 40), cpu_options(),
+                                   vdi_options(0.5));
+  const Camera cam = orbit(g, 70, 25, 45, 37);
+  RenderOptions o = cpu_options();
+  o.threads = 1;
+  const Image ref = render_vdi_splat_cpu(vdi, cam, o);
+  for (int threads : {2, 3})
+    for (int tile : {16, 7}) {
+      o.threads = threads;
+      o.tile = tile;
+      EXPECT_EQ(compare_images(render_vdi_splat_cpu(vdi, cam, o), ref, true).max_abs, 0.0)
+          << threads << " threads, tile " << tile;
+    }
+  omp_set_num_threads(omp_get_num_procs());  // --threads is process-wide: restore the default
+}
+
+// sort_fragments (the CUDA kernel's per-pixel sort) gives std::sort's order, for short lists
+// (insertion sort) and long ones (heap sort), ties in s_in included.
+TEST(VdiSplat, SortFragmentsMatchesStdSort) {
+  std::mt19937 rng(3);
+  for (int n : {0, 1, 2, 5, 24, 25, 31, 200}) {
+    std::vector<SplatFragment> a(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) a[std::size_t(i)] = {float(rng() % 16), 1.f, std::uint32_t(rng() % 1000)};
+    std::vector<SplatFragment> b = a;
+    sort_fragments(a.data(), n);
+    std::sort(b.begin(), b.end(), fragment_before);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_EQ(a[std::size_t(i)].s_in, b[std::size_t(i)].s_in) << n;
+      EXPECT_EQ(a[std::size_t(i)].seg, b[std::size_t(i)].seg) << n;
+    }
+  }
+}
+
+// auto runs one of the two and says which; its estimates are positive for a non-empty VDI.
+TEST(VdiSplat, AutoPicksAMethodAndRecordsIt) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=32");
+  const Grid& g = grid_of(vol);
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 32, 32), cpu_options(),
+                                   vdi_options(0.5));
+  for (double az : {30.0, 75.0, 120.0}) {
+    const Camera cam = orbit(g, az, 20, 32, 32);
+    VdiRenderStats st;
+    const Image img = render_vdi(vdi, cam, cpu_options(), &st, VdiMethod::Auto);
+    EXPECT_TRUE(st.method == "march" || st.method == "splat") << st.method;
+    EXPECT_GT(st.estimated_march, 0);
+    EXPECT_GT(st.estimated_splat, 0);
+    EXPECT_LE(compare_images(img, render_vdi_cpu(vdi, cam, cpu_options()), true).rmse, 1e-5);
+  }
+  EXPECT_EQ(parse_vdi_method("splat"), VdiMethod::Splat);
+  EXPECT_THROW(parse_vdi_method("raster"), InputError);
 }
 
 // ------------------------------------------------------------------ files
@@ -513,6 +644,20 @@ TEST(VdiCli, GenerateAndRender) {
   EXPECT_TRUE(test::file_exists(dir.file("render.json")));
   const Image moved = read_pfm(dir.file("moved.pfm"));
   EXPECT_EQ(moved.width, 40);
+  {
+    std::ifstream rin(dir.file("render.json"));
+    const std::string method = nlohmann::json::parse(rin).at("method").get<std::string>();
+    EXPECT_TRUE(method == "march" || method == "splat") << method;  // auto, the default
+  }
+  for (const char* method : {"march", "splat"}) {
+    const std::string js = dir.file(std::string(method) + ".json"), img = dir.file(std::string(method) + ".pfm");
+    r = test::run_tool("render", "--vdi " + vdi + " --orbit 50,20 --size 40x40 -o " + img + " --vdi-method " + method +
+                                     " --device cpu -q --stats " + js);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    std::ifstream rin(js);
+    EXPECT_EQ(nlohmann::json::parse(rin).at("method").get<std::string>(), method);
+    EXPECT_LE(compare_images(read_pfm(img), moved, true).rmse, 1e-5) << method;
+  }
   // The rendering from the generating view equals render's own raycast.
   r = test::run_tool("render", "'synthetic:marschner-lobb?n=32' --tf-preset default --orbit 30,20 --size 32x24 -o " +
                                    dir.file("ray.pfm") + " --device cpu -q");
@@ -550,6 +695,12 @@ TEST(VdiCli, RefusesBadUsage) {
   EXPECT_NE(r.output.find("--tf-preset"), std::string::npos) << r.output;
   r = test::run_tool("render", "'synthetic:sphere' --vdi " + dir.file("x.vdi.h5") + " -o " + dir.file("o.pfm") + " -q");
   EXPECT_EQ(r.exit_code, 2);
+  r = test::run_tool("render", "--vdi " + dir.file("x.vdi.h5") + " --vdi-method raster -o " + dir.file("o.pfm") + " -q");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("--vdi-method"), std::string::npos) << r.output;
+  r = test::run_tool("render", "'synthetic:sphere?n=16' --vdi-method splat -o " + dir.file("o.pfm") + " -q");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("only with --vdi"), std::string::npos) << r.output;
 }
 
 // ------------------------------------------------------------------ GPU

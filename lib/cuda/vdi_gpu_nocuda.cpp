@@ -13,4 +13,8 @@ Image render_vdi_gpu(const Vdi&, const Camera&, const RenderOptions&, VdiRenderS
   throw InputError("--device cuda: this build has no CUDA support (configure with -DHPV_CUDA=ON)");
 }
 
+Image render_vdi_splat_gpu(const Vdi&, const Camera&, const RenderOptions&, VdiRenderStats*) {
+  throw InputError("--device cuda: this build has no CUDA support (configure with -DHPV_CUDA=ON)");
+}
+
 }  // namespace hpv

@@ -1,4 +1,5 @@
-// VDI options, consistency checks and the device dispatch.
+// VDI options, consistency checks and the generation's device dispatch (rendering's:
+// vdi_method.cpp).
 #include "vdi/vdi.h"
 
 #include <cmath>
@@ -140,12 +141,6 @@ Vdi generate_vdi(const AnyVolume& vol, const TransferFunction& tf, const Camera&
   if (o.device == Device::Cuda || (o.device == Device::Auto && gpu_available()))
     return generate_vdi_gpu(vol, tf, cam, o, vo, stats);
   return generate_vdi_cpu(vol, tf, cam, o, vo, stats);
-}
-
-Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
-  if (o.device == Device::Cuda || (o.device == Device::Auto && gpu_available()))
-    return render_vdi_gpu(v, cam, o, stats);
-  return render_vdi_cpu(v, cam, o, stats);
 }
 
 }  // namespace hpv

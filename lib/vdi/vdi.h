@@ -66,12 +66,25 @@ struct VdiStats {
   int threads = 0;
 };
 
+// How a VDI is rendered from a new camera: marching its grid of lists per new ray
+// (vdi_march.h), splatting its supersegments' frustums (vdi_splat.h), or whichever
+// choose_vdi_method estimates cheaper. Both are exact and agree up to rounding.
+enum class VdiMethod { March, Splat, Auto };
+const char* vdi_method_name(VdiMethod m);
+VdiMethod parse_vdi_method(const std::string& s);  // march | splat | auto; InputError otherwise
+
 struct VdiRenderStats {
+  std::string method;            // march or splat (what ran; auto resolved)
   std::uint64_t rays = 0;
-  std::uint64_t cells = 0;       // non-empty generating cells crossed, summed over rays
+  std::uint64_t cells = 0;       // march: non-empty generating cells crossed, summed over rays
   std::uint64_t composited = 0;  // supersegment overlaps composited
+  std::uint64_t bin_entries = 0; // splat: (supersegment, tile) pairs binned
+  std::uint64_t clip_tests = 0;  // splat: (supersegment, pixel) pairs clipped
+  std::uint64_t fragments = 0;   // splat: non-empty clips
   double seconds_setup = 0;      // device upload
-  double seconds_render = 0;
+  double seconds_render = 0;     // splat: binning included
+  double seconds_choose = 0;     // auto: the cost estimate
+  double estimated_march = 0, estimated_splat = 0;  // auto: the estimates compared (seconds-like units)
   std::string device;
   int threads = 0;
 };
@@ -88,10 +101,25 @@ Vdi generate_vdi_cpu(const AnyVolume& vol, const TransferFunction& tf, const Cam
 Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                      const VdiOptions& vo, VdiStats* stats = nullptr);
 
-// Renders the VDI from `cam` (o: device, threads, tile, progress, ert, background).
-Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+// Renders the VDI from `cam` (o: device, threads, tile, progress, ert, background) by `method`.
+Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr,
+                 VdiMethod method = VdiMethod::March);
+// The march (vdi_march.h).
 Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
 Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+// Frustum splatting (vdi_splat.h): supersegments binned to o.tile x o.tile tiles of the new
+// view, fragments generated, sorted and composited per tile.
+Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+
+// The auto method's cost estimate from samples (vdi_method.cpp): the march's generating cells
+// crossed by a grid of new rays against the splat's pixels covered by a sample of footprints,
+// each scaled to the whole image and weighted by its measured cost per unit.
+struct VdiCostEstimate {
+  double march = 0, splat = 0;  // estimated seconds-like costs (same units)
+  VdiMethod pick() const { return splat < march ? VdiMethod::Splat : VdiMethod::March; }
+};
+VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu);
 
 // Checks shared by the drivers; returns the options with defaults applied.
 RenderOptions begin_vdi_generation(const TransferFunction& tf, const Camera& cam, const RenderOptions& o,

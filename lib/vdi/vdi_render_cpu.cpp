@@ -37,6 +37,7 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   VdiRenderStats local;
   VdiRenderStats* st = stats ? stats : &local;
   *st = VdiRenderStats();
+  st->method = "march";
   st->threads = vdi_threads(o.threads);
   st->device = "cpu (" + std::to_string(st->threads) + " threads)";
   st->rays = std::uint64_t(cam.width) * std::uint64_t(cam.height);

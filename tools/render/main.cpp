@@ -47,6 +47,7 @@ struct Args {
   std::string skip = "none";
   std::string stats_path;
   std::string vdi_path;
+  std::string vdi_method = "auto";
   std::vector<float> background;
   hpv::RenderOptions opts;
   hpv::ReaderOptions reader;
@@ -94,7 +95,7 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
   else if (!a.camera.size.empty())
     hpv::parse_size(a.camera.size, "--size", &cam.width, &cam.height);
   hpv::VdiRenderStats st;
-  const hpv::Image img = hpv::render_vdi(vdi, cam, a.opts, &st);
+  const hpv::Image img = hpv::render_vdi(vdi, cam, a.opts, &st, hpv::parse_vdi_method(a.vdi_method));
   auto t1 = Clock::now();
   hpv::write_image(img, a.output);
   const double t_write = std::chrono::duration<double>(Clock::now() - t1).count();
@@ -104,7 +105,7 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
         {"hpvkit_version", hpv::version()},
         {"input", a.vdi_path},
         {"output", a.output},
-        {"parameters", {{"vdi", a.vdi_path}, {"ert", a.opts.ert}, {"device", a.device},
+        {"parameters", {{"vdi", a.vdi_path}, {"ert", a.opts.ert}, {"device", a.device}, {"vdi_method", a.vdi_method},
                         {"camera", nlohmann::json::parse(hpv::camera_to_json(cam))}, {"vdi_parameters", vdi.parameters}}},
         {"vdi", {{"image", {vdi.camera.width, vdi.camera.height}}, {"supersegments", vdi.segments.size()},
                  {"lists", vdi.nonempty_lists()}, {"bytes", vdi.payload_bytes()}}},
@@ -112,17 +113,23 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
         {"device", st.device},
         {"threads", st.threads},
         {"rays", st.rays},
+        {"method", st.method},
+        {"estimate", {{"march", st.estimated_march}, {"splat", st.estimated_splat}}},
         {"cells", st.cells},
         {"composited", st.composited},
-        {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"render", st.seconds_render}, {"write", t_write},
+        {"bin_entries", st.bin_entries},
+        {"clip_tests", st.clip_tests},
+        {"fragments", st.fragments},
+        {"seconds", {{"load", t_load}, {"setup", st.seconds_setup}, {"choose", st.seconds_choose},
+                     {"render", st.seconds_render}, {"write", t_write},
                      {"total", std::chrono::duration<double>(Clock::now() - t_start).count()}}},
         {"peak_rss_bytes", hpv::peak_rss_bytes()},
         {"baseline_rss_bytes", baseline_rss}};
     hpv::write_json_file(a.stats_path, j);
   }
   if (!a.quiet)
-    std::fprintf(stderr, "render: %s -> %s (VDI, %dx%d, %s, %.3f s)\n", a.vdi_path.c_str(), a.output.c_str(), cam.width,
-                 cam.height, st.device.c_str(), st.seconds_render);
+    std::fprintf(stderr, "render: %s -> %s (VDI, %s, %dx%d, %s, %.3f s)\n", a.vdi_path.c_str(), a.output.c_str(),
+                 st.method.c_str(), cam.width, cam.height, st.device.c_str(), st.seconds_render);
   return 0;
 }
 
@@ -151,6 +158,10 @@ int run(int argc, char** argv) {
   app.add_option("--threads", a.opts.threads, "CPU threads (default: all)")->check(CLI::Range(1, 4096));
   app.add_option("--stats", a.stats_path, "write timing and counters as JSON");
   app.add_option("--vdi", a.vdi_path, "render a volumetric depth image (vdigen's output) instead of a volume");
+  app.add_option("--vdi-method", a.vdi_method,
+                 "with --vdi: march (per ray through the lists), splat (per supersegment frustum) or auto "
+                 "(the cheaper by a sampled estimate; default)")
+      ->check(CLI::IsMember({"march", "splat", "auto"}));
   app.add_flag("-q,--quiet", a.quiet, "no progress output");
   hpv::add_reader_options(app, a.reader);
   hpv::add_version_flag(app, "render");
@@ -170,6 +181,7 @@ int run(int argc, char** argv) {
   if (ext != ".pfm" && ext != ".ppm" && !hpv::image_format_needs_oiio(ext))
     throw InputError(a.output + ": unsupported image format '" + ext + "' (use .png, .exr, .tif, .jpg, .pfm or .ppm)");
   if (!a.vdi_path.empty()) return run_vdi(a, app, t_start, baseline_rss);
+  if (app.count("--vdi-method")) throw InputError("--vdi-method: applies only with --vdi");
   hpv::TransferFunction tf = pick_tf(a);
 
   const std::string input = a.input.empty() ? kDefaultScene : a.input;

@@ -1,0 +1,138 @@
+// Choosing between the march and the splat renderer (VdiMethod::Auto) and the dispatch to the
+// devices.
+//
+// Each method's work is estimated from a small sample, in its own units, and weighted by the
+// seconds per unit measured with bench/vdi_bench.py (the constants below):
+//   march: generating cells a new ray crosses (the DDA's steps, empty cells included), from a
+//          grid of up to 32 x 32 new rays clipped to the box and the generating view;
+//   splat: pixels its footprints cover (the clips tried), from up to 4096 supersegments spread
+//          over the index range, plus a fixed cost per supersegment (its footprint, per tile)
+//          and per output pixel (the sort and composite).
+// Sampling costs a few milliseconds at most, against renders of tens to hundreds.
+#include <chrono>
+#include <cmath>
+
+#include "core/error.h"
+#include "render/render.h"
+#include "vdi/vdi.h"
+#include "vdi/vdi_splat.h"
+#include "vdi/vdi_tiles.h"
+
+namespace hpv {
+
+namespace {
+
+// Seconds per unit of work on one core, measured (see bench/RESULTS.md, VDI): the ratios matter,
+// not the absolute values.
+struct CostModel {
+  double per_cell, per_ray, per_clip, per_segment, per_pixel;
+};
+constexpr CostModel kCpuCost{1.0, 4.0, 1.0, 12.0, 2.0};
+constexpr CostModel kGpuCost{1.0, 4.0, 1.0, 12.0, 2.0};
+
+constexpr int kRaySamples = 32;     // per image axis
+constexpr std::size_t kSegSamples = 4096;
+
+// Mean generating cells crossed per new ray (0 for rays that miss), over a grid of rays.
+double mean_cells_per_ray(const Vdi& v, const Camera& cam) {
+  const RayGen<double> gen = make_raygen<double>(v.camera), rg = make_raygen<double>(cam);
+  const int nx = std::min(cam.width, kRaySamples), ny = std::min(cam.height, kRaySamples);
+  double sum = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      Vec3d o, d;
+      rg.ray(int((i + 0.5) * cam.width / nx), int((j + 0.5) * cam.height / ny), &o, &d);
+      double s0, s1;
+      if (!intersect_box(o, d, v.box_min, v.box_max, &s0, &s1) || !clip_to_view(gen, to_gen_frame(gen, o, d), &s0, &s1))
+        continue;
+      // Projections of points just inside both ends (an end may sit at a perspective apex).
+      const double e = 1e-3 * (s1 - s0);
+      double x0, y0, x1, y1;
+      if (!project_point(gen, o + d * (s0 + e), 0.0, &x0, &y0) || !project_point(gen, o + d * (s1 - e), 0.0, &x1, &y1))
+        continue;
+      sum += std::fabs(x1 - x0) + std::fabs(y1 - y0) + 1;
+    }
+  return sum / double(nx * ny);
+}
+
+// Pixels covered by one footprint (the clips the splat tries for it).
+double footprint_pixels(const Footprint<float>& fp, int width) {
+  if (fp.whole) return double(width) * double(fp.row1 - fp.row0 + 1);
+  double n = 0;
+  for (int y = fp.row0; fp.n > 0 && y <= fp.row1; ++y) {
+    int x0, x1;
+    if (footprint_columns(fp, width, y, y, &x0, &x1)) n += x1 - x0 + 1;
+  }
+  return n;
+}
+
+// Mean pixels covered per supersegment, over every stride-th supersegment.
+double mean_footprint_pixels(const Vdi& v, const Camera& cam) {
+  if (v.segments.empty()) return 0;
+  const std::size_t stride = std::max<std::size_t>(1, v.segments.size() / kSegSamples);
+  const RayGen<float> gen = make_raygen<float>(v.camera), rg = make_raygen<float>(cam);
+  const float min_z = splat_min_z<float>(v.box_min, v.box_max);
+  double sum = 0;
+  std::size_t n = 0;
+  for (int py = 0; py < v.camera.height; ++py)
+    for (int px = 0; px < v.camera.width; ++px) {
+      const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
+      const std::uint64_t a = v.offsets[pixel], b = a + v.counts[pixel];
+      for (std::uint64_t k = (a + stride - 1) / stride * stride; k < b; k += stride, ++n)
+        sum += footprint_pixels(frustum_footprint(gen, seg_frustum(gen, px, py, v.segments[k]), rg, min_z), cam.width);
+    }
+  return n ? sum / double(n) : 0;
+}
+
+}  // namespace
+
+const char* vdi_method_name(VdiMethod m) {
+  switch (m) {
+    case VdiMethod::March: return "march";
+    case VdiMethod::Splat: return "splat";
+    case VdiMethod::Auto: return "auto";
+  }
+  return "?";
+}
+
+VdiMethod parse_vdi_method(const std::string& s) {
+  if (s == "march") return VdiMethod::March;
+  if (s == "splat") return VdiMethod::Splat;
+  if (s == "auto") return VdiMethod::Auto;
+  throw InputError("--vdi-method: expected march, splat or auto (got '" + s + "')");
+}
+
+VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu) {
+  const CostModel& c = gpu ? kGpuCost : kCpuCost;
+  const double rays = double(cam.width) * double(cam.height), segs = double(v.segments.size());
+  VdiCostEstimate e;
+  e.march = rays * (c.per_ray + c.per_cell * mean_cells_per_ray(v, cam));
+  e.splat = segs * (c.per_segment + c.per_clip * mean_footprint_pixels(v, cam)) + rays * c.per_pixel;
+  return e;
+}
+
+Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats, VdiMethod method) {
+  const bool gpu = o.device == Device::Cuda || (o.device == Device::Auto && gpu_available());
+  VdiRenderStats local;
+  VdiRenderStats* st = stats ? stats : &local;
+  double choose = 0;
+  VdiCostEstimate est;
+  if (method == VdiMethod::Auto) {
+    begin_vdi_render(v, cam, o);
+    const auto t0 = std::chrono::steady_clock::now();
+    est = estimate_vdi_cost(v, cam, gpu);
+    method = est.pick();
+    choose = vdi_seconds_since(t0);
+  }
+  Image img;
+  if (method == VdiMethod::Splat)
+    img = gpu ? render_vdi_splat_gpu(v, cam, o, st) : render_vdi_splat_cpu(v, cam, o, st);
+  else
+    img = gpu ? render_vdi_gpu(v, cam, o, st) : render_vdi_cpu(v, cam, o, st);
+  st->seconds_choose = choose;
+  st->estimated_march = est.march;
+  st->estimated_splat = est.splat;
+  return img;
+}
+
+}  // namespace hpv
