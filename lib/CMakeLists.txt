@@ -67,7 +67,8 @@ if(HPV_HAVE_CUDA)
   # multiply-add there picks the other cell than the CPU twin (measured on the H100: RMSE 0.024
   # against the CPU at the generating direction with another image size). Without contraction
   # the kernel does the same IEEE arithmetic as the CPU build (x86-64 baseline, no FMA).
-  set_source_files_properties(cuda/vdi_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
+  # The splat kernel clips against the same boundaries, for the same reason.
+  set_source_files_properties(cuda/vdi_kernel.cu cuda/vdi_splat_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
   target_link_libraries(hpv PUBLIC hpv_cuda)
   target_compile_definitions(hpv PUBLIC HPV_HAVE_CUDA=1)
   file(GLOB HPV_CUDA_HOST CONFIGURE_DEPENDS cuda/*_cuda.cpp)

@@ -754,5 +754,32 @@ TEST(VdiGpu, RenderingMatchesCpu) {
   }
 }
 
+// The CUDA splat runs the CPU splat's per-frustum code (both compiled without FMA contraction):
+// the images must agree within the bounds the CPU splat keeps against the march.
+TEST(VdiGpu, SplatMatchesCpuSplat) {
+  HPV_VDI_REQUIRE_GPU();
+  for (const Scene& s : bench_scenes(96)) {
+    const Grid& g = grid_of(s.vol);
+    const Camera gen = orbit(g, 30, 20, 96, 96);
+    const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(0.5));
+    Camera ortho = orbit(g, 80, 30, 80, 72);
+    ortho.projection = Projection::Orthographic;
+    for (const Camera& cam : {gen, orbit(g, 35, 20, 80, 72), orbit(g, 75, 20, 80, 72), orbit(g, 210, 20, 80, 72), ortho}) {
+      RenderOptions o = cpu_options();
+      VdiRenderStats cs, gs;
+      const Image cpu = render_vdi_splat_cpu(vdi, cam, o, &cs);
+      o.device = Device::Cuda;
+      const Image gpu = render_vdi_splat_gpu(vdi, cam, o, &gs);
+      const ImageError e = compare_images(cpu, gpu, true);
+      EXPECT_LE(e.rmse, 1e-5) << s.name << " eye " << cam.eye.x << "," << cam.eye.y;
+      EXPECT_LE(e.max_abs, 1e-3) << s.name << " eye " << cam.eye.x << "," << cam.eye.y;
+      EXPECT_EQ(gs.method, "splat");
+      EXPECT_EQ(gs.fragments, cs.fragments) << s.name;
+      EXPECT_GT(gs.composited, 0u);
+      EXPECT_LE(compare_images(render_vdi_gpu(vdi, cam, o), gpu, true).rmse, 1e-5) << "GPU march against GPU splat";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hpv

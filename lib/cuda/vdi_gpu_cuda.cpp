@@ -17,6 +17,7 @@
 #include "render/render.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_march.h"
+#include "vdi/vdi_splat.h"
 
 namespace hpv {
 
@@ -110,42 +111,88 @@ Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Cam
   return vdi;
 }
 
-Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
+namespace {
+
+// A VDI in device memory, and the view of it the kernels take.
+struct DeviceVdi {
+  gpu::DeviceBuffer off, cnt, segs, sigma;
+  VdiView<float> view;
+};
+
+DeviceVdi upload_vdi(const Vdi& v) {
+  DeviceVdi d;
+  const std::size_t pixels = v.pixels();
+  d.off = gpu::DeviceBuffer(pixels * sizeof(std::uint64_t), "the VDI offsets");
+  d.cnt = gpu::DeviceBuffer(pixels * sizeof(std::uint32_t), "the VDI counts");
+  d.segs = gpu::DeviceBuffer(v.segments.size() * sizeof(Supersegment),
+                             "the VDI's " + std::to_string(v.segments.size()) + " supersegments");
+  const std::vector<float> sigma = vdi_extinction(v);
+  d.sigma = gpu::DeviceBuffer(sigma.size() * sizeof(float), "the supersegments' extinction");
+  d.off.upload(v.offsets.data(), pixels * sizeof(std::uint64_t));
+  d.cnt.upload(v.counts.data(), pixels * sizeof(std::uint32_t));
+  d.segs.upload(v.segments.data(), v.segments.size() * sizeof(Supersegment));
+  d.sigma.upload(sigma.data(), sigma.size() * sizeof(float));
+  d.view.offsets = d.off.as<std::uint64_t>();
+  d.view.counts = d.cnt.as<std::uint32_t>();
+  d.view.segs = d.segs.as<Supersegment>();
+  d.view.sigma = d.sigma.as<float>();
+  d.view.gen = make_raygen<float>(v.camera);
+  return d;
+}
+
+// Checks, stats reset and the device name, shared by both renderers.
+VdiRenderStats* begin_gpu_render(const Vdi& v, const Camera& cam, const RenderOptions& o, const char* method,
+                                 VdiRenderStats* stats, VdiRenderStats* local) {
   begin_vdi_render(v, cam, o);
   require_gpu();
-  VdiRenderStats local;
-  VdiRenderStats* st = stats ? stats : &local;
+  VdiRenderStats* st = stats ? stats : local;
   *st = VdiRenderStats();
+  st->method = method;
   st->device = gpu::device_name();
   st->rays = std::uint64_t(cam.width) * std::uint64_t(cam.height);
+  return st;
+}
 
+}  // namespace
+
+Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
+  VdiRenderStats local;
+  VdiRenderStats* st = begin_gpu_render(v, cam, o, "march", stats, &local);
   const auto t0 = Clock::now();
-  const std::size_t pixels = v.pixels(), out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
-  gpu::DeviceBuffer d_off(pixels * sizeof(std::uint64_t), "the VDI offsets");
-  gpu::DeviceBuffer d_cnt(pixels * sizeof(std::uint32_t), "the VDI counts");
-  gpu::DeviceBuffer d_segs(v.segments.size() * sizeof(Supersegment),
-                           "the VDI's " + std::to_string(v.segments.size()) + " supersegments");
-  const std::vector<float> sigma = vdi_extinction(v);
-  gpu::DeviceBuffer d_sigma(sigma.size() * sizeof(float), "the supersegments' extinction");
+  const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
+  const DeviceVdi d = upload_vdi(v);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
   gpu::DeviceBuffer d_counters(gpu::kCounterBytes, "the counters");
-  d_off.upload(v.offsets.data(), pixels * sizeof(std::uint64_t));
-  d_cnt.upload(v.counts.data(), pixels * sizeof(std::uint32_t));
-  d_segs.upload(v.segments.data(), v.segments.size() * sizeof(Supersegment));
-  d_sigma.upload(sigma.data(), sigma.size() * sizeof(float));
-  VdiView<float> view;
-  view.offsets = d_off.as<std::uint64_t>();
-  view.counts = d_cnt.as<std::uint32_t>();
-  view.segs = d_segs.as<Supersegment>();
-  view.sigma = d_sigma.as<float>();
-  view.gen = make_raygen<float>(v.camera);
   const RayGen<float> rg = make_raygen<float>(cam);
   const RayParams p = vdi_ray_params(v, o);
   st->seconds_setup = seconds_since(t0);
 
-  const gpu::VdiRenderResult r = gpu::vdi_render(view, rg, p, d_img.as<float>(), d_counters.get());
+  const gpu::VdiRenderResult r = gpu::vdi_render(d.view, rg, p, d_img.as<float>(), d_counters.get());
   st->seconds_render = r.seconds;
   st->cells = r.cells;
+  st->composited = r.composited;
+  Image img(cam.width, cam.height);
+  d_img.download(img.rgba.data(), out_pixels * 4 * sizeof(float));
+  return img;
+}
+
+Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats) {
+  VdiRenderStats local;
+  VdiRenderStats* st = begin_gpu_render(v, cam, o, "splat", stats, &local);
+  const auto t0 = Clock::now();
+  const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
+  const DeviceVdi d = upload_vdi(v);
+  gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
+  const RayGen<float> rg = make_raygen<float>(cam);
+  const RayParams p = vdi_ray_params(v, o);
+  st->seconds_setup = seconds_since(t0);
+
+  const gpu::VdiSplatResult r = gpu::vdi_splat(d.view, v.pixels(), v.segments.size(), rg, p,
+                                                splat_min_z<float>(v.box_min, v.box_max), d_img.as<float>());
+  st->seconds_render = r.seconds;
+  st->bin_entries = r.bin_entries;
+  st->clip_tests = r.clip_tests;
+  st->fragments = r.fragments;
   st->composited = r.composited;
   Image img(cam.width, cam.height);
   d_img.download(img.rgba.data(), out_pixels * 4 * sizeof(float));

@@ -7,7 +7,7 @@
 // length, the host scans the counts into offsets, and the fill pass recomputes the rays and
 // writes each list at its offset. Both passes run the same deterministic code, so the fill pass
 // writes exactly the counted number of supersegments. Rendering runs march_vdi_ray<float>
-// (lib/vdi/vdi_march.h) per pixel of the new camera.
+// (lib/vdi/vdi_march.h) per pixel of the new camera, or splats the frustums (vdi_splat).
 //
 // The TF table is copied into shared memory per block as in raycast_kernel.cu. Every CUDA call
 // is checked; failures throw hpv::Error naming file:line and the call. Buffers are
@@ -52,5 +52,15 @@ VdiGenResult vdi_fill(const VolumeView<T, float>& view, const TFLutView& tf, con
 // Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
 VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
                            void* counters);
+
+struct VdiSplatResult {
+  std::uint64_t bin_entries = 0, clip_tests = 0, fragments = 0, composited = 0;
+  double seconds = 0;  // binning, both tile passes and the scans between them (two cudaEvents)
+};
+
+// The frustum splat (vdi_splat_kernel.cu): same output as vdi_render. vdi's pointers are device
+// memory holding `pixels` lists and `nsegs` supersegments; min_z as frustum_footprint's.
+VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<float>& rg,
+                         const RayParams& p, float min_z, float* out_rgba);
 
 }  // namespace hpv::gpu

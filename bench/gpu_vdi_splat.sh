@@ -1,0 +1,135 @@
+#!/usr/bin/env bash
+# GPU checks and timings of the two VDI renderers (render --vdi --vdi-method march|splat), as
+# run on the GPU machine.
+#
+# Here (the build machine), from the repository root:
+#   cmake -S . -B build-cuda -DHPV_CUDA=ON -DHPV_OIIO=OFF -DHPV_OPENVDB=OFF -DHPV_NIFTI=OFF -DCMAKE_BUILD_TYPE=Release
+#   nice cmake --build build-cuda -j2 --target hpv_tests render vdigen
+#   /work/shared/tools/device-bundle .bundle build-cuda/tests/hpv_tests build-cuda/bin/render build-cuda/bin/vdigen
+#   (with /.bundle/ and /build-cuda/ in .git/info/exclude)
+# Then one device call:   run(command="bash bench/gpu_vdi_splat.sh", carry=[".bundle"])
+#
+# What it does (JSON stats and logs in $OUT, images in /tmp/gpu_vdi_splat_img; a summary table
+# is printed last and kept in $OUT/summary.txt):
+#   1. nvidia-smi (read only).
+#   2. hpv_tests --gtest_filter='Vdi*:-VdiCli*': the VDI suite, VdiGpu.* included
+#      (VdiGpu.SplatMatchesCpuSplat: the CUDA splat against the CPU splat and the CUDA march).
+#   3. For Marschner-Lobb 512^3 (preset "default") and Shepp-Logan 512^3 (the soft window of
+#      bench/vdi_bench.py) at 512^2, step 0.5, ert 0.99, generating orbit 30,20, gamma 1
+#      (vdigen --device cuda): the CUDA raycast, render --vdi --vdi-method march and splat
+#      (--device cuda) at rotations 0, 5, 10, 45, 90 deg, each run twice (the second kept: the
+#      first loads the modules), plus auto once (which method it picks). RMSE of each VDI image
+#      against the raycast of the new view, and of splat against march.
+set -uo pipefail
+OUT=${OUT:-/tmp/gpu_vdi_splat_out}
+IMG=/tmp/gpu_vdi_splat_img
+mkdir -p "$OUT" "$IMG"
+TESTS=${HPV_GPU_TESTS_EXE:-hpv_tests}
+ANGLES=(0 5 10 45 90)
+AZ0=30
+EL=20
+cat > /tmp/soft_tf.json <<'JSON'
+{"points": [[0, 0, 0, 0, 0], [0.15, 0.2, 0.3, 0.8, 0], [0.22, 0.3, 0.5, 0.9, 0.03],
+            [0.32, 0.95, 0.6, 0.2, 0.15], [0.5, 0.9, 0.8, 0.6, 0.06], [1, 1, 1, 1, 0.04]]}
+JSON
+
+echo "== nvidia-smi"
+nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm,clocks.mem,memory.total,temperature.gpu,power.draw \
+  --format=csv 2>&1 | tee "$OUT/gpu.txt"
+
+echo "== tests"
+.bundle/run "$TESTS" --gtest_filter='Vdi*:-VdiCli*' 2>&1 | tee "$OUT/tests.log"
+tests_rc=${PIPESTATUS[0]}
+
+tools_rc=0
+step() { "$@" || { echo "FAILED ($?): $*"; tools_rc=1; }; }
+
+scene() {  # name volume tf-args...
+  local name=$1 vol=$2
+  shift 2
+  local frame=(--size 512x512 --step 0.5 --ert 0.99 "$@")
+  echo "== $name: raycasts (cuda)"
+  step .bundle/run render "$vol" "${frame[@]}" --orbit $AZ0,$EL --device cuda -q -o /tmp/warm.pfm
+  for a in "${ANGLES[@]}"; do
+    step .bundle/run render "$vol" "${frame[@]}" --orbit $((AZ0 + a)),$EL --device cuda -q \
+      -o "$IMG/${name}_ray_$a.pfm" --stats "$OUT/${name}_ray_$a.json"
+  done
+  echo "== $name: vdigen gamma 1 (cuda)"
+  step .bundle/run vdigen "$vol" "${frame[@]}" --orbit $AZ0,$EL --gamma 1 --device cuda -q \
+    -o "/tmp/${name}.vdi.h5" --stats "$OUT/${name}_gen.json"
+  for a in "${ANGLES[@]}"; do
+    for m in march splat; do
+      for rep in 1 2; do  # the second run is kept
+        step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
+          --vdi-method $m --device cuda -q -o "$IMG/${name}_${m}_$a.pfm" --stats "$OUT/${name}_${m}_$a.json"
+      done
+    done
+    step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
+      --vdi-method auto --device cuda -q -o /tmp/auto.pfm --stats "$OUT/${name}_auto_$a.json"
+  done
+}
+
+scene ml512 'synthetic:marschner-lobb?n=512' --tf-preset default
+scene sl512 'synthetic:shepp-logan?n=512' --tf /tmp/soft_tf.json
+
+echo "== summary"
+grep -E "^\[ *(OK|FAILED|SKIPPED|PASSED) *\]" "$OUT/tests.log" | tail -40
+OUT="$OUT" IMG="$IMG" python3 - <<'PY' | tee "$OUT/summary.txt"
+import array, json, math, os
+out, img = os.environ["OUT"], os.environ["IMG"]
+angles = [0, 5, 10, 45, 90]
+
+def pfm(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    tok, pos = [], 0
+    while len(tok) < 4:
+        while data[pos:pos + 1].isspace():
+            pos += 1
+        s = pos
+        while not data[pos:pos + 1].isspace():
+            pos += 1
+        tok.append(data[s:pos].decode())
+    a = array.array("f")
+    a.frombytes(data[pos + 1:])
+    if float(tok[3]) > 0:
+        a.byteswap()
+    return a
+
+def diff(p, q):
+    if not (os.path.exists(p) and os.path.exists(q)):
+        return float("nan"), float("nan")
+    a, b = pfm(p), pfm(q)
+    d = [abs(x - y) for x, y in zip(a, b)]
+    return math.sqrt(sum(x * x for x in d) / len(d)), max(d)
+
+def load(name):
+    p = os.path.join(out, name)
+    return json.load(open(p)) if os.path.exists(p) else None
+
+rows = []
+for name in ("ml512", "sl512"):
+    gen = load(f"{name}_gen.json")
+    print(f"{name}: device {(load(name + '_ray_0.json') or {}).get('device')}, "
+          f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1)")
+    print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
+          f"{'rmse splat':>10} {'splat-march rmse/max':>22} {'auto':>6}")
+    for a in angles:
+        ray, mar, spl, aut = (load(f"{name}_{k}_{a}.json") for k in ("ray", "march", "splat", "auto"))
+        if not (ray and mar and spl):
+            print(f"{a:5} missing")
+            continue
+        r_ms, m_ms, s_ms = (1e3 * j["seconds"]["render"] for j in (ray, mar, spl))
+        em, _ = diff(f"{img}/{name}_march_{a}.pfm", f"{img}/{name}_ray_{a}.pfm")
+        es, _ = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_ray_{a}.pfm")
+        dr, dm = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_march_{a}.pfm")
+        print(f"{a:5} {r_ms:8.3f} {m_ms:9.3f} {r_ms / m_ms:6.1f} {s_ms:9.3f} {r_ms / s_ms:6.1f} {em:10.4f} {es:10.4f} "
+              f"{dr:10.2e}/{dm:9.2e} {(aut or {}).get('method', '?'):>6}")
+        rows.append({"scene": name, "angle": a, "raycast_ms": r_ms, "march_ms": m_ms, "splat_ms": s_ms,
+                     "rmse_march": em, "rmse_splat": es, "splat_vs_march_rmse": dr, "splat_vs_march_max": dm,
+                     "splat_fragments": spl.get("fragments"), "splat_bin_entries": spl.get("bin_entries"),
+                     "march_cells": mar.get("cells"), "auto": (aut or {}).get("method"),
+                     "auto_estimate": (aut or {}).get("estimate")})
+json.dump(rows, open(os.path.join(out, "summary.json"), "w"), indent=1)
+PY
+echo "rc: tests=$tests_rc tools=$tools_rc"
