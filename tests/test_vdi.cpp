@@ -455,7 +455,9 @@ TEST(VdiSplat, MatchesTheMarch) {
           EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
           EXPECT_EQ(ss.method, "splat");
           EXPECT_GT(ss.fragments, 0u);
-          if (ert == 1.0) EXPECT_EQ(ss.composited, ss.fragments);  // no termination: every fragment composited
+          if (ert == 1.0) {
+            EXPECT_EQ(ss.composited, ss.fragments);  // no termination: every fragment composited
+          }
         }
       }
     }

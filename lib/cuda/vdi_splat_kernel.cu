@@ -50,27 +50,29 @@ __global__ void seg_pixel_kernel(const std::uint64_t* __restrict__ offsets, cons
 }
 
 __device__ Footprint<float> seg_footprint(const VdiView<float>& vdi, const std::uint32_t* seg_pixel, std::uint32_t seg,
-                                          const RayGen<float>& rg, float min_z, SegFrustum<float>* fr) {
+                                          const SplatView<float>& nv, SegFrustum<float>* fr) {
   const std::uint32_t pix = seg_pixel[seg];
-  *fr = seg_frustum(vdi.gen, int(pix % std::uint32_t(vdi.gen.width)), int(pix / std::uint32_t(vdi.gen.width)),
-                    vdi.segs[seg]);
-  return frustum_footprint(vdi.gen, *fr, rg, min_z);
+  const GenPixel<float> gp =
+      gen_pixel(vdi.gen, nv, int(pix % std::uint32_t(vdi.gen.width)), int(pix / std::uint32_t(vdi.gen.width)));
+  const Supersegment s = vdi.segs[seg];
+  *fr = seg_frustum(gp, s);
+  return frustum_footprint(gp, nv, s.t_front, s.t_back);
 }
 
 // kFill false: tiles per supersegment into n_tiles; true: the (tile, supersegment) pairs at
 // their scanned offsets.
 template <bool kFill>
 __global__ void bin_kernel(const VdiView<float> vdi, const std::uint32_t* __restrict__ seg_pixel, std::size_t nsegs,
-                           const RayGen<float> rg, float min_z, int tiles_x, std::uint64_t* __restrict__ n_tiles,
+                           const SplatView<float> nv, int tiles_x, std::uint64_t* __restrict__ n_tiles,
                            const std::uint64_t* __restrict__ at, std::uint32_t* __restrict__ keys,
                            std::uint32_t* __restrict__ vals) {
   const std::size_t i = std::size_t(blockIdx.x) * blockDim.x + threadIdx.x;
   if (i >= nsegs) return;
   SegFrustum<float> fr;
-  const Footprint<float> fp = seg_footprint(vdi, seg_pixel, std::uint32_t(i), rg, min_z, &fr);
+  const Footprint<float> fp = seg_footprint(vdi, seg_pixel, std::uint32_t(i), nv, &fr);
   std::uint64_t n = 0;
   const std::uint64_t base = kFill ? at[i] : 0;
-  for_each_footprint_tile(fp, rg.width, kTile, tiles_x, [&](int t) {
+  for_each_footprint_tile(fp, nv.width, kTile, tiles_x, [&](int t) {
     if (kFill) {
       keys[base + n] = std::uint32_t(t);
       vals[base + n] = std::uint32_t(i);
@@ -95,7 +97,8 @@ __global__ void tile_range_kernel(const std::uint32_t* __restrict__ keys, std::s
 template <bool kFill>
 __global__ void __launch_bounds__(kTileThreads)
     splat_tile_kernel(const VdiView<float> vdi, const std::uint32_t* __restrict__ seg_pixel, const RayGen<float> rg,
-                      const RayParams p, float min_z, int tiles_x, const std::uint64_t* __restrict__ tile_begin,
+                      const SplatView<float> nv, const RayParams p, int tiles_x,
+                      const std::uint64_t* __restrict__ tile_begin,
                       const std::uint64_t* __restrict__ tile_end, const std::uint32_t* __restrict__ bin_segs,
                       std::uint64_t* __restrict__ n_frags, const std::uint64_t* __restrict__ frag_at,
                       SplatFragment* __restrict__ frags, float4* __restrict__ out,
@@ -120,7 +123,7 @@ __global__ void __launch_bounds__(kTileThreads)
     if (c + threadIdx.x < b1) {
       const std::uint32_t seg = bin_segs[c + threadIdx.x];
       SegFrustum<float> fr;
-      const Footprint<float> fp = seg_footprint(vdi, seg_pixel, seg, rg, min_z, &fr);
+      const Footprint<float> fp = seg_footprint(vdi, seg_pixel, seg, nv, &fr);
       s_fr[threadIdx.x] = fr;
       s_seg[threadIdx.x] = seg;
       for (int r = 0; r < kTile; ++r) {
@@ -192,6 +195,7 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
   if (nsegs >= (std::size_t(1) << 31) || pixels >= (std::size_t(1) << 32))
     throw Error("CUDA VDI splat: supports fewer than 2^31 supersegments (got " + std::to_string(nsegs) + ")");
   VdiSplatResult r;
+  const SplatView<float> nv = splat_view(rg, min_z);
   const int tiles_x = (rg.width + kTile - 1) / kTile, tiles_y = (rg.height + kTile - 1) / kTile;
   const std::size_t ntiles = std::size_t(tiles_x) * std::size_t(tiles_y);
   const std::size_t out_pixels = std::size_t(rg.width) * std::size_t(rg.height);
@@ -222,7 +226,7 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
                                                                d_seg_pixel.as<std::uint32_t>());
   HPV_CUDA_CHECK(cudaGetLastError());
   if (nsegs > 0) {
-    bin_kernel<false><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, rg, min_z,
+    bin_kernel<false><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
                                                                  tiles_x, d_ntiles.as<std::uint64_t>(), nullptr,
                                                                  nullptr, nullptr);
     HPV_CUDA_CHECK(cudaGetLastError());
@@ -236,7 +240,7 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
   DeviceBuffer d_keys2(ne * sizeof(std::uint32_t), "the sorted bin keys"),
       d_vals2(ne * sizeof(std::uint32_t), "the sorted bin entries");
   if (entries > 0) {
-    bin_kernel<true><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, rg, min_z,
+    bin_kernel<true><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
                                                                 tiles_x, nullptr, d_at.as<std::uint64_t>(),
                                                                 d_keys.as<std::uint32_t>(), d_vals.as<std::uint32_t>());
     HPV_CUDA_CHECK(cudaGetLastError());
@@ -254,14 +258,14 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
     HPV_CUDA_CHECK(cudaGetLastError());
   }
   splat_tile_kernel<false><<<unsigned(ntiles), kTileThreads>>>(
-      vdi, d_seg_pixel.as<std::uint32_t>(), rg, p, min_z, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
+      vdi, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
       d_vals2.as<std::uint32_t>(), d_nfrags.as<std::uint64_t>(), nullptr, nullptr, nullptr, counters);
   HPV_CUDA_CHECK(cudaGetLastError());
   const std::uint64_t nfrags = exclusive_scan(d_nfrags.as<std::uint64_t>(), d_frag_at.as<std::uint64_t>(), out_pixels);
   DeviceBuffer d_frags((nfrags ? std::size_t(nfrags) : 1) * sizeof(SplatFragment),
                        "the " + std::to_string(nfrags) + " fragments");
   splat_tile_kernel<true><<<unsigned(ntiles), kTileThreads>>>(
-      vdi, d_seg_pixel.as<std::uint32_t>(), rg, p, min_z, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
+      vdi, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
       d_vals2.as<std::uint32_t>(), nullptr, d_frag_at.as<std::uint64_t>(), d_frags.as<SplatFragment>(),
       reinterpret_cast<float4*>(out_rgba), counters);
   HPV_CUDA_CHECK(cudaGetLastError());

@@ -59,7 +59,7 @@ double mean_cells_per_ray(const Vdi& v, const Camera& cam) {
 double footprint_pixels(const Footprint<float>& fp, int width) {
   if (fp.whole) return double(width) * double(fp.row1 - fp.row0 + 1);
   double n = 0;
-  for (int y = fp.row0; fp.n > 0 && y <= fp.row1; ++y) {
+  for (int y = fp.row0; fp.on_screen && y <= fp.row1; ++y) {
     int x0, x1;
     if (footprint_columns(fp, width, y, y, &x0, &x1)) n += x1 - x0 + 1;
   }
@@ -70,16 +70,19 @@ double footprint_pixels(const Footprint<float>& fp, int width) {
 double mean_footprint_pixels(const Vdi& v, const Camera& cam) {
   if (v.segments.empty()) return 0;
   const std::size_t stride = std::max<std::size_t>(1, v.segments.size() / kSegSamples);
-  const RayGen<float> gen = make_raygen<float>(v.camera), rg = make_raygen<float>(cam);
-  const float min_z = splat_min_z<float>(v.box_min, v.box_max);
+  const RayGen<float> gen = make_raygen<float>(v.camera);
+  const SplatView<float> nv = splat_view(make_raygen<float>(cam), splat_min_z<float>(v.box_min, v.box_max));
   double sum = 0;
   std::size_t n = 0;
   for (int py = 0; py < v.camera.height; ++py)
     for (int px = 0; px < v.camera.width; ++px) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
       const std::uint64_t a = v.offsets[pixel], b = a + v.counts[pixel];
-      for (std::uint64_t k = (a + stride - 1) / stride * stride; k < b; k += stride, ++n)
-        sum += footprint_pixels(frustum_footprint(gen, seg_frustum(gen, px, py, v.segments[k]), rg, min_z), cam.width);
+      std::uint64_t k = (a + stride - 1) / stride * stride;
+      if (k >= b) continue;
+      const GenPixel<float> gp = gen_pixel(gen, nv, px, py);
+      for (; k < b; k += stride, ++n)
+        sum += footprint_pixels(frustum_footprint(gp, nv, v.segments[k].t_front, v.segments[k].t_back), cam.width);
     }
   return n ? sum / double(n) : 0;
 }

@@ -49,32 +49,86 @@ HPV_HD PixelBounds<R> pixel_bounds(const RayGen<R>& g, int px, int py) {
   return b;
 }
 
-// One supersegment's frustum: its generating pixel's bounds and central ray, and its depths.
+// The new camera as the footprints need it: a point x projects to the continuous pixel
+// coordinates (P.x / P.z + cx, P.y / P.z + cy), P = (dot(r, ax), dot(r, ay), dot(r, az)),
+// r = x - eye (P.z read as 1 for an orthographic camera), pixel (x, y)'s centre ray passing
+// through (x, y). The pixel scale is folded into ax and ay.
+template <class R>
+struct SplatView {
+  Vec3<R> eye, ax, ay, az;
+  R cx, cy;
+  R min_z;  // how close to a perspective eye a corner may come (see frustum_footprint)
+  int width, height;
+  bool ortho;
+};
+
+template <class R>
+HPV_HD SplatView<R> splat_view(const RayGen<R>& rg, R min_z) {
+  SplatView<R> v;
+  v.eye = rg.eye;
+  v.ax = rg.right * (R(rg.width) / (R(2) * rg.half_w));
+  v.ay = rg.up * (-R(rg.height) / (R(2) * rg.half_h));
+  v.az = rg.forward;
+  v.cx = R(0.5) * R(rg.width) - R(0.5);
+  v.cy = R(0.5) * R(rg.height) - R(0.5);
+  v.min_z = min_z;
+  v.width = rg.width;
+  v.height = rg.height;
+  v.ortho = rg.ortho;
+  return v;
+}
+
+template <class R>
+HPV_HD Vec3<R> to_splat_frame(const SplatView<R>& v, Vec3<R> r) {
+  return Vec3<R>(dot(r, v.ax), dot(r, v.ay), dot(r, v.az));
+}
+
+// A generating pixel: its bounds, its central ray and its pyramid in the new camera's frame,
+// shared by all supersegments of its list: the corner k (bit 0: u1 over u0, bit 1: v1 over v0)
+// of the cross-section at depth D lies at base[k] + D * dir[k] (frame of SplatView).
+template <class R>
+struct GenPixel {
+  PixelBounds<R> pb;
+  Vec3<R> oc, dc;  // central ray: D(x) = dot(x - oc, dc)
+  Vec3<R> base[4], dir[4];
+};
+
+template <class R>
+HPV_HD GenPixel<R> gen_pixel(const RayGen<R>& g, const SplatView<R>& nv, int px, int py) {
+  GenPixel<R> gp;
+  gp.pb = pixel_bounds(g, px, py);
+  g.ray(px, py, &gp.oc, &gp.dc);
+  for (int k = 0; k < 4; ++k) {
+    const R u = (k & 1) ? gp.pb.u1 : gp.pb.u0, v = (k & 2) ? gp.pb.v1 : gp.pb.v0;
+    if (g.ortho) {  // the prism's edge: eye + right u + up v + forward D
+      gp.base[k] = to_splat_frame(nv, g.eye + g.right * u + g.up * v - nv.eye);
+      gp.dir[k] = to_splat_frame(nv, g.forward);
+    } else {  // the pyramid's edge eye + lambda q meets the plane D at lambda = D / dot(q, dc)
+      const Vec3<R> q = g.forward + g.right * u + g.up * v;
+      gp.base[k] = to_splat_frame(nv, g.eye - nv.eye);
+      gp.dir[k] = to_splat_frame(nv, q) * (R(1) / dot(q, gp.dc));
+    }
+  }
+  return gp;
+}
+
+// One supersegment's frustum as the clip needs it: its pixel's bounds and central ray, its depths.
 template <class R>
 struct SegFrustum {
   PixelBounds<R> pb;
-  Vec3<R> oc, dc;  // central ray: D(x) = dot(x - oc, dc)
+  Vec3<R> oc, dc;
   R tf, tb;
 };
 
 template <class R>
-HPV_HD SegFrustum<R> seg_frustum(const RayGen<R>& g, int px, int py, const Supersegment& s) {
+HPV_HD SegFrustum<R> seg_frustum(const GenPixel<R>& gp, const Supersegment& s) {
   SegFrustum<R> f;
-  f.pb = pixel_bounds(g, px, py);
-  g.ray(px, py, &f.oc, &f.dc);
+  f.pb = gp.pb;
+  f.oc = gp.oc;
+  f.dc = gp.dc;
   f.tf = R(s.t_front);
   f.tb = R(s.t_back);
   return f;
-}
-
-// Corner k of the frustum: bit 0 picks u1 over u0, bit 1 v1 over v0, bit 2 the back plane.
-template <class R>
-HPV_HD Vec3<R> frustum_corner(const RayGen<R>& g, const SegFrustum<R>& f, int k) {
-  const R u = (k & 1) ? f.pb.u1 : f.pb.u0, v = (k & 2) ? f.pb.v1 : f.pb.v0, D = (k & 4) ? f.tb : f.tf;
-  if (g.ortho) return g.eye + g.right * u + g.up * v + g.forward * D;
-  // The corner ray eye + lambda q meets the plane D at lambda = D / dot(q, dc).
-  const Vec3<R> q = g.forward + g.right * u + g.up * v;
-  return g.eye + q * (D / dot(q, f.dc));
 }
 
 // Restricts [s0, s1] to a side plane a + b s <= 0 that the cell shares with its neighbour (the
@@ -114,40 +168,78 @@ HPV_HD SplatRay<R> splat_ray(const RayGen<R>& gen, const RayGen<R>& rg, const Ra
   return r;
 }
 
-// Clips the ray to the frustum: the 2 depth planes, the 4 side planes (through the generating
-// eye, or parallel for an orthographic one) and the box. True with the fragment [*s_in, *s_out].
+// The part of the ray inside the box and a generating pixel's pyramid (its 4 side planes), and
+// the ray's depth along the pixel's central ray, D(s) = d0 + dd s: what the supersegments of one
+// list share (the CPU driver caches it per pixel while it walks a list).
 template <class R>
-HPV_HD bool clip_to_frustum(const SegFrustum<R>& fr, const SplatRay<R>& r, R* s_in, R* s_out) {
-  if (!r.hit) return false;
-  R s0 = r.s0, s1 = r.s1;
-  const R d0 = dot(r.o - fr.oc, fr.dc), dd = dot(r.d, fr.dc);
-  if (!clip_halfspace(Lin<R>{fr.tf - d0, -dd}, &s0, &s1)) return false;  // D >= t_front
-  if (!clip_halfspace(Lin<R>{d0 - fr.tb, dd}, &s0, &s1)) return false;   // D <= t_back
+struct PyramidClip {
+  R s0, s1, d0, dd;
+  bool hit;
+};
+
+template <class R>
+HPV_HD PyramidClip<R> clip_to_pyramid(const PixelBounds<R>& b, Vec3<R> oc, Vec3<R> dc, const SplatRay<R>& r) {
+  PyramidClip<R> c;
+  c.s0 = r.s0;
+  c.s1 = r.s1;
+  c.d0 = dot(r.o - oc, dc);
+  c.dd = dot(r.d, dc);
   const GenFrameRay<R>& f = r.f;
-  const PixelBounds<R>& b = fr.pb;
   // The same products as the neighbouring cell's planes, negated: p - X is -(X - p) exactly.
   const R pu0a = b.u0 * f.w.a, pu0b = b.u0 * f.w.b, pu1a = b.u1 * f.w.a, pu1b = b.u1 * f.w.b;
   const R pv0a = b.v0 * f.w.a, pv0b = b.v0 * f.w.b, pv1a = b.v1 * f.w.a, pv1b = b.v1 * f.w.b;
   // Boundary ownership follows the march's cell indices: u0 is boundary px (owned), u1 is
   // px + 1; rows count downwards in v, so v1 is boundary py (owned) and v0 is py + 1.
-  if (!clip_side(Lin<R>{pu0a - f.X.a, pu0b - f.X.b}, true, &s0, &s1)) return false;   // u >= u0
-  if (!clip_side(Lin<R>{f.X.a - pu1a, f.X.b - pu1b}, false, &s0, &s1)) return false;  // u <= u1
-  if (!clip_side(Lin<R>{f.Y.a - pv1a, f.Y.b - pv1b}, true, &s0, &s1)) return false;   // v <= v1
-  if (!clip_side(Lin<R>{pv0a - f.Y.a, pv0b - f.Y.b}, false, &s0, &s1)) return false;  // v >= v0
+  c.hit = r.hit && clip_side(Lin<R>{pu0a - f.X.a, pu0b - f.X.b}, true, &c.s0, &c.s1) &&  // u >= u0
+          clip_side(Lin<R>{f.X.a - pu1a, f.X.b - pu1b}, false, &c.s0, &c.s1) &&         // u <= u1
+          clip_side(Lin<R>{f.Y.a - pv1a, f.Y.b - pv1b}, true, &c.s0, &c.s1) &&          // v <= v1
+          clip_side(Lin<R>{pv0a - f.Y.a, pv0b - f.Y.b}, false, &c.s0, &c.s1);           // v >= v0
+  return c;
+}
+
+// Restricts a pyramid clip to the depth planes D = tf and D = tb: the fragment [*s_in, *s_out].
+template <class R>
+HPV_HD bool clip_to_depths(const PyramidClip<R>& c, R tf, R tb, R* s_in, R* s_out) {
+  if (!c.hit) return false;
+  R s0 = c.s0, s1 = c.s1;
+  if (!clip_halfspace(Lin<R>{tf - c.d0, -c.dd}, &s0, &s1)) return false;  // D >= t_front
+  if (!clip_halfspace(Lin<R>{c.d0 - tb, c.dd}, &s0, &s1)) return false;   // D <= t_back
   *s_in = s0;
   *s_out = s1;
   return true;
 }
 
+// Clips the ray to the frustum: the 4 side planes (through the generating eye, or parallel for
+// an orthographic one), the box and the 2 depth planes. True with the fragment [*s_in, *s_out].
+// (Clipping is a max of lower and a min of upper bounds, so the order of the planes does not
+// change the result: cached and uncached clips agree bit for bit.)
+template <class R>
+HPV_HD bool clip_to_frustum(const SegFrustum<R>& fr, const SplatRay<R>& r, R* s_in, R* s_out) {
+  return clip_to_depths(clip_to_pyramid(fr.pb, fr.oc, fr.dc, r), fr.tf, fr.tb, s_in, s_out);
+}
+
 // The footprint of a frustum in the new view, in continuous pixel coordinates (pixel (x, y)'s
-// centre ray passes through (x, y)): a convex polygon, or the whole screen.
+// centre ray passes through (x, y)): the convex hull of the 8 projected corners, or the whole
+// screen. The hull is not built: its boundary consists of projected edges of the frustum (the
+// silhouette), and every projected edge lies inside it, so within any horizontal slab the hull's
+// x-range is that of the 12 projected edges clipped to the slab. That needs no sorting (an
+// explicit monotone-chain hull took a third of a render's time, mostly in its sort).
 template <class R>
 struct Footprint {
-  int n = 0;           // hull vertices, counter-clockwise; 0: nothing on screen
-  bool whole = false;  // a corner at or behind a perspective eye: every pixel may be covered
-  R x[8], y[8];
-  int row0 = 0, row1 = -1;  // rows that may be covered, inclusive, clamped to the screen
+  bool on_screen = false;  // false: nothing to rasterize
+  bool whole = false;      // a corner at or behind a perspective eye: every pixel may be covered
+  // The projected edges, each from (ax, ay) to (bx, by) with ay <= by, and dx/dy (0 if flat):
+  // what every row's query needs, with the divisions done once.
+  R ax[12], ay[12], bx[12], by[12], slope[12];
+  int row0 = 0, row1 = -1; // rows that may be covered, inclusive, clamped to the screen
 };
+
+// The frustum's 12 edges: corner pairs that differ in one bit.
+HPV_HD int frustum_edge(int e, int end) {
+  const int bit = 1 << (e >> 2), low = e & 3;  // the 4 corners without `bit`, in order
+  const int a = bit == 1 ? low << 1 : (bit == 2 ? ((low & 2) << 1) | (low & 1) : low);
+  return end ? a | bit : a;
+}
 
 // Projects x to continuous pixel coordinates of rg; false if it lies at or behind a perspective
 // eye (closer than min_z along the view direction).
@@ -166,71 +258,55 @@ HPV_HD bool project_point(const RayGen<R>& rg, Vec3<R> x, R min_z, R* px, R* py)
   return true;
 }
 
-// Twice the signed area of the triangle (a, b, p): > 0 when p lies left of a -> b.
+// The footprint in the new view nv of the frustum of gp's pyramid between depths tf and tb. A
+// corner closer than nv.min_z to a perspective eye's plane (a camera inside or next to the
+// volume; projections blow up there) makes it the whole screen.
 template <class R>
-HPV_HD R cross2(R ax, R ay, R bx, R by, R px, R py) {
-  return (bx - ax) * (py - ay) - (by - ay) * (px - ax);
-}
-
-// Andrew's monotone chain over n <= 8 points, in place: the hull's vertices counter-clockwise
-// (collinear points dropped); returns their number.
-template <class R>
-HPV_HD int convex_hull(R* x, R* y, int n) {
-  for (int i = 1; i < n; ++i)  // insertion sort by (x, y)
-    for (int j = i; j > 0 && (x[j] < x[j - 1] || (x[j] == x[j - 1] && y[j] < y[j - 1])); --j) {
-      R t = x[j]; x[j] = x[j - 1]; x[j - 1] = t;
-      t = y[j]; y[j] = y[j - 1]; y[j - 1] = t;
-    }
-  if (n < 3) return n;
-  R hx[16], hy[16];
-  int k = 0;
-  for (int i = 0; i < n; ++i) {  // lower chain
-    while (k >= 2 && cross2(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], x[i], y[i]) <= R(0)) --k;
-    hx[k] = x[i]; hy[k] = y[i]; ++k;
-  }
-  for (int i = n - 2, lo = k + 1; i >= 0; --i) {  // upper chain
-    while (k >= lo && cross2(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], x[i], y[i]) <= R(0)) --k;
-    hx[k] = x[i]; hy[k] = y[i]; ++k;
-  }
-  --k;  // the last point repeats the first
-  if (k < 1) k = 1;  // all points equal
-  for (int i = 0; i < k; ++i) { x[i] = hx[i]; y[i] = hy[i]; }
-  return k;
-}
-
-// The footprint of frustum fr in the new view rg. min_z: how close to a perspective eye a corner
-// may come before the footprint becomes the whole screen (projections blow up there).
-template <class R>
-HPV_HD Footprint<R> frustum_footprint(const RayGen<R>& gen, const SegFrustum<R>& fr, const RayGen<R>& rg, R min_z) {
+HPV_HD Footprint<R> frustum_footprint(const GenPixel<R>& gp, const SplatView<R>& nv, R tf, R tb) {
   Footprint<R> fp;
-  for (int k = 0; k < 8; ++k)
-    if (!project_point(rg, frustum_corner(gen, fr, k), min_z, &fp.x[k], &fp.y[k])) {
+  R x[8], y[8];  // corner k: bit 0 u1 over u0, bit 1 v1 over v0, bit 2 the back plane
+  for (int k = 0; k < 8; ++k) {
+    const Vec3<R> P = gp.base[k & 3] + gp.dir[k & 3] * ((k & 4) ? tb : tf);
+    if (nv.ortho) {
+      x[k] = P.x + nv.cx;
+      y[k] = P.y + nv.cy;
+    } else if (P.z > nv.min_z) {
+      const R iz = R(1) / P.z;
+      x[k] = P.x * iz + nv.cx;
+      y[k] = P.y * iz + nv.cy;
+    } else {
       fp.whole = true;
-      fp.n = 0;
       fp.row0 = 0;
-      fp.row1 = rg.height - 1;
+      fp.row1 = nv.height - 1;
       return fp;
     }
-  fp.n = convex_hull(fp.x, fp.y, 8);
-  R ylo = fp.y[0], yhi = fp.y[0], xlo = fp.x[0], xhi = fp.x[0];
-  for (int i = 1; i < fp.n; ++i) {
-    ylo = hmin(ylo, fp.y[i]); yhi = hmax(yhi, fp.y[i]);
-    xlo = hmin(xlo, fp.x[i]); xhi = hmax(xhi, fp.x[i]);
+  }
+  R ylo = y[0], yhi = y[0], xlo = x[0], xhi = x[0];
+  for (int i = 1; i < 8; ++i) {
+    ylo = hmin(ylo, y[i]); yhi = hmax(yhi, y[i]);
+    xlo = hmin(xlo, x[i]); xhi = hmax(xhi, x[i]);
   }
   // Off screen (or not finite): nothing to do. Comparisons are written so that NaN fails them.
-  if (!(xhi >= -R(kSplatPad) && xlo <= R(rg.width - 1) + R(kSplatPad) && yhi >= -R(kSplatPad) &&
-        ylo <= R(rg.height - 1) + R(kSplatPad))) {
-    fp.n = 0;
+  if (!(xhi >= -R(kSplatPad) && xlo <= R(nv.width - 1) + R(kSplatPad) && yhi >= -R(kSplatPad) &&
+        ylo <= R(nv.height - 1) + R(kSplatPad)))
     return fp;
+  fp.on_screen = true;
+  for (int e = 0; e < 12; ++e) {
+    int i = frustum_edge(e, 0), j = frustum_edge(e, 1);
+    if (y[i] > y[j]) { const int t = i; i = j; j = t; }
+    fp.ax[e] = x[i];
+    fp.ay[e] = y[i];
+    fp.bx[e] = x[j];
+    fp.by[e] = y[j];
+    fp.slope[e] = y[j] > y[i] ? (x[j] - x[i]) / (y[j] - y[i]) : R(0);
   }
   fp.row0 = int(hmax(R(0), hceil(ylo - R(kSplatPad))));
-  fp.row1 = int(hmin(R(rg.height - 1), hfloor(yhi + R(kSplatPad))));
+  fp.row1 = int(hmin(R(nv.height - 1), hfloor(yhi + R(kSplatPad))));
   return fp;
 }
 
 // The pixel columns [*x0, *x1] of the footprint within rows [y0, y1] (inclusive, padded);
-// false if none. The hull's x-range within a horizontal slab is reached on its edges, clipped
-// to the slab.
+// false if none (see Footprint: the projected edges clipped to the slab).
 template <class R>
 HPV_HD bool footprint_columns(const Footprint<R>& fp, int width, int y0, int y1, int* x0, int* x1) {
   if (fp.whole) {
@@ -240,20 +316,19 @@ HPV_HD bool footprint_columns(const Footprint<R>& fp, int width, int y0, int y1,
   }
   const R ylo = R(y0) - R(kSplatPad), yhi = R(y1) + R(kSplatPad);
   R xlo = R(1e30), xhi = -R(1e30);
-  for (int i = 0; i < fp.n; ++i) {
-    const int j = i + 1 < fp.n ? i + 1 : 0;
-    R ax = fp.x[i], ay = fp.y[i], bx = fp.x[j], by = fp.y[j];
-    if (ay > by) { R t = ax; ax = bx; bx = t; t = ay; ay = by; by = t; }
+  for (int e = 0; e < 12; ++e) {
+    const R ay = fp.ay[e], by = fp.by[e];
     if (by < ylo || ay > yhi) continue;
-    if (by - ay > R(0)) {  // the part of the edge inside the slab
-      const R ta = hmax(R(0), (ylo - ay) / (by - ay)), tb = hmin(R(1), (yhi - ay) / (by - ay));
-      const R xa = ax + (bx - ax) * ta, xb = ax + (bx - ax) * tb;
-      xlo = hmin(xlo, hmin(xa, xb));
-      xhi = hmax(xhi, hmax(xa, xb));
+    R xa, xb;
+    if (by > ay) {  // the part of the edge inside the slab
+      xa = fp.ax[e] + (hmax(ylo, ay) - ay) * fp.slope[e];
+      xb = fp.ax[e] + (hmin(yhi, by) - ay) * fp.slope[e];
     } else {
-      xlo = hmin(xlo, hmin(ax, bx));
-      xhi = hmax(xhi, hmax(ax, bx));
+      xa = fp.ax[e];
+      xb = fp.bx[e];
     }
+    xlo = hmin(xlo, hmin(xa, xb));
+    xhi = hmax(xhi, hmax(xa, xb));
   }
   if (!(xhi >= xlo)) return false;
   *x0 = int(hmax(R(0), hceil(xlo - R(kSplatPad))));
@@ -265,7 +340,7 @@ HPV_HD bool footprint_columns(const Footprint<R>& fp, int width, int y0, int y1,
 // image that footprint fp may touch: per band of tile rows, the columns of the hull there.
 template <class R, class Emit>
 HPV_HD void for_each_footprint_tile(const Footprint<R>& fp, int width, int tile, int tiles_x, Emit&& emit) {
-  if (fp.n == 0 && !fp.whole) return;
+  if (!fp.on_screen && !fp.whole) return;
   for (int ty = fp.row0 / tile; ty <= fp.row1 / tile; ++ty) {
     const int y0 = hmax(fp.row0, ty * tile), y1 = hmin(fp.row1, ty * tile + tile - 1);
     int x0, x1;

@@ -39,8 +39,8 @@ struct SplatScene {
   const Vdi* vdi;
   const float* sigma;
   RayGen<float> gen, rg;
+  SplatView<float> nv;
   RayParams p;
-  float min_z;
   int tile, tiles_x, tiles_y;
 };
 
@@ -56,10 +56,13 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
   for (int py = row0; py < row1; ++py)
     for (int px = 0; px < v.camera.width; ++px) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
+      if (v.counts[pixel] == 0) continue;
+      const GenPixel<float> gp = gen_pixel(sc.gen, sc.nv, px, py);
       for (std::uint32_t k = 0; k < v.counts[pixel]; ++k) {
         const std::uint64_t seg = v.offsets[pixel] + k;
-        const SegFrustum<float> fr = seg_frustum(sc.gen, px, py, v.segments[seg]);
-        for_each_footprint_tile(frustum_footprint(sc.gen, fr, sc.rg, sc.min_z), sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
+        const Supersegment& s = v.segments[seg];
+        const Footprint<float> fp = frustum_footprint(gp, sc.nv, s.t_front, s.t_back);
+        for_each_footprint_tile(fp, sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
           b.tile.push_back(std::uint32_t(t));
           b.ref.push_back(BinRef{std::uint32_t(seg), std::uint32_t(pixel)});
         });
@@ -115,6 +118,8 @@ struct TileFragment {
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
   std::vector<SplatRay<float>> rays;
+  std::vector<PyramidClip<float>> pyramid;   // per pixel: the clip to the pyramid of ...
+  std::vector<std::uint32_t> pyramid_of;     // ... this generating pixel
   std::vector<TileFragment> frags;
   std::vector<SplatFragment> sorted;
   std::vector<std::uint32_t> first;
@@ -126,11 +131,18 @@ void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& 
   const Vdi& v = *sc.vdi;
   const int tw = r.x1 - r.x0;
   ts->frags.clear();
+  GenPixel<float> gp;
+  std::uint32_t gp_pixel = std::numeric_limits<std::uint32_t>::max();
   for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
     const BinRef b = bins.refs[i];
-    const int px = int(b.pixel % std::uint32_t(v.camera.width)), py = int(b.pixel / std::uint32_t(v.camera.width));
-    const SegFrustum<float> fr = seg_frustum(sc.gen, px, py, v.segments[b.seg]);
-    const Footprint<float> fp = frustum_footprint(sc.gen, fr, sc.rg, sc.min_z);
+    if (b.pixel != gp_pixel) {  // a list's supersegments are binned consecutively: one pyramid each
+      gp_pixel = b.pixel;
+      gp = gen_pixel(sc.gen, sc.nv, int(b.pixel % std::uint32_t(v.camera.width)),
+                     int(b.pixel / std::uint32_t(v.camera.width)));
+    }
+    const Supersegment& s = v.segments[b.seg];
+    const SegFrustum<float> fr = seg_frustum(gp, s);
+    const Footprint<float> fp = frustum_footprint(gp, sc.nv, s.t_front, s.t_back);
     for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
       int x0, x1;
       if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
@@ -138,7 +150,11 @@ void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& 
         const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
         float s_in, s_out;
         ++st->clip_tests;
-        if (clip_to_frustum(fr, ts->rays[lp], &s_in, &s_out))
+        if (ts->pyramid_of[lp] != b.pixel) {
+          ts->pyramid_of[lp] = b.pixel;
+          ts->pyramid[lp] = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
+        }
+        if (clip_to_depths(ts->pyramid[lp], fr.tf, fr.tb, &s_in, &s_out))
           ts->frags.push_back(TileFragment{SplatFragment{s_in, s_out - s_in, b.seg}, lp});
       }
     }
@@ -173,7 +189,10 @@ void composite_tile(const SplatScene& sc, const TileRect& r, TileScratch* ts, Im
 
 void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts, Image* img,
                  VdiRenderStats* st) {
-  ts->rays.resize(std::size_t((r.x1 - r.x0) * (r.y1 - r.y0)));
+  const std::size_t np = std::size_t((r.x1 - r.x0) * (r.y1 - r.y0));
+  ts->rays.resize(np);
+  ts->pyramid.resize(np);
+  ts->pyramid_of.assign(np, std::numeric_limits<std::uint32_t>::max());
   for (int y = r.y0; y < r.y1; ++y)
     for (int x = r.x0; x < r.x1; ++x)
       ts->rays[std::size_t((y - r.y0) * (r.x1 - r.x0) + (x - r.x0))] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
@@ -198,9 +217,9 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
 
   const auto t0 = Clock::now();
   const std::vector<float> sigma = vdi_extinction(v);
-  SplatScene sc{&v, sigma.data(), make_raygen<float>(v.camera), make_raygen<float>(cam), vdi_ray_params(v, o),
-                splat_min_z<float>(v.box_min, v.box_max), o.tile, (cam.width + o.tile - 1) / o.tile,
-                (cam.height + o.tile - 1) / o.tile};
+  const RayGen<float> rg = make_raygen<float>(cam);
+  SplatScene sc{&v, sigma.data(), make_raygen<float>(v.camera), rg, splat_view(rg, splat_min_z<float>(v.box_min, v.box_max)),
+                vdi_ray_params(v, o), o.tile, (cam.width + o.tile - 1) / o.tile, (cam.height + o.tile - 1) / o.tile};
   st->seconds_setup = vdi_seconds_since(t0);
 
   const auto t1 = Clock::now();
