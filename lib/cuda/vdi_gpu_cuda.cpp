@@ -183,12 +183,12 @@ Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions&
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
   const DeviceVdi d = upload_vdi(v);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
-  const RayGen<float> rg = make_raygen<float>(cam);
   const RayParams p = vdi_ray_params(v, o);
   st->seconds_setup = seconds_since(t0);
 
-  const gpu::VdiSplatResult r = gpu::vdi_splat(d.view, v.pixels(), v.segments.size(), rg, p,
-                                                splat_min_z<float>(v.box_min, v.box_max), d_img.as<float>());
+  const gpu::VdiSplatResult r =
+      gpu::vdi_splat(d.view, v.pixels(), v.segments.size(), make_raygen<SplatReal>(v.camera), make_raygen<SplatReal>(cam),
+                     p, splat_min_z<SplatReal>(v.box_min, v.box_max), d_img.as<float>());
   st->seconds_render = r.seconds;
   st->bin_entries = r.bin_entries;
   st->clip_tests = r.clip_tests;

@@ -59,8 +59,10 @@ struct VdiSplatResult {
 };
 
 // The frustum splat (vdi_splat_kernel.cu): same output as vdi_render. vdi's pointers are device
-// memory holding `pixels` lists and `nsegs` supersegments; min_z as frustum_footprint's.
-VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<float>& rg,
-                         const RayParams& p, float min_z, float* out_rgba);
+// memory holding `pixels` lists and `nsegs` supersegments; the geometry runs in SplatReal
+// (double, see vdi_splat.h) from the generating camera `gen` and the new one `rg`; min_z as
+// frustum_footprint's.
+VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
+                         const RayGen<double>& rg, const RayParams& p, double min_z, float* out_rgba);
 
 }  // namespace hpv::gpu

@@ -49,27 +49,29 @@ __global__ void seg_pixel_kernel(const std::uint64_t* __restrict__ offsets, cons
   for (std::uint32_t k = 0; k < counts[p]; ++k) seg_pixel[offsets[p] + k] = std::uint32_t(p);
 }
 
-__device__ Footprint<float> seg_footprint(const VdiView<float>& vdi, const std::uint32_t* seg_pixel, std::uint32_t seg,
-                                          const SplatView<float>& nv, SegFrustum<float>* fr) {
+using Real = SplatReal;
+
+__device__ Footprint<Real> seg_footprint(const VdiView<float>& vdi, const RayGen<Real>& gen,
+                                         const std::uint32_t* seg_pixel, std::uint32_t seg, const SplatView<Real>& nv,
+                                         SegFrustum<Real>* fr) {
   const std::uint32_t pix = seg_pixel[seg];
-  const GenPixel<float> gp =
-      gen_pixel(vdi.gen, nv, int(pix % std::uint32_t(vdi.gen.width)), int(pix / std::uint32_t(vdi.gen.width)));
+  const GenPixel<Real> gp = gen_pixel(gen, nv, int(pix % std::uint32_t(gen.width)), int(pix / std::uint32_t(gen.width)));
   const Supersegment s = vdi.segs[seg];
   *fr = seg_frustum(gp, s);
-  return frustum_footprint(gp, nv, s.t_front, s.t_back);
+  return frustum_footprint(gp, nv, Real(s.t_front), Real(s.t_back));
 }
 
 // kFill false: tiles per supersegment into n_tiles; true: the (tile, supersegment) pairs at
 // their scanned offsets.
 template <bool kFill>
-__global__ void bin_kernel(const VdiView<float> vdi, const std::uint32_t* __restrict__ seg_pixel, std::size_t nsegs,
-                           const SplatView<float> nv, int tiles_x, std::uint64_t* __restrict__ n_tiles,
+__global__ void bin_kernel(const VdiView<float> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
+                           std::size_t nsegs, const SplatView<Real> nv, int tiles_x, std::uint64_t* __restrict__ n_tiles,
                            const std::uint64_t* __restrict__ at, std::uint32_t* __restrict__ keys,
                            std::uint32_t* __restrict__ vals) {
   const std::size_t i = std::size_t(blockIdx.x) * blockDim.x + threadIdx.x;
   if (i >= nsegs) return;
-  SegFrustum<float> fr;
-  const Footprint<float> fp = seg_footprint(vdi, seg_pixel, std::uint32_t(i), nv, &fr);
+  SegFrustum<Real> fr;
+  const Footprint<Real> fp = seg_footprint(vdi, gen, seg_pixel, std::uint32_t(i), nv, &fr);
   std::uint64_t n = 0;
   const std::uint64_t base = kFill ? at[i] : 0;
   for_each_footprint_tile(fp, nv.width, kTile, tiles_x, [&](int t) {
@@ -96,16 +98,16 @@ __global__ void tile_range_kernel(const std::uint32_t* __restrict__ keys, std::s
 // true: fragments stored at frag_at, sorted, composited into out.
 template <bool kFill>
 __global__ void __launch_bounds__(kTileThreads)
-    splat_tile_kernel(const VdiView<float> vdi, const std::uint32_t* __restrict__ seg_pixel, const RayGen<float> rg,
-                      const SplatView<float> nv, const RayParams p, int tiles_x,
+    splat_tile_kernel(const VdiView<float> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
+                      const RayGen<Real> rg, const SplatView<Real> nv, const RayParams p, int tiles_x,
                       const std::uint64_t* __restrict__ tile_begin,
                       const std::uint64_t* __restrict__ tile_end, const std::uint32_t* __restrict__ bin_segs,
                       std::uint64_t* __restrict__ n_frags, const std::uint64_t* __restrict__ frag_at,
                       SplatFragment* __restrict__ frags, float4* __restrict__ out,
                       unsigned long long* __restrict__ counters) {
   // Raw storage: SegFrustum's members have default initializers, which __shared__ arrays cannot run.
-  __shared__ __align__(16) unsigned char s_fr_bytes[kTileThreads * sizeof(SegFrustum<float>)];
-  SegFrustum<float>* s_fr = reinterpret_cast<SegFrustum<float>*>(s_fr_bytes);
+  __shared__ __align__(16) unsigned char s_fr_bytes[kTileThreads * sizeof(SegFrustum<Real>)];
+  SegFrustum<Real>* s_fr = reinterpret_cast<SegFrustum<Real>*>(s_fr_bytes);
   __shared__ std::uint32_t s_seg[kTileThreads];
   __shared__ signed char s_x0[kTileThreads][kTile], s_x1[kTileThreads][kTile];  // columns per tile row
   const int tx = int(blockIdx.x) % tiles_x, ty = int(blockIdx.x) / tiles_x;
@@ -113,8 +115,8 @@ __global__ void __launch_bounds__(kTileThreads)
   const int x = tx * kTile + lx, y = ty * kTile + ly;
   const bool inside = x < rg.width && y < rg.height;
   const std::size_t pix = inside ? std::size_t(y) * std::size_t(rg.width) + std::size_t(x) : 0;
-  SplatRay<float> ray;
-  if (inside) ray = splat_ray(vdi.gen, rg, p, x, y);
+  SplatRay<Real> ray;
+  if (inside) ray = splat_ray(gen, rg, p, x, y);
   std::uint64_t n = 0, clips = 0;
   SplatFragment* mine = kFill && inside ? frags + frag_at[pix] : nullptr;
   const std::uint64_t b0 = tile_begin[blockIdx.x], b1 = tile_end[blockIdx.x];
@@ -122,8 +124,8 @@ __global__ void __launch_bounds__(kTileThreads)
     __syncthreads();  // the previous chunk is done with the shared arrays
     if (c + threadIdx.x < b1) {
       const std::uint32_t seg = bin_segs[c + threadIdx.x];
-      SegFrustum<float> fr;
-      const Footprint<float> fp = seg_footprint(vdi, seg_pixel, seg, nv, &fr);
+      SegFrustum<Real> fr;
+      const Footprint<Real> fp = seg_footprint(vdi, gen, seg_pixel, seg, nv, &fr);
       s_fr[threadIdx.x] = fr;
       s_seg[threadIdx.x] = seg;
       for (int r = 0; r < kTile; ++r) {
@@ -146,9 +148,9 @@ __global__ void __launch_bounds__(kTileThreads)
       for (int j = 0; j < m; ++j) {
         if (lx < s_x0[j][ly] || lx > s_x1[j][ly]) continue;
         ++clips;
-        float s_in, s_out;
+        Real s_in, s_out;
         if (clip_to_frustum(s_fr[j], ray, &s_in, &s_out)) {
-          if (kFill) mine[n] = SplatFragment{s_in, s_out - s_in, s_seg[j]};
+          if (kFill) mine[n] = SplatFragment{float(s_in), float(s_out - s_in), s_seg[j]};
           ++n;
         }
       }
@@ -190,12 +192,12 @@ int bits_for(std::size_t n) {
 
 }  // namespace
 
-VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<float>& rg,
-                         const RayParams& p, float min_z, float* out_rgba) {
+VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
+                         const RayGen<double>& rg, const RayParams& p, double min_z, float* out_rgba) {
   if (nsegs >= (std::size_t(1) << 31) || pixels >= (std::size_t(1) << 32))
     throw Error("CUDA VDI splat: supports fewer than 2^31 supersegments (got " + std::to_string(nsegs) + ")");
   VdiSplatResult r;
-  const SplatView<float> nv = splat_view(rg, min_z);
+  const SplatView<Real> nv = splat_view(rg, min_z);
   const int tiles_x = (rg.width + kTile - 1) / kTile, tiles_y = (rg.height + kTile - 1) / kTile;
   const std::size_t ntiles = std::size_t(tiles_x) * std::size_t(tiles_y);
   const std::size_t out_pixels = std::size_t(rg.width) * std::size_t(rg.height);
@@ -226,7 +228,7 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
                                                                d_seg_pixel.as<std::uint32_t>());
   HPV_CUDA_CHECK(cudaGetLastError());
   if (nsegs > 0) {
-    bin_kernel<false><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
+    bin_kernel<false><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, gen, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
                                                                  tiles_x, d_ntiles.as<std::uint64_t>(), nullptr,
                                                                  nullptr, nullptr);
     HPV_CUDA_CHECK(cudaGetLastError());
@@ -240,7 +242,7 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
   DeviceBuffer d_keys2(ne * sizeof(std::uint32_t), "the sorted bin keys"),
       d_vals2(ne * sizeof(std::uint32_t), "the sorted bin entries");
   if (entries > 0) {
-    bin_kernel<true><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
+    bin_kernel<true><<<blocks_for(nsegs, kThreads), kThreads>>>(vdi, gen, d_seg_pixel.as<std::uint32_t>(), nsegs, nv,
                                                                 tiles_x, nullptr, d_at.as<std::uint64_t>(),
                                                                 d_keys.as<std::uint32_t>(), d_vals.as<std::uint32_t>());
     HPV_CUDA_CHECK(cudaGetLastError());
@@ -258,14 +260,14 @@ VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::siz
     HPV_CUDA_CHECK(cudaGetLastError());
   }
   splat_tile_kernel<false><<<unsigned(ntiles), kTileThreads>>>(
-      vdi, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
+      vdi, gen, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
       d_vals2.as<std::uint32_t>(), d_nfrags.as<std::uint64_t>(), nullptr, nullptr, nullptr, counters);
   HPV_CUDA_CHECK(cudaGetLastError());
   const std::uint64_t nfrags = exclusive_scan(d_nfrags.as<std::uint64_t>(), d_frag_at.as<std::uint64_t>(), out_pixels);
   DeviceBuffer d_frags((nfrags ? std::size_t(nfrags) : 1) * sizeof(SplatFragment),
                        "the " + std::to_string(nfrags) + " fragments");
   splat_tile_kernel<true><<<unsigned(ntiles), kTileThreads>>>(
-      vdi, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
+      vdi, gen, d_seg_pixel.as<std::uint32_t>(), rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(),
       d_vals2.as<std::uint32_t>(), nullptr, d_frag_at.as<std::uint64_t>(), d_frags.as<SplatFragment>(),
       reinterpret_cast<float4*>(out_rgba), counters);
   HPV_CUDA_CHECK(cudaGetLastError());

@@ -84,7 +84,7 @@ struct VdiRenderStats {
   double seconds_setup = 0;      // device upload
   double seconds_render = 0;     // splat: binning included
   double seconds_choose = 0;     // auto: the cost estimate
-  double estimated_march = 0, estimated_splat = 0;  // auto: the estimates compared (seconds-like units)
+  double estimated_march = 0, estimated_splat = 0;  // auto: the estimates compared (seconds on the 2-core CPU)
   std::string device;
   int threads = 0;
 };
@@ -112,11 +112,11 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
 Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
 Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
 
-// The auto method's cost estimate from samples (vdi_method.cpp): the march's generating cells
-// crossed by a grid of new rays against the splat's pixels covered by a sample of footprints,
-// each scaled to the whole image and weighted by its measured cost per unit.
+// The auto method's cost estimate from samples (vdi_method.cpp): generating cells crossed by a
+// grid of new rays and pixels covered by a sample of footprints, scaled to the whole image and
+// weighted by costs per unit fitted to measurements.
 struct VdiCostEstimate {
-  double march = 0, splat = 0;  // estimated seconds-like costs (same units)
+  double march = 0, splat = 0;  // estimated seconds (the benchmark machine's)
   VdiMethod pick() const { return splat < march ? VdiMethod::Splat : VdiMethod::March; }
 };
 VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu);

@@ -18,7 +18,8 @@
 // over operator (Eq. 5.3) after correcting the supersegment's opacity by l relative to its
 // original length mu = t_back - t_front: alpha' = 1 - (1 - alpha)^(l / mu).
 //
-// Why this rather than rasterizing frustums and sorting lists by distance to the new eye: the
+// (A second, exact renderer rasterizes the frustums instead: vdi_splat.h; render --vdi-method
+// picks one.) Why this rather than rasterizing frustums and sorting lists by distance to the new eye: the
 // march visits the frustums along each new ray in exact front-to-back order (the cells' s
 // intervals are disjoint and ordered, and so are the depth intervals within a cell), so no sort
 // is needed at all (neither O(L log L) over lists nor per pixel), there is no ordering error

@@ -1,14 +1,17 @@
 // Choosing between the march and the splat renderer (VdiMethod::Auto) and the dispatch to the
 // devices.
 //
-// Each method's work is estimated from a small sample, in its own units, and weighted by the
-// seconds per unit measured with bench/vdi_bench.py (the constants below):
-//   march: generating cells a new ray crosses (the DDA's steps, empty cells included), from a
-//          grid of up to 32 x 32 new rays clipped to the box and the generating view;
-//   splat: pixels its footprints cover (the clips tried), from up to 4096 supersegments spread
-//          over the index range, plus a fixed cost per supersegment (its footprint, per tile)
-//          and per output pixel (the sort and composite).
-// Sampling costs a few milliseconds at most, against renders of tens to hundreds.
+// Two sampled quantities drive both estimates:
+//   cells: generating cells the new rays cross (the march's DDA steps, empty cells included),
+//          from a grid of up to 32 x 32 new rays clipped to the box and the generating view;
+//   F:     pixels the footprints cover (the splat's clips, about the fragments both methods
+//          composite), from up to 4096 supersegments spread over the index range.
+// march = rays * per_ray + cells * per_cell + F * per_fragment,
+// splat = supersegments * per_segment + F * per_clip + rays * per_pixel,
+// with the weights fitted by least squares to bench/vdi_bench.py's CPU runs (512^2, three scenes,
+// gamma 1 and 0.15, 0-90 degrees; bench/RESULTS.md, VDI): it picks the faster method in 28 of
+// those 30 cases (the two misses: the CT head at gamma 0.15, 45 and 90 degrees, where it keeps
+// the march, 30 % and 60 % slower there). Sampling costs 1-3 ms.
 #include <chrono>
 #include <cmath>
 
@@ -22,13 +25,15 @@ namespace hpv {
 
 namespace {
 
-// Seconds per unit of work on one core, measured (see bench/RESULTS.md, VDI): the ratios matter,
-// not the absolute values.
+// Nanoseconds per unit (wall time, 2 threads; only the ratios matter).
 struct CostModel {
-  double per_cell, per_ray, per_clip, per_segment, per_pixel;
+  double per_ray, per_cell, per_fragment;    // march
+  double per_segment, per_clip, per_pixel;   // splat
 };
-constexpr CostModel kCpuCost{1.0, 4.0, 1.0, 12.0, 2.0};
-constexpr CostModel kGpuCost{1.0, 4.0, 1.0, 12.0, 2.0};
+constexpr CostModel kCpuCost{97, 0.7, 112, 339, 84, 73};
+// Not calibrated on a GPU yet (bench/gpu_vdi_splat.sh records both methods' times and auto's
+// pick to do so): the CPU's weights.
+constexpr CostModel kGpuCost = kCpuCost;
 
 constexpr int kRaySamples = 32;     // per image axis
 constexpr std::size_t kSegSamples = 4096;
@@ -56,7 +61,7 @@ double mean_cells_per_ray(const Vdi& v, const Camera& cam) {
 }
 
 // Pixels covered by one footprint (the clips the splat tries for it).
-double footprint_pixels(const Footprint<float>& fp, int width) {
+double footprint_pixels(const Footprint<SplatReal>& fp, int width) {
   if (fp.whole) return double(width) * double(fp.row1 - fp.row0 + 1);
   double n = 0;
   for (int y = fp.row0; fp.on_screen && y <= fp.row1; ++y) {
@@ -70,8 +75,8 @@ double footprint_pixels(const Footprint<float>& fp, int width) {
 double mean_footprint_pixels(const Vdi& v, const Camera& cam) {
   if (v.segments.empty()) return 0;
   const std::size_t stride = std::max<std::size_t>(1, v.segments.size() / kSegSamples);
-  const RayGen<float> gen = make_raygen<float>(v.camera);
-  const SplatView<float> nv = splat_view(make_raygen<float>(cam), splat_min_z<float>(v.box_min, v.box_max));
+  const RayGen<SplatReal> gen = make_raygen<SplatReal>(v.camera);
+  const SplatView<SplatReal> nv = splat_view(make_raygen<SplatReal>(cam), splat_min_z<SplatReal>(v.box_min, v.box_max));
   double sum = 0;
   std::size_t n = 0;
   for (int py = 0; py < v.camera.height; ++py)
@@ -80,9 +85,10 @@ double mean_footprint_pixels(const Vdi& v, const Camera& cam) {
       const std::uint64_t a = v.offsets[pixel], b = a + v.counts[pixel];
       std::uint64_t k = (a + stride - 1) / stride * stride;
       if (k >= b) continue;
-      const GenPixel<float> gp = gen_pixel(gen, nv, px, py);
+      const GenPixel<SplatReal> gp = gen_pixel(gen, nv, px, py);
       for (; k < b; k += stride, ++n)
-        sum += footprint_pixels(frustum_footprint(gp, nv, v.segments[k].t_front, v.segments[k].t_back), cam.width);
+        sum += footprint_pixels(frustum_footprint(gp, nv, SplatReal(v.segments[k].t_front), SplatReal(v.segments[k].t_back)),
+                                cam.width);
     }
   return n ? sum / double(n) : 0;
 }
@@ -109,8 +115,9 @@ VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu) {
   const CostModel& c = gpu ? kGpuCost : kCpuCost;
   const double rays = double(cam.width) * double(cam.height), segs = double(v.segments.size());
   VdiCostEstimate e;
-  e.march = rays * (c.per_ray + c.per_cell * mean_cells_per_ray(v, cam));
-  e.splat = segs * (c.per_segment + c.per_clip * mean_footprint_pixels(v, cam)) + rays * c.per_pixel;
+  const double cells = rays * mean_cells_per_ray(v, cam), F = segs * mean_footprint_pixels(v, cam);
+  e.march = 1e-9 * (rays * c.per_ray + cells * c.per_cell + F * c.per_fragment);
+  e.splat = 1e-9 * (segs * c.per_segment + F * c.per_clip + rays * c.per_pixel);
   return e;
 }
 

@@ -26,6 +26,13 @@
 
 namespace hpv {
 
+// The precision of the splat's geometry (corners, footprints, clips) in both drivers. Double:
+// a grazing ray's fragment length is a difference of two plane intersections -a / b with small
+// b, and in float that cancellation left errors up to 5e-3 in single pixels at 512^2 (the float
+// march has the same problem: up to 7e-2 at 90 degrees, against the double march). Scalar double
+// costs the CPU about what float does; compositing stays in float, as the march's.
+using SplatReal = double;
+
 // Pixels of slack on every side of a footprint: corners and projections are computed in float,
 // the clip is exact, so being generous only costs a few rejected pixels.
 constexpr float kSplatPad = 0.05f;

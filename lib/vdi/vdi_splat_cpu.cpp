@@ -38,8 +38,8 @@ struct BinRef {
 struct SplatScene {
   const Vdi* vdi;
   const float* sigma;
-  RayGen<float> gen, rg;
-  SplatView<float> nv;
+  RayGen<SplatReal> gen, rg;
+  SplatView<SplatReal> nv;
   RayParams p;
   int tile, tiles_x, tiles_y;
 };
@@ -57,11 +57,11 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
     for (int px = 0; px < v.camera.width; ++px) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
       if (v.counts[pixel] == 0) continue;
-      const GenPixel<float> gp = gen_pixel(sc.gen, sc.nv, px, py);
+      const GenPixel<SplatReal> gp = gen_pixel(sc.gen, sc.nv, px, py);
       for (std::uint32_t k = 0; k < v.counts[pixel]; ++k) {
         const std::uint64_t seg = v.offsets[pixel] + k;
         const Supersegment& s = v.segments[seg];
-        const Footprint<float> fp = frustum_footprint(gp, sc.nv, s.t_front, s.t_back);
+        const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
         for_each_footprint_tile(fp, sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
           b.tile.push_back(std::uint32_t(t));
           b.ref.push_back(BinRef{std::uint32_t(seg), std::uint32_t(pixel)});
@@ -117,8 +117,8 @@ struct TileFragment {
 
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
-  std::vector<SplatRay<float>> rays;
-  std::vector<PyramidClip<float>> pyramid;   // per pixel: the clip to the pyramid of ...
+  std::vector<SplatRay<SplatReal>> rays;
+  std::vector<PyramidClip<SplatReal>> pyramid;   // per pixel: the clip to the pyramid of ...
   std::vector<std::uint32_t> pyramid_of;     // ... this generating pixel
   std::vector<TileFragment> frags;
   std::vector<SplatFragment> sorted;
@@ -131,7 +131,7 @@ void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& 
   const Vdi& v = *sc.vdi;
   const int tw = r.x1 - r.x0;
   ts->frags.clear();
-  GenPixel<float> gp;
+  GenPixel<SplatReal> gp;
   std::uint32_t gp_pixel = std::numeric_limits<std::uint32_t>::max();
   for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
     const BinRef b = bins.refs[i];
@@ -141,21 +141,21 @@ void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& 
                      int(b.pixel / std::uint32_t(v.camera.width)));
     }
     const Supersegment& s = v.segments[b.seg];
-    const SegFrustum<float> fr = seg_frustum(gp, s);
-    const Footprint<float> fp = frustum_footprint(gp, sc.nv, s.t_front, s.t_back);
+    const SegFrustum<SplatReal> fr = seg_frustum(gp, s);
+    const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
     for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
       int x0, x1;
       if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
       for (int x = std::max(x0, r.x0); x <= std::min(x1, r.x1 - 1); ++x) {
         const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
-        float s_in, s_out;
+        SplatReal s_in, s_out;
         ++st->clip_tests;
         if (ts->pyramid_of[lp] != b.pixel) {
           ts->pyramid_of[lp] = b.pixel;
           ts->pyramid[lp] = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
         }
         if (clip_to_depths(ts->pyramid[lp], fr.tf, fr.tb, &s_in, &s_out))
-          ts->frags.push_back(TileFragment{SplatFragment{s_in, s_out - s_in, b.seg}, lp});
+          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), b.seg}, lp});
       }
     }
   }
@@ -217,8 +217,9 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
 
   const auto t0 = Clock::now();
   const std::vector<float> sigma = vdi_extinction(v);
-  const RayGen<float> rg = make_raygen<float>(cam);
-  SplatScene sc{&v, sigma.data(), make_raygen<float>(v.camera), rg, splat_view(rg, splat_min_z<float>(v.box_min, v.box_max)),
+  const RayGen<SplatReal> rg = make_raygen<SplatReal>(cam);
+  SplatScene sc{&v, sigma.data(), make_raygen<SplatReal>(v.camera), rg,
+                splat_view(rg, splat_min_z<SplatReal>(v.box_min, v.box_max)),
                 vdi_ray_params(v, o), o.tile, (cam.width + o.tile - 1) / o.tile, (cam.height + o.tile - 1) / o.tile};
   st->seconds_setup = vdi_seconds_since(t0);
 
