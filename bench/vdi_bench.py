@@ -151,14 +151,52 @@ class Bench:
              "--stats", st])
         return out, json.load(open(st))
 
-    def render_vdi(self, vdi, az, size):
+    def render_vdi(self, vdi, az, size, method="march"):
         img, st = self._files("vdi")
         run([self.render, "--vdi", vdi, "--orbit", f"{az},{EL0}", "--size", f"{size}x{size}", "--ert", str(ERT),
-             "--device", "cpu", "-q", "-o", img, "--stats", st])
+             "--vdi-method", method, "--device", "cpu", "-q", "-o", img, "--stats", st])
         return read_pfm(img), json.load(open(st))
 
 
-def scene_rows(b, vol, reader, tf, label, size, repeat):
+def angle_row(b, path, ang, size, truth, repeat, vol, reader, tf):
+    """One rotation: both VDI renderers against the raycast of the new view. Each of the three is
+    run `repeat` times, interleaved (raycast, march, splat, raycast, ...), so that all meet the same
+    load on a shared machine; the fastest of each is kept. auto runs once (which method it picks)."""
+    ref, ref_st = truth[ang]
+    ray_s = [ref_st["seconds"]["render"]]
+    runs = {"march": [], "splat": []}
+    for i in range(repeat):
+        if i > 0:
+            ray_s.append(b.raycast(vol, reader, tf, AZ0 + ang, size)[1]["seconds"]["render"])
+        for m in runs:
+            runs[m].append(b.render_vdi(path, AZ0 + ang, size, m))
+    ray_t = min(ray_s)
+    out = {"angle": ang, "raycast_seconds": ray_t, "raycast_seconds_all": ray_s}
+    imgs = {}
+    for m, rs in runs.items():
+        img, st = min(rs, key=lambda r: r[1]["seconds"]["render"])
+        imgs[m] = img
+        t = st["seconds"]["render"]
+        pre = "" if m == "march" else "splat_"
+        out.update({pre + "rmse": rmse(img, ref), pre + "ssim": ssim(img, ref), pre + "vdi_render_seconds": t,
+                    pre + "vdi_render_seconds_all": [r[1]["seconds"]["render"] for r in rs],
+                    pre + "speedup": ray_t / max(t, 1e-9), pre + "composited": st["composited"],
+                    pre + "render_peak_rss_bytes": st["peak_rss_bytes"]})
+        if m == "march":
+            out["cells"] = st["cells"]
+        else:
+            out.update({"splat_fragments": st["fragments"], "splat_clip_tests": st["clip_tests"],
+                        "splat_bin_entries": st["bin_entries"]})
+    d = np.abs(imgs["splat"] - imgs["march"])
+    out["splat_vs_march_rmse"] = float(np.sqrt(np.mean(d * d)))
+    out["splat_vs_march_max"] = float(d.max())
+    _, ast = b.render_vdi(path, AZ0 + ang, size, "auto")
+    out.update({"auto_method": ast["method"], "auto_estimate": ast["estimate"],
+                "auto_choose_seconds": ast["seconds"]["choose"], "auto_render_seconds": ast["seconds"]["render"]})
+    return out
+
+
+def scene_rows(b, vol, reader, tf, label, size, repeat, gammas):
     """Fig. 5.3/5.4 and Table 5.1: every gamma at the base resolution, every angle."""
     log(f"{label}: raycasts at {len(ANGLES)} angles, {size}^2")
     truth = {}
@@ -166,7 +204,7 @@ def scene_rows(b, vol, reader, tf, label, size, repeat):
         truth[ang] = b.raycast(vol, reader, tf, AZ0 + ang, size)
     rows = []
     ray0_times = [truth[0][1]["seconds"]["render"]]
-    for gamma in GAMMAS:
+    for gamma in gammas:
         # Generation interleaved with raycasts of the same frame, so that both meet the same load
         # on a shared machine; the fastest of each is kept (the overhead is their ratio).
         gens = []
@@ -184,14 +222,11 @@ def scene_rows(b, vol, reader, tf, label, size, repeat):
                "vdigen_peak_rss_bytes": gst["peak_rss_bytes"], "raycast_peak_rss_bytes": truth[0][1]["peak_rss_bytes"],
                "angles": []}
         for ang in ANGLES:
-            img, rst = b.render_vdi(path, AZ0 + ang, size)
-            ref, ref_st = truth[ang]
-            row["angles"].append({"angle": ang, "rmse": rmse(img, ref), "ssim": ssim(img, ref),
-                                  "vdi_render_seconds": rst["seconds"]["render"],
-                                  "raycast_seconds": ref_st["seconds"]["render"],
-                                  "speedup": ref_st["seconds"]["render"] / max(rst["seconds"]["render"], 1e-9),
-                                  "cells": rst["cells"], "composited": rst["composited"],
-                                  "render_peak_rss_bytes": rst["peak_rss_bytes"]})
+            a = angle_row(b, path, ang, size, truth, repeat, vol, reader, tf)
+            row["angles"].append(a)
+            log(f"  gamma {gamma} {ang:3d} deg: raycast {a['raycast_seconds']:.3f} s, march {a['vdi_render_seconds']:.3f} s "
+                f"(rmse {a['rmse']:.4f}), splat {a['splat_vdi_render_seconds']:.3f} s (rmse {a['splat_rmse']:.4f}), "
+                f"splat-march max {a['splat_vs_march_max']:.1e}, auto {a['auto_method']}")
         for f in set(os.path.join(b.tmp, x) for x in os.listdir(b.tmp) if x.endswith(".vdi.h5")):
             os.remove(f)
         a45 = next(a for a in row["angles"] if a["angle"] == 45)
@@ -212,8 +247,9 @@ def sweep_rows(b, vol, reader, tf, label, resolutions):
              "supersegments": gst["supersegments"], "vdi_bytes": gst["vdi_bytes"],
              "generate_seconds": gst["seconds"]["generate"], "raycast_seconds": ray0}
         for ang in (0, 45):
-            _, rst = b.render_vdi(path, AZ0 + ang, size)
-            r[f"vdi_render_seconds_{ang}"] = rst["seconds"]["render"]
+            for m in ("march", "splat"):
+                _, rst = b.render_vdi(path, AZ0 + ang, size, m)
+                r[f"{'vdi' if m == 'march' else 'splat'}_render_seconds_{ang}"] = rst["seconds"]["render"]
         os.remove(path)
         rows.append(r)
     return rows
@@ -269,12 +305,21 @@ def main():
     ap.add_argument("--out", required=True, help="output directory for vdi.json and vdi.png")
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true", help="smaller volumes and resolutions (a few minutes)")
+    ap.add_argument("--scenes", default=None, help="comma-separated substrings: run only scenes whose label matches")
+    ap.add_argument("--gammas", default=None, help="comma-separated gammas (default: %s)" % ",".join(map(str, GAMMAS)))
+    ap.add_argument("--no-sweep", action="store_true", help="skip the resolution sweep")
     ap.add_argument("--repeat", type=int, default=None,
                     help="runs of each generation (each followed by a raycast of the same frame), fastest kept "
                          "(default 2, quick 1)")
     a = ap.parse_args()
     repeat = a.repeat or (1 if a.quick else 2)
-    sizes = QUICK_SIZES if a.quick else SIZES
+    sizes = dict(QUICK_SIZES if a.quick else SIZES)
+    if a.scenes:
+        keys = a.scenes.split(",")
+        sizes["scenes"] = [sc for sc in sizes["scenes"] if any(k in sc[3] for k in keys)]
+    if a.no_sweep:
+        sizes["sweep_scenes"] = []
+    gammas = [float(g) for g in a.gammas.split(",")] if a.gammas else GAMMAS
     os.makedirs(a.out, exist_ok=True)
     head = os.path.join(a.data, "volumes", HEAD[0])
     t_start, load_at_start = time.time(), os.getloadavg()
@@ -292,14 +337,14 @@ def main():
                 vol = head
             tf_args = ["--tf", soft_tf] if tf == "SOFT_TF" else ["--tf-preset", tf]
             path = cached_volume(a.build, vol, tmp)
-            rows += scene_rows(b, path, reader, tf_args, label, base, repeat)
+            rows += scene_rows(b, path, reader, tf_args, label, base, repeat, gammas)
             if label in sizes["sweep_scenes"]:
                 sweep += sweep_rows(b, path, reader, tf_args, label, sizes["resolutions"])
             if path != vol:
                 os.remove(path)
                 os.remove(path + ".json")
     result = {"benchmark": "vdi", "quick": a.quick, "machine": machine(load_at_start), "seconds": time.time() - t_start,
-              "settings": {"gammas": GAMMAS, "angles_deg": ANGLES, "generating_orbit": [AZ0, EL0], "step": STEP,
+              "settings": {"gammas": gammas, "angles_deg": ANGLES, "generating_orbit": [AZ0, EL0], "step": STEP,
                            "ert": ERT, "device": "cpu", "resolutions": sizes["resolutions"], "repeat": repeat,
                            "scenes": [{"label": s[3], "volume": s[0], "tf": s[2], "base_resolution": s[4]}
                                       for s in sizes["scenes"]], "soft_tf": SOFT_TF},
@@ -309,6 +354,18 @@ def main():
     plot(rows, os.path.join(a.out, "vdi.png"))
     log(f"wrote {a.out}/vdi.json and vdi.png in {result['seconds']:.0f} s")
     print_table(rows, sweep)
+    print_methods(rows)
+
+
+def print_methods(rows):
+    """Both VDI renderers side by side with the raycast, every angle."""
+    print(f"{'scene':24} {'gamma':>5} {'angle':>5} {'raycast s':>9} {'march s':>8} {'x':>5} {'splat s':>8} {'x':>5} "
+          f"{'rmse march':>10} {'rmse splat':>10} {'splat-march max':>15} {'auto':>6}")
+    for r in rows:
+        for a in r["angles"]:
+            print(f"{r['scene']:24} {r['gamma']:5} {a['angle']:5} {a['raycast_seconds']:9.3f} {a['vdi_render_seconds']:8.3f} "
+                  f"{a['speedup']:5.1f} {a['splat_vdi_render_seconds']:8.3f} {a['splat_speedup']:5.1f} {a['rmse']:10.4f} "
+                  f"{a['splat_rmse']:10.4f} {a['splat_vs_march_max']:15.1e} {a['auto_method']:>6}")
 
 
 def print_table(rows, sweep):
@@ -322,7 +379,8 @@ def print_table(rows, sweep):
     for r in sweep:
         print(f"{r['scene']:24} {r['resolution']:5}^2 lists {r['lists']:8d} supersegs {r['supersegments']:9d} "
               f"gen {r['generate_seconds']:.3f}s ray {r['raycast_seconds']:.3f}s vdi0 {r['vdi_render_seconds_0']:.3f}s "
-              f"vdi45 {r['vdi_render_seconds_45']:.3f}s")
+              f"vdi45 {r['vdi_render_seconds_45']:.3f}s splat0 {r['splat_render_seconds_0']:.3f}s "
+              f"splat45 {r['splat_render_seconds_45']:.3f}s")
 
 
 if __name__ == "__main__":
