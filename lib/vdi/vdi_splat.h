@@ -4,7 +4,11 @@
 // Why a second renderer next to the march (vdi_march.h): the march's cost per new ray grows with
 // the generating cells it crosses, most of which hold supersegments at other depths, so at
 // 45-90 degrees it is hardly faster than raycasting. Splatting costs in proportion to the
-// supersegments and the pixels they cover, whatever the angle.
+// supersegments and the pixels they cover, not to the cells crossed. Measured on 2 CPU cores
+// at 512^2 (bench/RESULTS.md, VDI): faster than the march from about 10 degrees on Shepp-Logan
+// 512^3 and the CT head (1.3-2x at 45-90 degrees), slower at 0-5 degrees (binning every
+// supersegment costs more than a ray that stays in its cell); both composite the same
+// fragments, which at 90 degrees are 18-33 per pixel on the benchmark scenes.
 //
 // Method. Each supersegment is a convex frustum (geometry: the comment at the top of
 // vdi_march.h). Its footprint in the new view is the convex hull of its 8 projected corners
@@ -33,8 +37,8 @@ namespace hpv {
 // costs the CPU about what float does; compositing stays in float, as the march's.
 using SplatReal = double;
 
-// Pixels of slack on every side of a footprint: corners and projections are computed in float,
-// the clip is exact, so being generous only costs a few rejected pixels.
+// Pixels of slack on every side of a footprint: corners and projections are rounded, the clip
+// decides, so being generous only costs a few rejected pixels.
 constexpr float kSplatPad = 0.05f;
 
 // Tangent-plane bounds of generating pixel (px, py): u in [u0, u1], v in [v0, v1]. The same
