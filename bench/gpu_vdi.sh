@@ -57,7 +57,7 @@ for g in "${GAMMAS[@]}"; do
   step .bundle/run vdigen "$VOL" "${FRAME[@]}" --orbit $AZ0,$EL --gamma "$g" --device cuda -q \
     -o "/tmp/ml512_g$g.vdi.h5" --stats "$OUT/gen_cuda_g$g.json"
   for a in "${ANGLES[@]}"; do
-    step .bundle/run render --vdi "/tmp/ml512_g$g.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
+    step .bundle/run render --vdi "/tmp/ml512_g$g.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 --vdi-method march \
       --device cuda -q -o "$IMG/vdi_g${g}_$a.pfm" --stats "$OUT/vdi_cuda_g${g}_$a.json"
   done
 done
@@ -67,7 +67,7 @@ step .bundle/run render "$VOL" "${FRAME[@]}" --orbit $AZ0,$EL --device cpu -q -o
 step .bundle/run vdigen "$VOL" "${FRAME[@]}" --orbit $AZ0,$EL --gamma 1 --device cpu -q -o /tmp/ml512_cpu.vdi.h5 \
   --stats "$OUT/gen_cpu_g1.json"
 for a in 0 45; do
-  step .bundle/run render --vdi /tmp/ml512_cpu.vdi.h5 --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 --device cpu -q \
+  step .bundle/run render --vdi /tmp/ml512_cpu.vdi.h5 --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 --vdi-method march --device cpu -q \
     -o /tmp/vdi_cpu_$a.pfm --stats "$OUT/vdi_cpu_g1_$a.json"
 done
 
