@@ -7,7 +7,8 @@
 // a per-pixel budget of slots, a device scan of the counts gives the offsets, the slots are
 // packed into list order, and only the rays whose lists outgrew the budget run again, writing
 // at their offsets (the same deterministic code, so the same supersegments). Rendering
-// (vdi_kernel.cu) runs march_vdi_ray<float> (lib/vdi/vdi_march.h) per pixel of the new camera.
+// (vdi_kernel.cu) runs march_vdi_ray<float> (lib/vdi/vdi_march.h) per pixel of the new camera, or
+// splats the frustums (vdi_splat_kernel.cu).
 //
 // The TF table is copied into shared memory per block as in raycast_kernel.cu. Every CUDA call
 // is checked; failures throw hpv::Error naming file:line and the call. Buffers are
@@ -77,5 +78,17 @@ VdiGenResult vdi_generate(const VolumeView<T, float>& view, const TFLutView& tf,
 // Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
 VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
                            void* counters);
+
+struct VdiSplatResult {
+  std::uint64_t bin_entries = 0, clip_tests = 0, fragments = 0, composited = 0;
+  double seconds = 0;  // binning, both tile passes and the scans between them (two cudaEvents)
+};
+
+// The frustum splat (vdi_splat_kernel.cu): same output as vdi_render. vdi's pointers are device
+// memory holding `pixels` lists and `nsegs` supersegments; the geometry runs in SplatReal
+// (double, see vdi_splat.h) from the generating camera `gen` and the new one `rg`; min_z as
+// frustum_footprint's.
+VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
+                         const RayGen<double>& rg, const RayParams& p, double min_z, float* out_rgba);
 
 }  // namespace hpv::gpu
