@@ -89,7 +89,8 @@ def main():
                 row = {"dataset": ds["name"], "range": r, "leapgen_seconds": g["seconds"],
                        "leap_fraction": g["leap_fraction"], "mean_leap_voxels": g["mean_leap"]["voxels"],
                        "none": base["none"], "macrocell": base["macrocell"],
-                       "leap": {"seconds": st["seconds"]["render"], "samples": st["samples"], "leaps": st["leaps"], **e},
+                       "leap": {"seconds": st["seconds"]["render"], "samples": st["samples"], "leaps": st["leaps"],
+                                "path": st.get("skip"), **e},
                        "speedup_vs_none": base["none"]["seconds"] / st["seconds"]["render"],
                        "speedup_vs_macrocell": base["macrocell"]["seconds"] / st["seconds"]["render"],
                        "macrocell_speedup_vs_none": base["none"]["seconds"] / base["macrocell"]["seconds"]}
