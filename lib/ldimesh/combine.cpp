@@ -17,9 +17,6 @@ namespace hpv::ldi {
 
 namespace {
 
-int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
-std::uint64_t key(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
-std::uint64_t ukey(int a, int b) { return a < b ? key(a, b) : key(b, a); }
 
 // Directed half-edges u -> v of oriented faces, per vertex (a vertex has about four): twin
 // lookups scan a short list instead of hashing millions of edges.

@@ -12,12 +12,6 @@ std::size_t Mesh::triangle_count() const {
   return n;
 }
 
-namespace {
-
-int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
-
-}  // namespace
-
 bool is_degenerate(const Mesh& m, const std::array<int, 4>& f) {
   int n = corners(f);
   for (int i = 0; i < n; ++i)

@@ -1,6 +1,7 @@
 // Polygon meshes of ldimesh: triangles and quads in one face list (README-ldimesh).
 #pragma once
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,13 @@ struct Mesh {
   static bool is_triangle(const std::array<int, 4>& f) { return f[3] < 0; }
   std::size_t triangle_count() const;  // quads count as two
 };
+
+// Corners of a face: 3 for a triangle, 4 for a quad.
+inline int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
+// Key of the directed edge a -> b, and of the undirected edge {a, b} (the same for both orders),
+// for the edge maps of the mesh passes.
+inline std::uint64_t key(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
+inline std::uint64_t ukey(int a, int b) { return a < b ? key(a, b) : key(b, a); }
 
 // Every face index in range and no face with a repeated index or zero area. Returns "" when
 // valid, else the first problem found.

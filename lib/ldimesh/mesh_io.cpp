@@ -13,8 +13,6 @@ namespace hpv::ldi {
 
 namespace {
 
-int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 3 : 4; }
-
 void write_ply(const Mesh& m, std::ostream& os, const MeshWriteOptions& o) {
   os << "ply\nformat " << (o.ascii ? "ascii" : "binary_little_endian") << " 1.0\n";
   for (const auto& c : o.comments) os << "comment " << c << "\n";

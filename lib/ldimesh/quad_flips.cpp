@@ -13,11 +13,6 @@ namespace {
 
 using Face = std::array<int, 4>;
 
-std::uint64_t ukey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
-}
-int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
 Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
 
 struct EdgeFaces {

@@ -16,11 +16,6 @@ namespace {
 
 using Face = std::array<int, 4>;
 
-int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
-std::uint64_t ukey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
-}
 
 // The faces of each edge (the first two; n counts all, so n != 2 marks a border or a
 // non-manifold edge, which no path crosses).

@@ -10,10 +10,6 @@ namespace hpv::ldi {
 
 namespace {
 
-std::uint64_t ukey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
-}
 
 // The quad of triangles (a, b, c) and (b, a, d) sharing a -> b: b -> c -> a -> d.
 bool merged_quad(const Mesh& m, const std::array<int, 4>& t1, const std::array<int, 4>& t2, int e,

@@ -21,12 +21,6 @@ namespace {
 using Tri = std::array<int, 3>;
 using Face = std::array<int, 4>;
 
-std::uint64_t ukey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
-}
-
-int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
 
 // The mesh split into quads that stay and the triangles of the sewing region: the fill
 // triangles and the quads within `rings` vertex rings of them, split along the shorter diagonal.

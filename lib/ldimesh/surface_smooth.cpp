@@ -17,11 +17,6 @@ namespace {
 
 using Face = std::array<int, 4>;
 
-int corners(const Face& f) { return Mesh::is_triangle(f) ? 3 : 4; }
-std::uint64_t ukey(int a, int b) {
-  if (a > b) std::swap(a, b);
-  return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b);
-}
 
 // Agreement of a face with corner v at position pv (normal nv): the smallest over its corner
 // triangles (all four of a quad, so both diagonal splits stay valid).
