@@ -121,12 +121,13 @@ Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions&
 
 // The auto method's cost estimate from samples (vdi_method.cpp): generating cells crossed by a
 // grid of new rays and pixels covered by a sample of footprints, scaled to the whole image and
-// weighted by costs per unit fitted to measurements.
+// weighted by the CPU's costs per unit, fitted to measurements. render_vdi's auto uses it on the
+// CPU; on the GPU it takes the march, which was faster everywhere measured.
 struct VdiCostEstimate {
   double march = 0, splat = 0;  // estimated seconds (the benchmark machine's)
   VdiMethod pick() const { return splat < march ? VdiMethod::Splat : VdiMethod::March; }
 };
-VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu);
+VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam);
 
 // Checks shared by the drivers; returns the options with defaults applied.
 RenderOptions begin_vdi_generation(const TransferFunction& tf, const Camera& cam, const RenderOptions& o,

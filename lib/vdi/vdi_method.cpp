@@ -31,9 +31,6 @@ struct CostModel {
   double per_segment, per_clip, per_pixel;   // splat
 };
 constexpr CostModel kCpuCost{97, 0.7, 112, 339, 84, 73};
-// Not calibrated on a GPU yet (bench/gpu_vdi_splat.sh records both methods' times and auto's
-// pick to do so): the CPU's weights.
-constexpr CostModel kGpuCost = kCpuCost;
 
 constexpr int kRaySamples = 32;     // per image axis
 constexpr std::size_t kSegSamples = 4096;
@@ -111,8 +108,8 @@ VdiMethod parse_vdi_method(const std::string& s) {
   throw InputError("--vdi-method: expected march, splat or auto (got '" + s + "')");
 }
 
-VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam, bool gpu) {
-  const CostModel& c = gpu ? kGpuCost : kCpuCost;
+VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam) {
+  const CostModel& c = kCpuCost;
   const double rays = double(cam.width) * double(cam.height), segs = double(v.segments.size());
   VdiCostEstimate e;
   const double cells = rays * mean_cells_per_ray(v, cam), F = segs * mean_footprint_pixels(v, cam);
@@ -130,8 +127,11 @@ Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRen
   if (method == VdiMethod::Auto) {
     begin_vdi_render(v, cam, o);
     const auto t0 = std::chrono::steady_clock::now();
-    est = estimate_vdi_cost(v, cam, gpu);
-    method = est.pick();
+    est = estimate_vdi_cost(v, cam);
+    // On the GPU the march wins everywhere measured (H100, Marschner-Lobb 512^3 at 512^2, gamma
+    // 1.5: 0.54 / 0.78 ms at 45 / 90 degrees against 8.6 / 12.3 ms for the CUDA splat), so auto
+    // takes it there; the estimate (CPU weights) is still recorded.
+    method = gpu ? VdiMethod::March : est.pick();
     choose = vdi_seconds_since(t0);
   }
   Image img;
