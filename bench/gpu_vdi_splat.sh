@@ -75,33 +75,19 @@ scene sl512 'synthetic:shepp-logan?n=512' --tf /tmp/soft_tf.json
 echo "== summary"
 grep -E "^\[ *(OK|FAILED|SKIPPED|PASSED) *\]" "$OUT/tests.log" | tail -40
 OUT="$OUT" IMG="$IMG" python3 - <<'PY' | tee "$OUT/summary.txt"
-import array, json, math, os
+import json, os, sys
 out, img = os.environ["OUT"], os.environ["IMG"]
 angles = [0, 5, 10, 45, 90]
 
-def pfm(path):
-    with open(path, "rb") as f:
-        data = f.read()
-    tok, pos = [], 0
-    while len(tok) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        s = pos
-        while not data[pos:pos + 1].isspace():
-            pos += 1
-        tok.append(data[s:pos].decode())
-    a = array.array("f")
-    a.frombytes(data[pos + 1:])
-    if float(tok[3]) > 0:
-        a.byteswap()
-    return a
+sys.path.insert(0, "bench")
+from pfm_stdlib import errors  # noqa: E402
+
 
 def diff(p, q):
     if not (os.path.exists(p) and os.path.exists(q)):
         return float("nan"), float("nan")
-    a, b = pfm(p), pfm(q)
-    d = [abs(x - y) for x, y in zip(a, b)]
-    return math.sqrt(sum(x * x for x in d) / len(d)), max(d)
+    e = errors(p, q)
+    return e["rmse"], e["max_error"]
 
 def load(name):
     p = os.path.join(out, name)
