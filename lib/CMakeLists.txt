@@ -6,7 +6,7 @@ file(GLOB HPV_RENDER_SOURCES CONFIGURE_DEPENDS render/*.cpp)
 file(GLOB HPV_SYNTH_SOURCES CONFIGURE_DEPENDS synthetic/*.cpp)
 file(GLOB HPV_LEAP_SOURCES CONFIGURE_DEPENDS leap/*.cpp)
 # One directory per tool's algorithms.
-file(GLOB HPV_TOOL_SOURCES CONFIGURE_DEPENDS simmat/*.cpp lccvd/*.cpp vdi/*.cpp ldimesh/*.cpp)
+file(GLOB HPV_TOOL_SOURCES CONFIGURE_DEPENDS simmat/*.cpp lccvd/*.cpp vdi/*.cpp ldimesh/*.cpp distributed/*.cpp)
 # Developers: -DHPV_EXCLUDE_DIRS="vdi;simmat" builds without those directories (work in progress).
 foreach(_dir IN LISTS HPV_EXCLUDE_DIRS)
   list(FILTER HPV_TOOL_SOURCES EXCLUDE REGEX "/${_dir}/")
