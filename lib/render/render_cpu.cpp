@@ -63,19 +63,6 @@ void render_tiles(const RayGen<R>& rg, int tile, bool progress, const RayFn& ray
   stats->leap_length = leap_length;
 }
 
-// Calls body(R-typed TF view, lut) with the fast (float, table) or exact (double) TF.
-template <class Body>
-void with_tf(const TransferFunction& tf, bool reference, const Body& body) {
-  if (reference) {
-    TFExactView tfv{tf.points.data(), int(tf.points.size())};
-    body(double(0), tfv, std::vector<Vec4f>());
-  } else {
-    std::vector<Vec4f> lut = tf.make_lut(kTFLutSize);
-    TFLutView tfv{lut.data(), kTFLutSize};
-    body(float(0), tfv, lut);
-  }
-}
-
 template <class T>
 void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
                   Image* img, RenderStats* stats) {

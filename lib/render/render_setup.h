@@ -2,6 +2,7 @@
 // transfer function and options into the plain structs that the per-ray code consumes.
 #pragma once
 #include <string>
+#include <vector>
 
 #include "core/raycast.h"
 #include "core/sampler.h"
@@ -64,6 +65,20 @@ VolumeView<T, R> make_view(const Volume<T>& v, const TransferFunction& tf) {
   view.tf_scale = R(s);
   view.tf_offset = R(o);
   return view;
+}
+
+// Calls body(R zero, TF view, lut) with the fast (float, table) or the exact (double) TF: the
+// precision pair every CPU driver runs with.
+template <class Body>
+void with_tf(const TransferFunction& tf, bool reference, const Body& body) {
+  if (reference) {
+    TFExactView tfv{tf.points.data(), int(tf.points.size())};
+    body(double(0), tfv, std::vector<Vec4f>());
+  } else {
+    std::vector<Vec4f> lut = tf.make_lut(kTFLutSize);
+    TFLutView tfv{lut.data(), kTFLutSize};
+    body(float(0), tfv, lut);
+  }
 }
 
 const char* device_name(Device d);
