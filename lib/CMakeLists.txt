@@ -74,6 +74,9 @@ if(HPV_HAVE_CUDA)
   # (as another seed would). Without contraction the kernel does the host's IEEE arithmetic, so
   # the GPU reproduces the host-slot twin (tests GpuLccvd.*).
   set_source_files_properties(cuda/lccvd_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
+  # The distributed renderer's brick kernel decides which brick owns a sample as the CPU does
+  # (cuda/brick_kernel.cu).
+  set_source_files_properties(cuda/brick_kernel.cu PROPERTIES COMPILE_OPTIONS "--fmad=false")
   target_link_libraries(hpv PUBLIC hpv_cuda)
   target_compile_definitions(hpv PUBLIC HPV_HAVE_CUDA=1)
   file(GLOB HPV_CUDA_HOST CONFIGURE_DEPENDS cuda/*_cuda.cpp)
@@ -81,4 +84,13 @@ if(HPV_HAVE_CUDA)
 else()
   file(GLOB HPV_CUDA_STUBS CONFIGURE_DEPENDS cuda/*_nocuda.cpp)
   target_sources(hpv PRIVATE ${HPV_CUDA_STUBS})
+endif()
+
+# The distributed renderer's MPI layer (distributed/mpi/*.cpp): its own library, so that only
+# the render tool links MPI; the MPI-free parts (bricks, schedule, compositing) are in hpv.
+if(HPV_HAVE_MPI)
+  file(GLOB HPV_MPI_SOURCES CONFIGURE_DEPENDS distributed/mpi/*.cpp)
+  add_library(hpv_mpi STATIC ${HPV_MPI_SOURCES})
+  target_link_libraries(hpv_mpi PUBLIC hpv MPI::MPI_CXX)
+  target_compile_definitions(hpv_mpi PUBLIC HPV_HAVE_MPI=1)
 endif()

@@ -13,3 +13,7 @@ get_property(_hpv_tools GLOBAL PROPERTY HPV_TOOLS)
 add_dependencies(hpv_tests ${_hpv_tools})
 include(GoogleTest)
 gtest_discover_tests(hpv_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# render --distributed runs under mpirun (tests/test_distributed_cli.cpp skips without MPI).
+if(HPV_HAVE_MPI)
+  target_compile_definitions(hpv_tests PRIVATE HPV_TEST_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()

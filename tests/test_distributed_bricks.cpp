@@ -5,6 +5,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "distributed/brick_gpu.h"
 #include "distributed/brick_render.h"
 #include "distributed/footprint.h"
 #include "render/render.h"
@@ -170,6 +171,44 @@ TEST(Fragments, SerializationRoundTripsAndRejectsTruncation) {
   EXPECT_EQ(back[1].rect, (PixelRect{2, 4, 4, 5}));
   EXPECT_EQ(back[1].first[0], f.first[f.index(2, 4)]);
   EXPECT_THROW(read_fragments(bytes.data(), bytes.size() - 3), Error);
+}
+
+}  // namespace
+}  // namespace hpv
+
+namespace hpv {
+namespace {
+
+// The CUDA twin: the same fragments as render_brick_cpu, the same owned segments exactly (the
+// kernel is compiled without FMA contraction) and colours within 1e-5 (CUDA's and glibc's
+// expm1/log1p differ in the last bits), for every voxel type and the reference path.
+TEST(GpuBricks, FragmentsMatchTheCpuTwin) {
+  std::string why;
+  if (!gpu_available(&why)) GTEST_SKIP() << "no GPU: " << why;
+  for (const char* spec : {"marschner-lobb?n=40", "shepp-logan?n=48"}) {
+    AnyVolume v = make_synthetic(spec);
+    const TransferFunction tf = transfer_function_preset("band");
+    const Camera cam = orbit_camera(grid_of(v).box_min(), grid_of(v).box_max(), 30, 20, 0, 64, 48);
+    for (bool reference : {false, true})
+      for (bool shading : {false, true}) {
+        RenderOptions o = cpu_options();
+        o.reference = reference;
+        o.shading = shading;
+        const BrickGrid bg = make_brick_grid(grid_of(v), 12, ghost_for(o));
+        std::map<int, AnyBrick> held;
+        for (int id = 0; id < bg.brick_count(); ++id) held.emplace(id, extract_brick(v, bg, id));
+        GpuBrickRenderer gpu(held, mapping_of(v), tf, o, 0);
+        for (int id = 0; id < bg.brick_count(); ++id) {
+          const PixelRect fp = box_footprint(cam, bg.box_min(id), bg.box_max(id));
+          const Fragment c = render_brick_cpu(held.at(id), bg, mapping_of(v), tf, cam, o, fp);
+          const Fragment g = gpu.render(id, bg, cam, fp);
+          ASSERT_EQ(c.first, g.first) << spec << " brick " << id;
+          double worst = 0;
+          for (std::size_t i = 0; i < c.rgba.size(); ++i) worst = std::max(worst, double(std::abs(c.rgba[i] - g.rgba[i])));
+          EXPECT_LT(worst, 1e-5) << spec << " brick " << id << " reference " << reference << " shading " << shading;
+        }
+      }
+  }
 }
 
 }  // namespace

@@ -20,3 +20,8 @@ foreach(d IN LISTS _tool_dirs)
     hpv_tool(${n})
   endif()
 endforeach()
+
+# render --distributed
+if(HPV_HAVE_MPI AND TARGET render)
+  target_link_libraries(render PRIVATE hpv_mpi)
+endif()

@@ -77,19 +77,22 @@ double max_alpha_lut(const std::vector<Vec4f>& lut, double a, double b) {
 
 }  // namespace
 
-void classify_macrocells(MacrocellGrid& g, const TransferFunction& tf, const std::vector<Vec4f>& lut,
-                         double tf_scale, double tf_offset) {
+bool range_is_transparent(const TransferFunction& tf, const std::vector<Vec4f>& lut, double lo, double hi,
+                          double tf_scale, double tf_offset) {
   // Pad the interval: float interpolation may overshoot a brick's range by an ulp.
   const double pad = 1e-5;
+  double a = lo * tf_scale + tf_offset, c = hi * tf_scale + tf_offset;
+  if (a > c) std::swap(a, c);
+  a = std::clamp(a - pad, 0.0, 1.0);
+  c = std::clamp(c + pad, 0.0, 1.0);
+  return max_alpha_exact(tf, a, c) <= 0 && (lut.empty() || max_alpha_lut(lut, a, c) <= 0);
+}
+
+void classify_macrocells(MacrocellGrid& g, const TransferFunction& tf, const std::vector<Vec4f>& lut,
+                         double tf_scale, double tf_offset) {
   g.opaque.assign(g.lo.size(), 1);
-  for (std::size_t b = 0; b < g.lo.size(); ++b) {
-    double a = g.lo[b] * tf_scale + tf_offset, c = g.hi[b] * tf_scale + tf_offset;
-    if (a > c) std::swap(a, c);
-    a = std::clamp(a - pad, 0.0, 1.0);
-    c = std::clamp(c + pad, 0.0, 1.0);
-    const bool clear = max_alpha_exact(tf, a, c) <= 0 && (lut.empty() || max_alpha_lut(lut, a, c) <= 0);
-    g.opaque[b] = clear ? 0 : 1;
-  }
+  for (std::size_t b = 0; b < g.lo.size(); ++b)
+    g.opaque[b] = range_is_transparent(tf, lut, g.lo[b], g.hi[b], tf_scale, tf_offset) ? 0 : 1;
 }
 
 MacrocellView macrocell_view(const MacrocellGrid& g) {

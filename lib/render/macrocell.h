@@ -32,6 +32,11 @@ MacrocellGrid build_macrocells(const AnyVolume& v, int brick = kDefaultBrick);
 void classify_macrocells(MacrocellGrid& g, const TransferFunction& tf, const std::vector<Vec4f>& lut,
                          double tf_scale, double tf_offset);
 
+// True if the TF's alpha is 0 for every stored value in [lo, hi] (mapped by tf_scale and
+// tf_offset), by the exact TF and by the lookup table (if not empty).
+bool range_is_transparent(const TransferFunction& tf, const std::vector<Vec4f>& lut, double lo, double hi,
+                          double tf_scale, double tf_offset);
+
 MacrocellView macrocell_view(const MacrocellGrid& g);
 
 // Fraction of bricks that are transparent (for stats).

@@ -13,7 +13,11 @@
 namespace hpv::test {
 
 ToolResult run_tool(const std::string& tool, const std::string& args) {
-  const std::string cmd = std::string(HPV_BIN_DIR) + "/" + tool + " " + args + " 2>&1";
+  return run_shell(std::string(HPV_BIN_DIR) + "/" + tool + " " + args);
+}
+
+ToolResult run_shell(const std::string& command) {
+  const std::string cmd = command + " 2>&1";
   ToolResult r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) throw std::runtime_error("popen failed: " + cmd);

@@ -11,6 +11,8 @@ struct ToolResult {
 
 // `tool` is a name under HPV_BIN_DIR; `args` is appended to the shell command line verbatim.
 ToolResult run_tool(const std::string& tool, const std::string& args);
+// Runs a shell command line (e.g. mpirun ... render ...), stdout and stderr together.
+ToolResult run_shell(const std::string& command);
 
 // A fresh empty directory under the system temp dir, removed by the destructor.
 class TempDir {

@@ -72,17 +72,6 @@ std::uint64_t current_rss_bytes() {
   return pages_resident * std::uint64_t(sysconf(_SC_PAGESIZE));
 }
 
-void write_json_file(const std::string& path, const nlohmann::json& j) {
-  AtomicPath ap(path);
-  {
-    std::ofstream out(ap.temp());
-    if (!out) throw Error(path + ": cannot open for writing");
-    out << j.dump(2) << "\n";
-    if (!out) throw Error(path + ": write failed");
-  }
-  ap.commit();
-}
-
 void parse_size(const std::string& s, const std::string& option, int* w, int* h) {
   int a = 0, b = 0;
   char x = 0, extra = 0;

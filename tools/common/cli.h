@@ -5,6 +5,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "io/json_file.h"  // write_json_file, for the tools' --stats
+
 namespace hpv {
 
 // Runs body() and maps failures to the documented exit codes: 0 success; 2 bad usage or bad
@@ -25,8 +27,6 @@ std::uint64_t peak_rss_bytes();
 // code and libraries, which the benchmarks subtract from the peak to get the data's share.
 std::uint64_t current_rss_bytes();
 
-// Writes a JSON document atomically (temporary name + rename).
-void write_json_file(const std::string& path, const nlohmann::json& j);
 
 // "WxH" -> (w, h); throws InputError naming the option.
 void parse_size(const std::string& s, const std::string& option, int* w, int* h);

@@ -18,6 +18,11 @@
 #include "render/render.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_io.h"
+#ifdef HPV_HAVE_MPI
+#include "distributed/mpi/collective.h"
+#include "distributed/mpi/distributed_render.h"
+#endif
+#include "core/camera_path.h"
 
 namespace {
 
@@ -50,6 +55,16 @@ struct Args {
   std::string vdi_path;
   std::string vdi_method = "auto";
   std::vector<float> background;
+  // --distributed (README "Distributed rendering")
+  bool distributed = false;
+  int bricks = 0;
+  std::string redundancy = "auto";
+  bool no_redundancy = false, clustered = false, no_split = false;
+  std::string brick_memory;
+  std::string camera_path;
+  int frames = 16;
+  std::vector<double> simulate_speed;
+  std::uint64_t seed = 1;
   hpv::RenderOptions opts;
   hpv::ReaderOptions reader;
   bool quiet = false;
@@ -136,6 +151,91 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
   return 0;
 }
 
+// "64M" / "2G" / "1048576" -> bytes; throws InputError naming the option.
+std::uint64_t parse_bytes(const std::string& s, const std::string& option) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(s, &used);
+  } catch (const std::exception&) {
+    throw InputError(option + ": '" + s + "' is not a size (e.g. 512M, 2G)");
+  }
+  const std::string unit = s.substr(used);
+  double mult = 1;
+  if (unit == "K" || unit == "k") mult = 1024.0;
+  else if (unit == "M") mult = 1024.0 * 1024;
+  else if (unit == "G") mult = 1024.0 * 1024 * 1024;
+  else if (!unit.empty()) throw InputError(option + ": unknown unit in '" + s + "' (use K, M or G)");
+  if (!std::isfinite(v) || v <= 0 || v * mult > 1e18) throw InputError(option + ": must be a positive size (got '" + s + "')");
+  return std::uint64_t(v * mult);
+}
+
+// The frames of --camera-path (a CameraPath JSON, or zoom-orbit: a full turn at 20 degrees of
+// elevation closing in from 3 to 1.3 bounding-sphere radii) or the one camera of --camera/--orbit.
+std::vector<hpv::Camera> distributed_cameras(const Args& a, const hpv::Grid& g) {
+  if (a.camera_path.empty()) return {hpv::pick_camera(a.camera, g, "30,20")};
+  if (a.camera_path == "zoom-orbit") {
+    int w = 512, h = 512;
+    if (!a.camera.size.empty()) hpv::parse_size(a.camera.size, "--size", &w, &h);
+    return hpv::orbit_path(g.box_min(), g.box_max(), 0, 360, 20, 3.0, 1.3, w, h).sample(a.frames);
+  }
+  return hpv::CameraPath::load(a.camera_path).sample(a.frames);
+}
+
+int run_distributed(Args& a, const CLI::App& app) {
+  for (const char* opt : {"--vdi", "--path", "--frame", "--skip", "--leap", "--brick"})
+    if (app.count(opt)) throw InputError(std::string(opt) + ": does not apply to --distributed (use --camera-path for frames)");
+  if (!a.camera_path.empty() && (app.count("--camera") || app.count("--orbit")))
+    throw InputError("--camera-path excludes --camera and --orbit");
+  if (a.no_redundancy && app.count("--redundancy")) throw InputError("--no-redundancy excludes --redundancy");
+#ifndef HPV_HAVE_MPI
+  (void)a;
+  throw InputError("--distributed: this build has no MPI (apt-get install libopenmpi-dev openmpi-bin, then rebuild)");
+#else
+  hpv::DistributedOptions d;
+  d.input = a.input.empty() ? kDefaultScene : a.input;
+  d.reader = a.reader;
+  d.tf = pick_tf(a);
+  d.render = a.opts;
+  d.bricks = a.bricks;
+  if (a.no_redundancy) d.redundancy = 1;
+  else if (a.redundancy != "auto") {
+    try {
+      d.redundancy = std::stoi(a.redundancy);
+    } catch (const std::exception&) {
+      d.redundancy = -1;
+    }
+    if (d.redundancy < 1) throw InputError("--redundancy: must be auto or a number of copies >= 1 (got '" + a.redundancy + "')");
+  }
+  d.split = !a.no_split;
+  d.clustered = a.clustered;
+  if (!a.brick_memory.empty()) d.brick_memory = parse_bytes(a.brick_memory, "--brick-memory");
+  d.speed = a.simulate_speed;
+  d.seed = a.seed;
+  d.output = a.output;
+  d.stats_path = a.stats_path;
+  d.quiet = a.quiet;
+  d.peak_rss = [] { return hpv::peak_rss_bytes(); };
+  d.cameras = [&a](const hpv::Grid& g) { return distributed_cameras(a, g); };
+  d.parameters = parameters_json(a, hpv::effective_options(a.opts), hpv::Camera());
+  d.parameters.erase("camera");
+  d.parameters.erase("skip");
+  d.parameters.erase("leap");
+  d.parameters.update({{"distributed", true}, {"bricks", a.bricks}, {"redundancy", a.no_redundancy ? "1" : a.redundancy},
+                       {"split", !a.no_split}, {"clustered", a.clustered}, {"brick_memory", a.brick_memory},
+                       {"camera_path", a.camera_path}, {"frames", a.frames}, {"orbit", a.camera.orbit},
+                       {"camera_file", a.camera.camera_path}, {"size", a.camera.size}, {"seed", a.seed},
+                       {"simulate_speed", a.simulate_speed}});
+  try {
+    return hpv::render_distributed(d);
+  } catch (const hpv::CollectiveError& e) {
+    // Rank 0 speaks for the run; the other ranks exit with the same code silently.
+    if (e.report()) std::fprintf(stderr, "render: error: %s\n", e.what());
+    return e.input_error() ? 2 : 1;
+  }
+#endif
+}
+
 int run(int argc, char** argv) {
   Args a;
   CLI::App app{"render: emission-absorption volume raycaster (CPU and CUDA)"};
@@ -169,6 +269,21 @@ int run(int argc, char** argv) {
                  "with --vdi: march (per ray through the lists), splat (per supersegment frustum) or auto "
                  "(the cheaper by a sampled estimate; default)")
       ->check(CLI::IsMember({"march", "splat", "auto"}));
+  app.add_flag("--distributed", a.distributed,
+               "sort-last rendering over MPI (mpirun -np P render ... --distributed): bricks held redundantly, per-frame "
+               "load balancing");
+  app.add_option("--bricks", a.bricks, "--distributed: number of equally sized bricks (default: the smallest k^3 >= 4 per rank)")
+      ->check(CLI::Range(1, 1 << 20));
+  app.add_option("--redundancy", a.redundancy, "--distributed: auto (fill --brick-memory) or K copies of each brick");
+  app.add_flag("--no-redundancy", a.no_redundancy, "--distributed: each brick on one rank only");
+  app.add_flag("--clustered", a.clustered, "--distributed: concentrate each rank's bricks instead of spreading them");
+  app.add_flag("--no-split", a.no_split, "--distributed: one job per brick (no job splitting)");
+  app.add_option("--brick-memory", a.brick_memory, "--distributed: bytes of bricks per rank, e.g. 512M (default: half the free memory per rank of the host)");
+  app.add_option("--camera-path", a.camera_path, "--distributed: camera path JSON, or zoom-orbit; renders --frames frames");
+  app.add_option("--frames", a.frames, "--distributed with --camera-path: frames over the path (default 16)")->check(CLI::Range(1, 100000));
+  app.add_option("--simulate-speed", a.simulate_speed, "--distributed: per-rank relative speed in (0,1] (a slower device waits)")
+      ->delimiter(',');
+  app.add_option("--seed", a.seed, "--distributed: seed of the brick distribution (default 1)");
   app.add_flag("-q,--quiet", a.quiet, "no progress output");
   hpv::add_reader_options(app, a.reader);
   hpv::add_version_flag(app, "render");
@@ -188,6 +303,10 @@ int run(int argc, char** argv) {
   const std::string ext = hpv::path_extension(a.output);
   if (ext != ".pfm" && ext != ".ppm" && !hpv::image_format_needs_oiio(ext))
     throw InputError(a.output + ": unsupported image format '" + ext + "' (use .png, .exr, .tif, .jpg, .pfm or .ppm)");
+  if (a.distributed) return run_distributed(a, app);
+  for (const char* opt : {"--bricks", "--redundancy", "--no-redundancy", "--clustered", "--no-split", "--brick-memory",
+                          "--camera-path", "--frames", "--simulate-speed", "--seed"})
+    if (app.count(opt)) throw InputError(std::string(opt) + ": applies only with --distributed");
   if (!a.vdi_path.empty()) return run_vdi(a, app, t_start, baseline_rss);
   if (app.count("--vdi-method")) throw InputError("--vdi-method: applies only with --vdi");
   hpv::TransferFunction tf = pick_tf(a);
