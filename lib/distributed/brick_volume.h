@@ -68,15 +68,7 @@ BrickView<T, R> make_brick_view(const Brick<T>& b, const VolumeMapping& m, const
   v.lz = b.lo[2];
   v.sx = b.dims[0];
   v.sy = b.dims[1];
-  v.nx = m.grid.dims[0];
-  v.ny = m.grid.dims[1];
-  v.nz = m.grid.dims[2];
-  v.origin = Vec3<R>(m.grid.origin);
-  v.inv_spacing = Vec3<R>(R(1 / m.grid.spacing.x), R(1 / m.grid.spacing.y), R(1 / m.grid.spacing.z));
-  double s, o;
-  tf_mapping(tf, m.value_scale, m.value_offset, m.min_value, m.max_value, &s, &o);
-  v.tf_scale = R(s);
-  v.tf_offset = R(o);
+  set_view_frame<R>(&v, m.grid, tf, m.value_scale, m.value_offset, m.min_value, m.max_value);
   return v;
 }
 

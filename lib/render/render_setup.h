@@ -51,19 +51,28 @@ RayParams make_ray_params(const Grid& g, const RenderOptions& o);
 void tf_mapping(const TransferFunction& tf, double value_scale, double value_offset, double data_lo,
                 double data_hi, double* scale, double* offset);
 
+// The whole volume's frame in a sampler view (VolumeView, BrickView, LeapView): its dims, origin
+// and inverse spacing, and the map from stored values (s * value_scale + value_offset, physical
+// range [lo, hi]) to TF coordinates.
+template <class R, class View>
+void set_view_frame(View* v, const Grid& g, const TransferFunction& tf, double value_scale, double value_offset,
+                    double lo, double hi) {
+  v->nx = g.dims[0];
+  v->ny = g.dims[1];
+  v->nz = g.dims[2];
+  v->origin = Vec3<R>(g.origin);
+  v->inv_spacing = Vec3<R>(R(1 / g.spacing.x), R(1 / g.spacing.y), R(1 / g.spacing.z));
+  double s, o;
+  tf_mapping(tf, value_scale, value_offset, lo, hi, &s, &o);
+  v->tf_scale = R(s);
+  v->tf_offset = R(o);
+}
+
 template <class T, class R>
 VolumeView<T, R> make_view(const Volume<T>& v, const TransferFunction& tf) {
   VolumeView<T, R> view;
   view.data = v.data.data();
-  view.nx = v.grid.dims[0];
-  view.ny = v.grid.dims[1];
-  view.nz = v.grid.dims[2];
-  view.origin = Vec3<R>(v.grid.origin);
-  view.inv_spacing = Vec3<R>(R(1 / v.grid.spacing.x), R(1 / v.grid.spacing.y), R(1 / v.grid.spacing.z));
-  double s, o;
-  tf_mapping(tf, v.value_scale, v.value_offset, v.min_value, v.max_value, &s, &o);
-  view.tf_scale = R(s);
-  view.tf_offset = R(o);
+  set_view_frame<R>(&view, v.grid, tf, v.value_scale, v.value_offset, v.min_value, v.max_value);
   return view;
 }
 
