@@ -8,6 +8,7 @@
 #include "distributed/brick_gpu.h"
 #include "distributed/brick_render.h"
 #include "distributed/footprint.h"
+#include "distributed/visibility_order.h"
 #include "render/render.h"
 #include "support/scenes.h"
 #include "synthetic/synthetic.h"
@@ -208,6 +209,45 @@ TEST(GpuBricks, FragmentsMatchTheCpuTwin) {
           EXPECT_LT(worst, 1e-5) << spec << " brick " << id << " reference " << reference << " shading " << shading;
         }
       }
+  }
+}
+
+}  // namespace
+}  // namespace hpv
+
+namespace hpv {
+namespace {
+
+// The proof of visibility_order.h, checked per pixel: wherever two bricks' rays own segments,
+// the brick earlier in the order owns the earlier segments. Perspective and orthographic
+// cameras, the eye inside the volume and on brick boundaries, grazing views.
+TEST(BrickVisibility, AgreesWithEveryRaysFirstSegments) {
+  AnyVolume v = make_synthetic("marschner-lobb?n=24");
+  const Grid& g = grid_of(v);
+  const TransferFunction tf = test::constant_tf(1, 1, 1, 0.05);
+  std::vector<Camera> cams = test::comparison_cameras(g, 29, 23, true);
+  Camera on_boundary = cams.back();
+  on_boundary.eye = (g.box_min() + g.box_max()) * 0.5;  // a brick corner of the 2x2x2 and 4x4x4 grids
+  on_boundary.center = on_boundary.eye + Vec3d(0.3, 0.2, -0.1);
+  cams.push_back(on_boundary);
+  for (int n : {8, 27, 12, 64}) {
+    const BrickGrid bg = make_brick_grid(g, n, 1);
+    for (const Camera& cam : cams) {
+      const std::vector<int> order = brick_visibility_order(bg, cam);
+      std::vector<Fragment> frags;
+      for (int id = 0; id < bg.brick_count(); ++id)
+        frags.push_back(render_brick_cpu(extract_brick(v, bg, id), bg, mapping_of(v), tf, cam, cpu_options(),
+                                         PixelRect{0, 0, cam.width, cam.height}));
+      for (int y = 0; y < cam.height; ++y)
+        for (int x = 0; x < cam.width; ++x) {
+          std::vector<std::pair<int, int>> seen;  // (order, first)
+          for (const Fragment& f : frags)
+            if (f.first[f.index(x, y)] >= 0) seen.push_back({order[f.brick], f.first[f.index(x, y)]});
+          std::sort(seen.begin(), seen.end());
+          for (std::size_t k = 1; k < seen.size(); ++k)
+            ASSERT_LT(seen[k - 1].second, seen[k].second) << n << " bricks, pixel " << x << "," << y;
+        }
+    }
   }
 }
 

@@ -1,9 +1,8 @@
 // The part of one ray that a brick owns (thesis Sec. 7.2, sort-last): the ray's segments are
 // the whole volume's (RayMarch over the volume box, so every brick puts samples exactly where
 // the single-process renderer does), and a brick integrates those whose midpoints it owns.
-// The owned segments are consecutive; the fragment keeps the index of the first, which orders
-// the fragments of a pixel front to back whatever the camera (also with the eye inside the
-// volume), so compositing needs no view-dependent brick order.
+// The owned segments are consecutive. The fragment keeps the index of the first: tests check with
+// it that the bricks' visibility order (visibility_order.h) is every ray's order.
 #pragma once
 #include <cstdint>
 

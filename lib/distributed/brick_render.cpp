@@ -2,6 +2,7 @@
 
 #include "distributed/brick_raycast.h"
 #include "distributed/footprint.h"
+#include "distributed/visibility_order.h"
 
 namespace hpv {
 
@@ -69,7 +70,7 @@ Image render_bricks_local(const AnyVolume& v, const TransferFunction& tf, const 
     frags.push_back(render_brick_cpu(extract_brick(v, bg, id), bg, m, tf, cam, o, fp));
   }
   Image img(cam.width, cam.height);
-  composite_fragments(frags, PixelRect{0, 0, cam.width, cam.height}, o.background, &img);
+  composite_fragments(frags, brick_visibility_order(bg, cam), PixelRect{0, 0, cam.width, cam.height}, o.background, &img);
   return img;
 }
 

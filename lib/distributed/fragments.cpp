@@ -19,54 +19,47 @@ Fragment crop(const Fragment& f, const PixelRect& r) {
   return out;
 }
 
-namespace {
-
-struct Layer {
-  std::int32_t first;
-  const float* rgba;
-};
-
-}  // namespace
-
-void composite_fragments(const std::vector<Fragment>& frags, const PixelRect& region, Vec3f background, Image* img) {
+void composite_fragments(const std::vector<Fragment>& frags, const std::vector<int>& order, const PixelRect& region,
+                         Vec3f background, Image* img) {
   const PixelRect reg = intersect(region, PixelRect{0, 0, img->width, img->height});
   if (reg.empty()) return;
-  // Counting sort of the layers by pixel, then each pixel's few layers by `first`.
-  const std::size_t w = reg.width(), n = std::size_t(reg.area());
-  std::vector<std::uint32_t> offset(n + 1, 0);
-  auto for_each_layer = [&](const auto& fn) {
-    for (const Fragment& f : frags) {
-      const PixelRect c = intersect(f.rect, reg);
-      for (int y = c.y0; y < c.y1; ++y)
-        for (int x = c.x0; x < c.x1; ++x) {
-          const std::size_t i = f.index(x, y);
-          if (f.first[i] >= 0) fn(std::size_t(y - reg.y0) * w + (x - reg.x0), Layer{f.first[i], &f.rgba[i * 4]});
+  // Front to back; the pieces of a split brick cover disjoint pixels, so their order is free.
+  std::vector<const Fragment*> sorted;
+  for (const Fragment& f : frags)
+    if (!intersect(f.rect, reg).empty()) sorted.push_back(&f);
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [&](const Fragment* a, const Fragment* b) { return order.at(a->brick) < order.at(b->brick); });
+  const int w = reg.width();
+  // Row by row, every fragment over the row: the row's accumulators stay in cache.
+#pragma omp parallel
+  {
+    std::vector<double> c(static_cast<std::size_t>(w) * 3), t(static_cast<std::size_t>(w));
+#pragma omp for schedule(dynamic, 4)
+    for (int y = reg.y0; y < reg.y1; ++y) {
+      std::fill(c.begin(), c.end(), 0.0);
+      std::fill(t.begin(), t.end(), 1.0);
+      for (const Fragment* f : sorted) {
+        if (y < f->rect.y0 || y >= f->rect.y1) continue;
+        const int x0 = std::max(f->rect.x0, reg.x0), x1 = std::min(f->rect.x1, reg.x1);
+        const float* px = &f->rgba[f->index(x0, y) * 4];
+        for (int x = x0; x < x1; ++x, px += 4) {
+          const std::size_t i = std::size_t(x - reg.x0);
+          c[i * 3 + 0] += t[i] * px[0];
+          c[i * 3 + 1] += t[i] * px[1];
+          c[i * 3 + 2] += t[i] * px[2];
+          t[i] *= 1.0 - px[3];
         }
-    }
-  };
-  for_each_layer([&](std::size_t p, const Layer&) { ++offset[p + 1]; });
-  for (std::size_t p = 0; p < n; ++p) offset[p + 1] += offset[p];
-  std::vector<Layer> layers(offset[n]);
-  std::vector<std::uint32_t> fill(offset.begin(), offset.end() - 1);
-  for_each_layer([&](std::size_t p, const Layer& l) { layers[fill[p]++] = l; });
-#pragma omp parallel for schedule(static)
-  for (int y = reg.y0; y < reg.y1; ++y)
-    for (int x = reg.x0; x < reg.x1; ++x) {
-      const std::size_t p = std::size_t(y - reg.y0) * w + (x - reg.x0);
-      Layer* b = layers.data() + offset[p];
-      Layer* e = layers.data() + offset[p + 1];
-      std::sort(b, e, [](const Layer& a, const Layer& c) { return a.first < c.first; });
-      double c[3] = {0, 0, 0}, t = 1;
-      for (Layer* l = b; l != e; ++l) {
-        for (int k = 0; k < 3; ++k) c[k] += t * l->rgba[k];
-        t *= 1.0 - l->rgba[3];
       }
-      float* px = img->pixel(x, y);
-      px[0] = float(c[0] + t * background.x);
-      px[1] = float(c[1] + t * background.y);
-      px[2] = float(c[2] + t * background.z);
-      px[3] = float(1 - t);
+      for (int x = reg.x0; x < reg.x1; ++x) {
+        const std::size_t i = std::size_t(x - reg.x0);
+        float* out = img->pixel(x, y);
+        out[0] = float(c[i * 3 + 0] + t[i] * background.x);
+        out[1] = float(c[i * 3 + 1] + t[i] * background.y);
+        out[2] = float(c[i * 3 + 2] + t[i] * background.z);
+        out[3] = float(1 - t[i]);
+      }
     }
+  }
 }
 
 void append_fragment(const Fragment& f, std::vector<char>* out) {

@@ -26,11 +26,13 @@ struct Fragment {
 // The part of f inside r (empty rect if none).
 Fragment crop(const Fragment& f, const PixelRect& r);
 
-// Blends the fragments over the pixels of `region` of img: per pixel, in increasing order of
-// `first` (the order of the bricks along that ray), C += T c_k, T *= 1 - a_k in double, then
-// the background behind: C + T bg, alpha 1 - T. Fragments may arrive in any order and cover any
-// rectangles; the result depends only on their contents (deterministic whatever the schedule).
-void composite_fragments(const std::vector<Fragment>& frags, const PixelRect& region, Vec3f background, Image* img);
+// Blends the fragments over the pixels of `region` of img, front to back in the bricks' order
+// (order[brick]: brick_visibility_order), C += T c_k, T *= 1 - a_k in double, then the
+// background behind: C + T bg, alpha 1 - T. A pixel a fragment's ray owns no segment of holds
+// zeros there and changes nothing. Fragments may arrive in any order and cover any rectangles;
+// the result depends only on their contents (deterministic whatever the schedule).
+void composite_fragments(const std::vector<Fragment>& frags, const std::vector<int>& order, const PixelRect& region,
+                         Vec3f background, Image* img);
 
 // Byte serialization for sending fragments between ranks.
 void append_fragment(const Fragment& f, std::vector<char>* out);

@@ -21,6 +21,7 @@
 #include "distributed/brick_render.h"
 #include "distributed/footprint.h"
 #include "distributed/job_schedule.h"
+#include "distributed/visibility_order.h"
 #include "distributed/mpi/collective.h"
 #include "io/image_io.h"
 #include "io/json_file.h"
@@ -145,9 +146,14 @@ int strip_begin(int r, int ranks, int height) { return int(std::int64_t(r) * hei
 // covers, and composites its own strip from what it receives; rank 0 gathers the strips.
 // (Binary swap needs one image per rank that lies wholly in front of or behind another rank's;
 // here a rank renders bricks scattered through the volume, so no such order of ranks exists,
-// while the fragments' first-segment keys order any set of fragments per pixel.)
-Image composite_direct_send(const std::vector<Fragment>& mine, int width, int height, Vec3f background, int rank,
-                            int ranks) {
+// while the bricks themselves have one front-to-back order for every pixel: visibility_order.h.)
+Image composite_direct_send(const std::vector<Fragment>& mine, const std::vector<int>& order, int width, int height,
+                            Vec3f background, int rank, int ranks) {
+  if (ranks == 1) {  // nothing to send
+    Image full(width, height);
+    composite_fragments(mine, order, PixelRect{0, 0, width, height}, background, &full);
+    return full;
+  }
   std::vector<std::vector<char>> out(ranks);
   for (const Fragment& f : mine)
     for (int r = 0; r < ranks; ++r) {
@@ -177,7 +183,7 @@ Image composite_direct_send(const std::vector<Fragment>& mine, int width, int he
   const std::vector<Fragment> frags = read_fragments(recv.data(), recv.size());
   const PixelRect strip{0, strip_begin(rank, ranks, height), width, strip_begin(rank + 1, ranks, height)};
   Image strip_img(width, height);
-  composite_fragments(frags, strip, background, &strip_img);
+  composite_fragments(frags, order, strip, background, &strip_img);
   // Gather the strips' rows on rank 0.
   std::vector<int> counts(ranks), displs(ranks);
   for (int r = 0; r < ranks; ++r) {
@@ -372,7 +378,9 @@ int render_distributed(const DistributedOptions& o) {
     auto t_comp = Clock::now();
     Image img;
     collective(MPI_COMM_WORLD, "compositing frame " + std::to_string(fi),
-               [&] { img = composite_direct_send(mine, cam.width, cam.height, ro.background, rank, ranks); });
+               [&] {
+      img = composite_direct_send(mine, brick_visibility_order(bg, cam), cam.width, cam.height, ro.background, rank, ranks);
+    });
     double comp = seconds_since(t_comp);
     MPI_Allreduce(MPI_IN_PLACE, &comp, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
     fs.composite_seconds = comp;
