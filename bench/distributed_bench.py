@@ -39,7 +39,7 @@ def log(*a):
 def run_one(a, ranks, variant_args, tmp, tag):
     stats = os.path.join(tmp, tag + ".json")
     cmd = [a.mpirun, "--oversubscribe", "--bind-to", "none", "-np", str(ranks), a.render, a.volume, "-q",
-           "--distributed", "--device", a.device, "--threads", str(a.threads), "--camera-path", "zoom-orbit",
+           "--distributed", "--device", a.device, "--threads", str(a.threads), "--camera-path", a.path,
            "--frames", str(a.frames), "--size", a.size, "--bricks", str(a.bricks),
            "-o", os.path.join(tmp, tag + "_%03d.pfm"), "--stats", stats, *variant_args]
     if a.speeds:
@@ -79,7 +79,7 @@ def summarize(s):
 def bench(a):
     ranks = [int(r) for r in a.ranks.split(",")]
     variants = VARIANTS[:2] if a.quick else VARIANTS
-    out = {"volume": a.volume, "size": a.size, "frames": a.frames, "bricks": a.bricks, "threads_per_rank": a.threads,
+    out = {"volume": a.volume, "path": a.path, "size": a.size, "frames": a.frames, "bricks": a.bricks, "threads_per_rank": a.threads,
            "device": a.device, "speeds": a.speeds, "host": os.uname().nodename, "cores": os.cpu_count(), "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name, args in variants:
@@ -155,6 +155,7 @@ def main():
     ap.add_argument("--size", default="256x256")
     ap.add_argument("--frames", type=int, default=16)
     ap.add_argument("--bricks", type=int, default=27)
+    ap.add_argument("--path", default="zoom-orbit", help="--camera-path, e.g. zoom-orbit:3,0.7 (flies through the volume)")
     ap.add_argument("--brick-memory", default="")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--speeds", default="", help="e.g. 1,0.5,1,0.75: --simulate-speed per rank")

@@ -170,14 +170,23 @@ std::uint64_t parse_bytes(const std::string& s, const std::string& option) {
   return std::uint64_t(v * mult);
 }
 
-// The frames of --camera-path (a CameraPath JSON, or zoom-orbit: a full turn at 20 degrees of
-// elevation closing in from 3 to 1.3 bounding-sphere radii) or the one camera of --camera/--orbit.
+// The frames of --camera-path: a CameraPath JSON, or zoom-orbit[:D0,D1], a full turn at 20 degrees
+// of elevation closing in from D0 to D1 bounding-sphere radii (default 3 to 1.3; below about 1 the
+// camera flies through the volume, where a few bricks carry most of the cost), or the one camera
+// of --camera/--orbit.
 std::vector<hpv::Camera> distributed_cameras(const Args& a, const hpv::Grid& g) {
   if (a.camera_path.empty()) return {hpv::pick_camera(a.camera, g, "30,20")};
-  if (a.camera_path == "zoom-orbit") {
+  const std::string builtin = "zoom-orbit";
+  if (a.camera_path.compare(0, builtin.size(), builtin) == 0) {
+    double d0 = 3.0, d1 = 1.3;
+    const std::string rest = a.camera_path.substr(builtin.size());
+    if (!rest.empty() && (std::sscanf(rest.c_str(), ":%lf,%lf", &d0, &d1) != 2 || !(d0 > 0) || !(d1 > 0) ||
+                          !std::isfinite(d0) || !std::isfinite(d1)))
+      throw InputError("--camera-path: expected zoom-orbit or zoom-orbit:D0,D1 with distances > 0 in bounding-sphere radii (got '" +
+                       a.camera_path + "')");
     int w = 512, h = 512;
     if (!a.camera.size.empty()) hpv::parse_size(a.camera.size, "--size", &w, &h);
-    return hpv::orbit_path(g.box_min(), g.box_max(), 0, 360, 20, 3.0, 1.3, w, h).sample(a.frames);
+    return hpv::orbit_path(g.box_min(), g.box_max(), 0, 360, 20, d0, d1, w, h).sample(a.frames);
   }
   return hpv::CameraPath::load(a.camera_path).sample(a.frames);
 }
@@ -279,7 +288,7 @@ int run(int argc, char** argv) {
   app.add_flag("--clustered", a.clustered, "--distributed: concentrate each rank's bricks instead of spreading them");
   app.add_flag("--no-split", a.no_split, "--distributed: one job per brick (no job splitting)");
   app.add_option("--brick-memory", a.brick_memory, "--distributed: bytes of bricks per rank, e.g. 512M (default: half the free memory per rank of the host)");
-  app.add_option("--camera-path", a.camera_path, "--distributed: camera path JSON, or zoom-orbit; renders --frames frames");
+  app.add_option("--camera-path", a.camera_path, "--distributed: camera path JSON, or zoom-orbit[:D0,D1] (a turn closing in from D0 to D1 bounding-sphere radii, default 3,1.3); renders --frames frames");
   app.add_option("--frames", a.frames, "--distributed with --camera-path: frames over the path (default 16)")->check(CLI::Range(1, 100000));
   app.add_option("--simulate-speed", a.simulate_speed, "--distributed: per-rank relative speed in (0,1] (a slower device waits)")
       ->delimiter(',');
