@@ -253,3 +253,17 @@ TEST(BrickVisibility, AgreesWithEveryRaysFirstSegments) {
 
 }  // namespace
 }  // namespace hpv
+
+namespace hpv {
+namespace {
+
+TEST(Fragments, CoveredRectIsTheBoundingBoxOfOpacity) {
+  Fragment f(0, PixelRect{10, 20, 30, 40});
+  EXPECT_TRUE(covered_rect(f).empty());
+  f.rgba[f.index(12, 25) * 4 + 3] = 0.5f;
+  f.rgba[f.index(27, 22) * 4 + 3] = 1e-30f;
+  EXPECT_EQ(covered_rect(f), (PixelRect{12, 22, 28, 26}));
+}
+
+}  // namespace
+}  // namespace hpv

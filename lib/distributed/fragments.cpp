@@ -7,6 +7,21 @@
 
 namespace hpv {
 
+PixelRect covered_rect(const Fragment& f) {
+  PixelRect c{f.rect.x1, f.rect.y1, f.rect.x0, f.rect.y0};
+  for (int y = f.rect.y0; y < f.rect.y1; ++y) {
+    const float* px = &f.rgba[f.index(f.rect.x0, y) * 4];
+    for (int x = f.rect.x0; x < f.rect.x1; ++x, px += 4)
+      if (px[3] > 0) {
+        c.x0 = std::min(c.x0, x);
+        c.x1 = std::max(c.x1, x + 1);
+        c.y0 = std::min(c.y0, y);
+        c.y1 = std::max(c.y1, y + 1);
+      }
+  }
+  return c.empty() ? PixelRect{} : c;
+}
+
 Fragment crop(const Fragment& f, const PixelRect& r) {
   const PixelRect c = intersect(f.rect, r);
   if (c.empty()) return Fragment(f.brick, PixelRect{});

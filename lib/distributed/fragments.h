@@ -23,6 +23,10 @@ struct Fragment {
   std::size_t index(int x, int y) const { return std::size_t(y - rect.y0) * rect.width() + (x - rect.x0); }
 };
 
+// The bounding rectangle of f's pixels with non-zero opacity (the only ones compositing needs:
+// premultiplied colour is zero where opacity is); empty if none.
+PixelRect covered_rect(const Fragment& f);
+
 // The part of f inside r (empty rect if none).
 Fragment crop(const Fragment& f, const PixelRect& r);
 

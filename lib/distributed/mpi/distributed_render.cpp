@@ -155,12 +155,16 @@ Image composite_direct_send(const std::vector<Fragment>& mine, const std::vector
     return full;
   }
   std::vector<std::vector<char>> out(ranks);
-  for (const Fragment& f : mine)
+  for (const Fragment& f : mine) {
+    // Only the pixels with opacity travel: a footprint is a bounding rectangle, and behind the
+    // eye plane it is the whole image.
+    const PixelRect covered = covered_rect(f);
     for (int r = 0; r < ranks; ++r) {
       const PixelRect strip{0, strip_begin(r, ranks, height), width, strip_begin(r + 1, ranks, height)};
-      const Fragment c = crop(f, strip);
+      const Fragment c = crop(f, intersect(covered, strip));
       if (!c.rect.empty()) append_fragment(c, &out[r]);
     }
+  }
   std::vector<int> send_counts(ranks), recv_counts(ranks), sdispl(ranks), rdispl(ranks);
   std::vector<char> send;
   for (int r = 0; r < ranks; ++r) {
