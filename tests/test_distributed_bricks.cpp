@@ -267,3 +267,22 @@ TEST(Fragments, CoveredRectIsTheBoundingBoxOfOpacity) {
 
 }  // namespace
 }  // namespace hpv
+
+namespace hpv {
+namespace {
+
+TEST(BrickFootprint, BehindTheCameraIsEmptyAndStraddlingIsWhole) {
+  Camera cam;
+  cam.eye = Vec3d(0, -4, 0);
+  cam.center = Vec3d(0, 0, 0);
+  cam.width = 40;
+  cam.height = 30;
+  EXPECT_TRUE(box_footprint(cam, Vec3d(-1, -9, -1), Vec3d(1, -5, 1)).empty());
+  EXPECT_EQ(box_footprint(cam, Vec3d(-1, -5, -1), Vec3d(1, -3, 1)), (PixelRect{0, 0, 40, 30}));
+  const PixelRect in_front = box_footprint(cam, Vec3d(-0.1, -0.1, -0.1), Vec3d(0.1, 0.1, 0.1));
+  EXPECT_FALSE(in_front.empty());
+  EXPECT_LT(in_front.area(), 40 * 30 / 4);
+}
+
+}  // namespace
+}  // namespace hpv

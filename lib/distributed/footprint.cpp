@@ -9,13 +9,20 @@ PixelRect box_footprint(const Camera& cam, Vec3d bmin, Vec3d bmax) {
   const PixelRect whole{0, 0, cam.width, cam.height};
   const RayGen<double> rg = make_raygen<double>(cam);
   double x_lo = INFINITY, x_hi = -INFINITY, y_lo = INFINITY, y_hi = -INFINITY;
+  int behind = 0;  // corners at or behind the eye plane
+  for (int c = 0; c < 8; ++c) {
+    const Vec3d q((c & 1) ? bmax.x : bmin.x, (c & 2) ? bmax.y : bmin.y, (c & 4) ? bmax.z : bmin.z);
+    behind += !rg.ortho && !(dot(q - rg.eye, rg.forward) > 0);
+  }
+  if (behind == 8) return PixelRect{};  // wholly behind the camera: no ray reaches it
+  if (behind > 0) return whole;         // straddles the eye plane: its projection is unbounded
   for (int c = 0; c < 8; ++c) {
     const Vec3d q((c & 1) ? bmax.x : bmin.x, (c & 2) ? bmax.y : bmin.y, (c & 4) ? bmax.z : bmin.z);
     const Vec3d v = q - rg.eye;
     double sx = dot(v, rg.right), sy = dot(v, rg.up);
     if (!rg.ortho) {
       const double z = dot(v, rg.forward);
-      if (!(z > 1e-9 * length(v))) return whole;  // at or behind the eye plane
+      if (!(z > 1e-9 * length(v))) return whole;  // (just) at the eye plane
       sx /= z;
       sy /= z;
     }

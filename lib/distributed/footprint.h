@@ -1,6 +1,6 @@
 // The pixels whose rays can pass through a box: the bounding rectangle of its projected
-// corners, one pixel wider on each side for rounding. A box reaching behind the eye plane
-// (perspective) covers the whole image.
+// corners, one pixel wider on each side for rounding. A box straddling the eye plane
+// (perspective) covers the whole image, one wholly behind it none.
 #pragma once
 #include "core/camera.h"
 #include "core/vec.h"
