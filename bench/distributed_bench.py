@@ -121,7 +121,7 @@ def plot(path):
     runs = out["runs"]
     pmax = max(r["ranks"] for r in runs)
     std = next(r for r in runs if r["variant"] == "standard" and r["ranks"] == pmax)
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, ax = plt.subplots(1, 3, figsize=(16, 4.5))
     fr = [f["frame"] for f in std["per_frame"]]
     ax[0].plot(fr, [1e3 * f["max_rank_seconds"] for f in std["per_frame"]], label="max rank (measured)")
     ax[0].plot(fr, [1e3 * f["min_rank_seconds"] for f in std["per_frame"]], label="min rank (measured)")
@@ -131,14 +131,25 @@ def plot(path):
     ax[0].set_ylabel("ms")
     ax[0].set_title(f"standard, P = {pmax}")
     ax[0].legend()
+    # Speedups against each variant's own P = 1 and the per-frame max/min ratio: both compare
+    # times measured in one run, so a host that runs faster or slower between runs does not show.
     for name in dict.fromkeys(r["variant"] for r in runs):
         rs = sorted((r for r in runs if r["variant"] == name), key=lambda r: r["ranks"])
-        ax[1].plot([r["ranks"] for r in rs], [1e3 * r["mean_max_rank_seconds"] for r in rs], "o-", label=name)
+        if all(r.get("speedup_vs_1") for r in rs):
+            ax[1].plot([r["ranks"] for r in rs], [r["speedup_vs_1"] for r in rs], "o-", label=name)
+        ax[2].plot([r["ranks"] for r in rs], [r["mean_max_over_min"] for r in rs], "o-", label=name)
+    ax[1].plot([1, pmax], [1, pmax], "k:", lw=0.8, label="linear")
     ax[1].set_xlabel("ranks")
-    ax[1].set_ylabel("mean max rank time (ms)")
-    ax[1].set_title("Table 7.2 variants")
+    ax[1].set_ylabel("speedup over the variant's P = 1")
+    ax[1].set_title("scaling")
     ax[1].legend(fontsize=8)
-    fig.suptitle(f"{out['volume']} {out['size']}, {out['bricks']} bricks, {out['device']} ({out['host']})", fontsize=9)
+    ax[2].axhline(1.2, color="k", lw=0.8, ls=":")
+    ax[2].set_xlabel("ranks")
+    ax[2].set_ylabel("mean max/min rank time per frame")
+    ax[2].set_title("Table 7.2 variants: balance")
+    ax[2].legend(fontsize=8)
+    fig.suptitle(f"{out['volume']} {out['size']}, {out.get('path', 'zoom-orbit')}, {out['bricks']} bricks, "
+                 f"{out['device']}, {out['threads_per_rank']} threads per rank ({out['host']})", fontsize=9)
     fig.tight_layout()
     png = os.path.splitext(path)[0] + ".png"
     fig.savefig(png, dpi=110)
