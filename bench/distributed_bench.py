@@ -46,6 +46,8 @@ def run_one(a, ranks, variant_args, tmp, tag):
         cmd += ["--simulate-speed", ",".join(a.speeds.split(",")[:ranks])]
     if a.brick_memory:
         cmd += ["--brick-memory", a.brick_memory]
+    if a.split_share:
+        cmd += ["--split-share", a.split_share]
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     t0 = time.time()
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -80,7 +82,7 @@ def bench(a):
     ranks = [int(r) for r in a.ranks.split(",")]
     variants = VARIANTS[:2] if a.quick else VARIANTS
     out = {"volume": a.volume, "path": a.path, "size": a.size, "frames": a.frames, "bricks": a.bricks, "threads_per_rank": a.threads,
-           "device": a.device, "speeds": a.speeds, "host": os.uname().nodename, "cores": os.cpu_count(), "runs": []}
+           "device": a.device, "speeds": a.speeds, "split_share": a.split_share, "host": os.uname().nodename, "cores": os.cpu_count(), "runs": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name, args in variants:
             base = None
@@ -168,6 +170,7 @@ def main():
     ap.add_argument("--bricks", type=int, default=27)
     ap.add_argument("--path", default="zoom-orbit", help="--camera-path, e.g. zoom-orbit:3,0.7 (flies through the volume)")
     ap.add_argument("--brick-memory", default="")
+    ap.add_argument("--split-share", default="", help="render --split-share (default: render's)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--speeds", default="", help="e.g. 1,0.5,1,0.75: --simulate-speed per rank")
     ap.add_argument("--out", default="bench/out")

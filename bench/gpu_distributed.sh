@@ -33,6 +33,8 @@ if [ "${SKIP_TESTS:-0}" != 1 ]; then
   timeout 300 .bundle/run hpv_tests --gtest_filter="${TESTS_FILTER:-GpuBricks*:Gpu*:VdiGpu*:Brick*}" 2>&1 | tail -40 | tee "$OUT/tests.log"
 fi
 
+FR=${FRAMES:-48}; [ "$QUICK" = 1 ] && FR=8
+if [ "${SKIP_MAIN:-0}" != 1 ]; then
 echo "== ranks sharing the GPU against the single-process CUDA image"
 V='synthetic:shepp-logan?n=256'
 T=/tmp/gd; mkdir -p $T
@@ -63,3 +65,12 @@ echo "== simulated unequal devices (speeds 1, 0.5, 1, 0.25)"
 timeout 200 python3 bench/distributed_bench.py --mpirun $MPI --render $R --path "$CPATH" --ranks 4 --threads 4 --speeds 1,0.5,1,0.25 \
   --volume 'synthetic:shepp-logan?n=128' --size 256x256 --frames $FR --bricks 27 --quick --out "$OUT" --name distributed_speeds \
   2>&1 | grep -v -e dlopen -e Perhaps | tail -10
+fi
+if [ "${SPLIT_SWEEP:-0}" = 1 ]; then
+  echo "== job splitting: --split-share 0.5 (default), 0.25, 0.125 against --no-split, P = 4"
+  for share in 0.5 0.25 0.125; do
+    timeout 200 python3 bench/distributed_bench.py --mpirun $MPI --render $R --path "$CPATH" --ranks 4 --threads 4 \
+      --split-share $share --volume 'synthetic:shepp-logan?n=128' --size 256x256 --frames $FR --bricks 27 --quick \
+      --out "$OUT" --name distributed_split_$share 2>&1 | grep -v -e dlopen -e Perhaps | grep "P=4"
+  done
+fi

@@ -350,11 +350,12 @@ std::vector<Job> split_jobs(const std::vector<Job>& jobs, double threshold, int 
 // pieces would balance better but each is one more image layer to composite and one more
 // per-job overhead; a piece of a split is about half of a job above the threshold, so splitting
 // yields at most about 4R pieces.
-double split_threshold(const std::vector<Job>& jobs, int ranks) {
+double split_threshold(const std::vector<Job>& jobs, int ranks, double share) {
   require(ranks >= 1, "split threshold", "no ranks");
+  require(share > 0 && share <= 1, "--split-share", "must lie in (0, 1]");
   double total = 0;
   for (const Job& j : jobs) total += j.work;
-  return total / (2.0 * ranks);
+  return share * total / ranks;
 }
 
 // --------------------------------------------------------------------------------- scheduling

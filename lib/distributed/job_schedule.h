@@ -70,10 +70,11 @@ class CostModel {
 // other in the output, in the input's job order.
 std::vector<Job> split_jobs(const std::vector<Job>& jobs, double threshold, int min_side = 8);
 
-// The threshold the renderer uses: total predicted work / (2 * ranks). Pieces that small keep
-// greedy scheduling on equal ranks within 1.5x the mean load, while splitting adds only about
-// 4 * ranks pieces (each one more image layer to composite).
-double split_threshold(const std::vector<Job>& jobs, int ranks);
+// The threshold the renderer uses: share * total predicted work / ranks, by default half a
+// rank's fair share. Pieces that small keep greedy scheduling on equal ranks within 1.5x the
+// mean load, while splitting adds only about 4 * ranks pieces (each one more image layer to
+// composite); a smaller share trades compositing for balance (render --split-share).
+double split_threshold(const std::vector<Job>& jobs, int ranks, double share = 0.5);
 
 // Best-fit decreasing: jobs by predicted work descending (ties: lower brick, then rect y0, x0),
 // each to the rank that holds its brick and whose predicted finishing time (load + work / speed)

@@ -60,6 +60,7 @@ struct Args {
   int bricks = 0;
   std::string redundancy = "auto";
   bool no_redundancy = false, clustered = false, no_split = false;
+  double split_share = 0.5;
   std::string brick_memory;
   std::string camera_path;
   int frames = 16;
@@ -217,6 +218,7 @@ int run_distributed(Args& a, const CLI::App& app) {
     if (d.redundancy < 1) throw InputError("--redundancy: must be auto or a number of copies >= 1 (got '" + a.redundancy + "')");
   }
   d.split = !a.no_split;
+  d.split_share = a.split_share;
   d.clustered = a.clustered;
   if (!a.brick_memory.empty()) d.brick_memory = parse_bytes(a.brick_memory, "--brick-memory");
   d.speed = a.simulate_speed;
@@ -231,7 +233,7 @@ int run_distributed(Args& a, const CLI::App& app) {
   d.parameters.erase("skip");
   d.parameters.erase("leap");
   d.parameters.update({{"distributed", true}, {"bricks", a.bricks}, {"redundancy", a.no_redundancy ? "1" : a.redundancy},
-                       {"split", !a.no_split}, {"clustered", a.clustered}, {"brick_memory", a.brick_memory},
+                       {"split", !a.no_split}, {"split_share", a.split_share}, {"clustered", a.clustered}, {"brick_memory", a.brick_memory},
                        {"camera_path", a.camera_path}, {"frames", a.frames}, {"orbit", a.camera.orbit},
                        {"camera_file", a.camera.camera_path}, {"size", a.camera.size}, {"seed", a.seed},
                        {"simulate_speed", a.simulate_speed}});
@@ -287,6 +289,8 @@ int run(int argc, char** argv) {
   app.add_flag("--no-redundancy", a.no_redundancy, "--distributed: each brick on one rank only");
   app.add_flag("--clustered", a.clustered, "--distributed: concentrate each rank's bricks instead of spreading them");
   app.add_flag("--no-split", a.no_split, "--distributed: one job per brick (no job splitting)");
+  app.add_option("--split-share", a.split_share,
+                 "--distributed: split jobs predicted above this share of a rank's fair share of the frame (default 0.5)");
   app.add_option("--brick-memory", a.brick_memory, "--distributed: bytes of bricks per rank, e.g. 512M (default: half the free memory per rank of the host)");
   app.add_option("--camera-path", a.camera_path, "--distributed: camera path JSON, or zoom-orbit[:D0,D1] (a turn closing in from D0 to D1 bounding-sphere radii, default 3,1.3); renders --frames frames");
   app.add_option("--frames", a.frames, "--distributed with --camera-path: frames over the path (default 16)")->check(CLI::Range(1, 100000));
@@ -313,7 +317,7 @@ int run(int argc, char** argv) {
   if (ext != ".pfm" && ext != ".ppm" && !hpv::image_format_needs_oiio(ext))
     throw InputError(a.output + ": unsupported image format '" + ext + "' (use .png, .exr, .tif, .jpg, .pfm or .ppm)");
   if (a.distributed) return run_distributed(a, app);
-  for (const char* opt : {"--bricks", "--redundancy", "--no-redundancy", "--clustered", "--no-split", "--brick-memory",
+  for (const char* opt : {"--bricks", "--redundancy", "--no-redundancy", "--clustered", "--no-split", "--split-share", "--brick-memory",
                           "--camera-path", "--frames", "--simulate-speed", "--seed"})
     if (app.count(opt)) throw InputError(std::string(opt) + ": applies only with --distributed");
   if (!a.vdi_path.empty()) return run_vdi(a, app, t_start, baseline_rss);

@@ -239,6 +239,7 @@ int render_distributed(const DistributedOptions& o) {
 
   collective(MPI_COMM_WORLD, "options", [&] {
     validate_render_options(o.render);
+    require(o.split_share > 0 && o.split_share <= 1, "--split-share", "must lie in (0, 1]");
     if (!o.speed.empty() && int(o.speed.size()) != ranks)
       throw InputError("--simulate-speed: " + std::to_string(o.speed.size()) + " speeds for " + std::to_string(ranks) + " ranks");
     for (double s : o.speed)
@@ -337,7 +338,7 @@ int render_distributed(const DistributedOptions& o) {
     auto t_sched = Clock::now();
     std::vector<Job> jobs = frame_jobs(bg, visible, cam, model);
     fs.visible_bricks = int(jobs.size());
-    if (o.split && ranks > 1) jobs = split_jobs(jobs, split_threshold(jobs, ranks));
+    if (o.split && ranks > 1) jobs = split_jobs(jobs, split_threshold(jobs, ranks, o.split_share));
     const Schedule sched = schedule_jobs(jobs, dist, model.speed());
     fs.schedule_seconds = seconds_since(t_sched);
     fs.jobs = int(jobs.size());

@@ -26,6 +26,7 @@ struct DistributedOptions {
   int bricks = 0;                 // 0: auto
   int redundancy = 0;             // 0: auto (fill the memory budgets); K: each brick on K ranks
   bool split = true;              // --no-split clears it
+  double split_share = 0.5;       // --split-share: split jobs above this share of a rank's fair share
   bool clustered = false;         // --clustered: bricks of a rank concentrated (Table 7.2's BC)
   std::uint64_t brick_memory = 0; // bytes per rank for bricks; 0: auto
   std::vector<double> speed;      // --simulate-speed: per rank, a rank at s takes 1/s as long
