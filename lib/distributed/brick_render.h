@@ -19,7 +19,20 @@ struct JobStats {
 // The ghost width the options need: 2 with shading (central differences), else 1.
 int ghost_for(const RenderOptions& o);
 
-// Brick b's fragment over rect (OpenMP over rows). The CPU twin of the CUDA brick kernel.
+struct BrickJob {
+  const AnyBrick* brick;
+  PixelRect rect;
+};
+
+// Every job's fragment, rendered in one OpenMP region: the rows of all jobs in one dynamic
+// queue, so that no thread waits at the end of each job. seconds (if given): each job's share
+// of the wall time, in proportion to the thread time its rows took (they add up to the wall
+// time). The bricks must share one voxel type. The CPU twin of the CUDA brick kernel.
+std::vector<Fragment> render_bricks_cpu(const std::vector<BrickJob>& jobs, const BrickGrid& bg, const VolumeMapping& m,
+                                        const TransferFunction& tf, const Camera& cam, const RenderOptions& o,
+                                        std::vector<double>* seconds = nullptr, JobStats* stats = nullptr);
+
+// Brick b's fragment over rect: render_bricks_cpu with one job.
 Fragment render_brick_cpu(const AnyBrick& b, const BrickGrid& bg, const VolumeMapping& m, const TransferFunction& tf,
                           const Camera& cam, const RenderOptions& o, const PixelRect& rect, JobStats* stats = nullptr);
 

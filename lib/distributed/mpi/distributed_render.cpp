@@ -310,9 +310,24 @@ int render_distributed(const DistributedOptions& o) {
     gpu = std::make_unique<GpuBrickRenderer>(held, mapping, o.tf, ro, local_rank);
     device = gpu->device_name();
   });
-  auto render_job = [&](const Job& job, const Camera& cam, JobStats* js) {
-    if (gpu) return gpu->render(job.brick, bg, cam, job.rect, js);
-    return render_brick_cpu(held.at(job.brick), bg, mapping, o.tf, cam, ro, job.rect, js);
+  // This rank's jobs of a frame (indices into jobs): their fragments, and each job's seconds.
+  auto render_mine = [&](const std::vector<Job>& jobs, const std::vector<std::size_t>& mine, const Camera& cam,
+                         std::vector<double>* seconds, JobStats* js) {
+    std::vector<Fragment> frags;
+    if (gpu) {
+      for (std::size_t j : mine) {
+        auto t = Clock::now();
+        frags.push_back(gpu->render(jobs[j].brick, bg, cam, jobs[j].rect, js));
+        (*seconds)[j] = seconds_since(t);
+      }
+      return frags;
+    }
+    std::vector<BrickJob> req;
+    for (std::size_t j : mine) req.push_back({&held.at(jobs[j].brick), jobs[j].rect});
+    std::vector<double> s;
+    frags = render_bricks_cpu(req, bg, mapping, o.tf, cam, ro, &s, js);
+    for (std::size_t k = 0; k < mine.size(); ++k) (*seconds)[mine[k]] = s[k];
+    return frags;
   };
 
   std::vector<Camera> cams;
@@ -350,20 +365,19 @@ int render_distributed(const DistributedOptions& o) {
     std::vector<double> job_seconds(jobs.size(), 0.0);
     std::uint64_t samples = 0;
     collective(MPI_COMM_WORLD, "rendering frame " + std::to_string(fi), [&] {
-      for (std::size_t j = 0; j < jobs.size(); ++j) {
-        if (sched.rank_of_job[j] != rank) continue;
-        auto t = Clock::now();
-        JobStats js;
-        mine.push_back(render_job(jobs[j], cam, &js));
-        double s = seconds_since(t);
-        // A simulated slower device: wait out the difference (and leave the core to others).
-        if (my_speed < 1) {
-          std::this_thread::sleep_for(std::chrono::duration<double>(s * (1 / my_speed - 1)));
-          s = seconds_since(t);
-        }
-        job_seconds[j] = s;
-        samples += js.samples;
+      std::vector<std::size_t> my_jobs;
+      for (std::size_t j = 0; j < jobs.size(); ++j)
+        if (sched.rank_of_job[j] == rank) my_jobs.push_back(j);
+      auto t = Clock::now();
+      JobStats js;
+      mine = render_mine(jobs, my_jobs, cam, &job_seconds, &js);
+      // A simulated slower device: wait out the difference (and leave the cores to others), and
+      // let every job take 1/speed as long.
+      if (my_speed < 1) {
+        std::this_thread::sleep_for(std::chrono::duration<double>(seconds_since(t) * (1 / my_speed - 1)));
+        for (std::size_t j : my_jobs) job_seconds[j] /= my_speed;
       }
+      samples = js.samples;
     });
     // Every rank gets every job's time (each job has one renderer; the others add zero).
     MPI_Allreduce(MPI_IN_PLACE, job_seconds.data(), int(job_seconds.size()), MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
