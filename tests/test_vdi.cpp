@@ -526,21 +526,38 @@ TEST(VdiSplat, SameImageForAnyThreadsAndTiles) {
   omp_set_num_threads(omp_get_num_procs());  // --threads is process-wide: restore the default
 }
 
-// sort_fragments (the CUDA kernel's per-pixel sort) gives std::sort's order, for short lists
-// (insertion sort) and long ones (heap sort), ties in s_in included.
+// sort_fragments (both drivers' per-pixel sort) gives std::sort's order: on random lists, ties in
+// s_in included, short (insertion sort) and long (heap sort), and on the orders the splat emits
+// (ascending or descending runs in ascending or descending order, a few runs out of place).
+void expect_sorts_like_std_sort(std::vector<SplatFragment> a, const std::string& what) {
+  std::vector<SplatFragment> b = a;
+  sort_fragments(a.data(), int(a.size()));
+  std::sort(b.begin(), b.end(), fragment_before);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].s_in, b[i].s_in) << what << ", " << a.size();
+    EXPECT_EQ(a[i].seg, b[i].seg) << what << ", " << a.size();
+  }
+}
+
 TEST(VdiSplat, SortFragmentsMatchesStdSort) {
   std::mt19937 rng(3);
   for (int n : {0, 1, 2, 5, 24, 25, 31, 200}) {
     std::vector<SplatFragment> a(static_cast<std::size_t>(n));
     for (int i = 0; i < n; ++i) a[std::size_t(i)] = {float(rng() % 16), 1.f, std::uint32_t(rng() % 1000)};
-    std::vector<SplatFragment> b = a;
-    sort_fragments(a.data(), n);
-    std::sort(b.begin(), b.end(), fragment_before);
-    for (int i = 0; i < n; ++i) {
-      EXPECT_EQ(a[std::size_t(i)].s_in, b[std::size_t(i)].s_in) << n;
-      EXPECT_EQ(a[std::size_t(i)].seg, b[std::size_t(i)].seg) << n;
-    }
+    expect_sorts_like_std_sort(a, "random");
   }
+  for (int run : {1, 3, 7})
+    for (int n : {2, 20, 25, 90})
+      for (int flips = 0; flips < 4; ++flips) {  // bit 0: runs descend, bit 1: runs in descending order
+        std::vector<SplatFragment> a;
+        for (int i = 0; i < n; ++i) {
+          const int r = (flips & 2) ? (n - 1 - i) / run : i / run, k = i % run;
+          a.push_back({float(r * run + ((flips & 1) ? run - 1 - k : k)), 1.f, std::uint32_t(i)});
+        }
+        expect_sorts_like_std_sort(a, "runs of " + std::to_string(run) + ", flips " + std::to_string(flips));
+        std::swap(a[0], a[std::size_t(n) / 2]);  // out of place: a few descents, or many
+        expect_sorts_like_std_sort(a, "runs of " + std::to_string(run) + " with a swap, flips " + std::to_string(flips));
+      }
 }
 
 // auto runs one of the two and says which; its estimates are positive for a non-empty VDI.

@@ -379,11 +379,36 @@ HPV_HD bool fragment_before(const SplatFragment& a, const SplatFragment& b) {
   return a.s_in < b.s_in || (a.s_in == b.s_in && a.seg < b.seg);
 }
 
-// Sorts a pixel's fragments by fragment_before in place, without allocating (the CUDA kernel's
-// per-thread sort; the OpenMP driver uses std::sort, which gives the same order because the
-// order is total): insertion sort for short lists, heap sort for long ones.
+// Reverses a[lo, hi).
+HPV_HD void reverse_fragments(SplatFragment* a, int lo, int hi) {
+  for (--hi; lo < hi; ++lo, --hi) {
+    const SplatFragment t = a[lo]; a[lo] = a[hi]; a[hi] = t;
+  }
+}
+
+// Sorts a pixel's fragments by fragment_before in place, without allocating (the same function
+// in both drivers; the order is total, so the result does not depend on the algorithm).
+//
+// The emission order is the supersegments' index order: generating rows in turn, each row's
+// lists left to right, each list front to back. Along a new ray the generating cells' row and
+// column indices are both monotonic, so that order is the ray's order up to reversals: of the
+// whole sequence (rows met bottom to top), of each row's run (columns met right to left) or of a
+// list (seen from behind). Undoing them leaves a sequence that is sorted or nearly so, which
+// insertion sort finishes in linear time (std::sort on the raw order took 12 % of a render at
+// 90 degrees on Shepp-Logan 512^3). Long lists that are still far from sorted go to heap sort.
 HPV_HD void sort_fragments(SplatFragment* a, int n) {
-  if (n <= 24) {
+  if (n < 2) return;
+  if (fragment_before(a[n - 1], a[0])) reverse_fragments(a, 0, n);
+  for (int i = 0; i + 1 < n;) {  // maximal strictly descending runs (the order is strict)
+    int j = i + 1;
+    while (j < n && fragment_before(a[j], a[j - 1])) ++j;
+    if (j - i > 1) reverse_fragments(a, i, j);
+    i = j;
+  }
+  int descents = 0;  // k descents: k + 1 ascending runs, which insertion sort merges in O(k n)
+  for (int i = 1; i < n; ++i) descents += fragment_before(a[i], a[i - 1]);
+  if (descents == 0) return;
+  if (n <= 24 || descents <= 4) {
     for (int i = 1; i < n; ++i) {
       const SplatFragment x = a[i];
       int j = i;

@@ -177,7 +177,7 @@ void composite_tile(const SplatScene& sc, const TileRect& r, TileScratch* ts, Im
   for (int lp = 0; lp < np; ++lp) {
     SplatFragment* a = ts->sorted.data() + ts->first[std::size_t(lp)];
     const int n = int(ts->first[std::size_t(lp) + 1] - ts->first[std::size_t(lp)]);
-    std::sort(a, a + n, fragment_before);
+    sort_fragments(a, n);
     const Vec4f c = composite_fragments<float>(a, n, sc.vdi->segments.data(), sc.sigma, sc.p, &st->composited);
     float* px = img->pixel(r.x0 + lp % tw, r.y0 + lp / tw);
     px[0] = c.x;
