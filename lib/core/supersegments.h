@@ -43,10 +43,11 @@ constexpr float kFastExpError = 1e-4f;
 HPV_HD float exp_nonpositive_fast(float x) {
   float y = x * 1.44269504f;
   if (!(y > -126.f)) return 0.f;  // e^x < 1.2e-38 (and -inf)
-  float n = hfloor(y);
-  float f = y - n;
+  int n = int(y);         // truncation, ceil(y) for -126 < y <= 0 ...
+  n -= float(n) > y;      // ... so floor(y): cheaper than floorf's SSE2 expansion, and exact
+  float f = y - float(n);
   float p = 1.0000036f + f * (0.69296956f + f * (0.24162132f + f * (0.05171774f + f * 0.01368398f)));
-  return p * hexp2_int(int(n));
+  return p * hexp2_int(n);
 }
 
 // The open supersegment of one ray and the rules that close it.
@@ -158,9 +159,11 @@ HPV_HD bool macrocell_may_contribute(const MacrocellView& mc, Vec3<R> pos) {
 }
 
 // Marches one ray, emitting its supersegments front to back into sink.emit(const Supersegment&),
-// and returns the ray's raycast colour (what integrate_ray returns). mc: skip transparent
-// macrocells (nullptr: none). Sinks are the CPU's per-tile list, and the CUDA count and fill passes.
-template <class R, class Vol, class TF, class Sink>
+// and returns the ray's raycast colour (what integrate_ray returns; with kRayColour false only
+// its opacity, for callers that want just the VDI: the colour sum is per-sample work the
+// supersegments do not need). mc: skip transparent macrocells (nullptr: none). Sinks are the
+// CPU's per-tile list, and the CUDA count and fill passes.
+template <class R, bool kRayColour = true, class Vol, class TF, class Sink>
 HPV_HD Vec4<R> generate_supersegments(const Vol& vol, const TF& tf, const MacrocellView* mc, Vec3<R> o, Vec3<R> d,
                                       const RayParams& p, const SupersegmentParams& sp, Sink& sink,
                                       RayStats* stats) {
@@ -184,7 +187,7 @@ HPV_HD Vec4<R> generate_supersegments(const Vol& vol, const TF& tf, const Macroc
         ++m.shaded;
         col = shade(col, vol.gradient_tf(pos), m.d, p);
       }
-      m.c = m.c + col * (m.trans * a);
+      if (kRayColour) m.c = m.c + col * (m.trans * a);
       m.trans = m.trans * (R(1) - a);
       b.add(i, m.seg_start(i), seg, col, a, log_keep, sink);
       if (m.terminated()) break;

@@ -90,15 +90,17 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
         Vec3f ro, rd;
         rg.ray(x, y, &ro, &rd);
         sink.n = 0;
-        const Vec4f c = generate_supersegments<float>(view, tfv, mc, ro, rd, p, sp, sink, rs);
-        vdi->counts[std::size_t(y) * std::size_t(W) + std::size_t(x)] = sink.n;
-        if (direct) {
+        if (!direct) {
+          generate_supersegments<float, false>(view, tfv, mc, ro, rd, p, sp, sink, rs);
+        } else {
+          const Vec4f c = generate_supersegments<float>(view, tfv, mc, ro, rd, p, sp, sink, rs);
           float* px = direct->pixel(x, y);
           px[0] = c.x;
           px[1] = c.y;
           px[2] = c.z;
           px[3] = c.w;
         }
+        vdi->counts[std::size_t(y) * std::size_t(W) + std::size_t(x)] = sink.n;
       }
   });
   vdi->offsets = offsets_from_counts(vdi->counts);
