@@ -115,11 +115,14 @@ struct TileFragment {
   std::uint32_t pixel;
 };
 
+// pyramid_of of a pixel that no supersegment has reached yet in this tile (its ray not set up).
+constexpr std::uint32_t kNoPyramid = std::numeric_limits<std::uint32_t>::max();
+
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
-  std::vector<SplatRay<SplatReal>> rays;
-  std::vector<PyramidClip<SplatReal>> pyramid;   // per pixel: the clip to the pyramid of ...
-  std::vector<std::uint32_t> pyramid_of;     // ... this generating pixel
+  std::vector<SplatRay<SplatReal>> rays;         // per pixel, set up when first needed: ...
+  std::vector<PyramidClip<SplatReal>> pyramid;   // ... the clip to the pyramid of ...
+  std::vector<std::uint32_t> pyramid_of;         // ... this generating pixel (or kNoPyramid)
   std::vector<TileFragment> frags;
   std::vector<SplatFragment> sorted;
   std::vector<std::uint32_t> first;
@@ -151,6 +154,8 @@ void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& 
         SplatReal s_in, s_out;
         ++st->clip_tests;
         if (ts->pyramid_of[lp] != b.pixel) {
+          // Rays are set up lazily: the background, which no footprint covers, needs none.
+          if (ts->pyramid_of[lp] == kNoPyramid) ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
           ts->pyramid_of[lp] = b.pixel;
           ts->pyramid[lp] = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
         }
@@ -192,10 +197,7 @@ void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, 
   const std::size_t np = std::size_t((r.x1 - r.x0) * (r.y1 - r.y0));
   ts->rays.resize(np);
   ts->pyramid.resize(np);
-  ts->pyramid_of.assign(np, std::numeric_limits<std::uint32_t>::max());
-  for (int y = r.y0; y < r.y1; ++y)
-    for (int x = r.x0; x < r.x1; ++x)
-      ts->rays[std::size_t((y - r.y0) * (r.x1 - r.x0) + (x - r.x0))] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
+  ts->pyramid_of.assign(np, kNoPyramid);
   tile_fragments(sc, bins, r, ts, st);
   composite_tile(sc, r, ts, img, st);
 }
