@@ -21,13 +21,13 @@
 #include "render/leap_setup.h"
 #include "render/macrocell.h"
 #include "render/render.h"
+#include "core/timing.h"
 
 namespace hpv {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // HPV_CUDA_LAUNCH=BXxBY[,shared|global]: benchmarking knob for the launch shape.
 gpu::LaunchConfig launch_config() {

@@ -20,13 +20,13 @@
 #include "vdi/vdi.h"
 #include "vdi/vdi_march.h"
 #include "vdi/vdi_splat.h"
+#include "core/timing.h"
 
 namespace hpv {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 void require_gpu() {
   std::string why;

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "core/error.h"
+#include "core/timing.h"
 
 #include "distributed/brick_raycast.h"
 #include "distributed/footprint.h"
@@ -64,7 +65,7 @@ void render_typed(const std::vector<BrickJob>& jobs, const BrickGrid& bg, const 
         }
         samples += rs.samples;
         shaded += rs.shaded;
-        mine[j] += std::chrono::duration<double>(Clock::now() - t0).count();
+        mine[j] += seconds_since(t0);
       }
 #pragma omp critical
       for (std::size_t j = 0; j < jobs.size(); ++j) (*thread_seconds)[j] += mine[j];
@@ -93,7 +94,7 @@ std::vector<Fragment> render_bricks_cpu(const std::vector<BrickJob>& jobs, const
     using T = typename std::decay_t<decltype(first.data)>::value_type;
     render_typed<T>(jobs, bg, m, tf, cam, o, &frags, &thread_seconds, stats);
   }, *jobs[0].brick);
-  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double wall = seconds_since(t0);
   if (seconds) {
     // Each job's share of the wall time, by the thread time of its rows: the shares add up to the
     // rank's time, and a job's share follows its own cost, not where the queue put its rows.

@@ -16,15 +16,13 @@
 #include "render/leap_setup.h"
 #include "render/macrocell.h"
 #include "render/render.h"
+#include "core/timing.h"
 
 namespace hpv {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 // Runs ray(o, d, &ray_stats, &leap_stats) for every pixel, tile by tile.
 template <class R, class RayFn>

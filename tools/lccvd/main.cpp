@@ -20,6 +20,7 @@
 #include "lccvd/metrics.h"
 #include "lccvd/particles.h"
 #include "lccvd/sites_io.h"
+#include "core/timing.h"
 
 namespace {
 
@@ -27,7 +28,7 @@ using hpv::InputError;
 using namespace hpv::lccvd;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+using hpv::seconds_since;
 
 void add_input_options(CLI::App& app, std::string* steps, std::string* group) {
   app.add_option("--steps", *steps, "frames A:B of the input (half-open, 0-based; A: or :B or a single A)");

@@ -23,6 +23,7 @@
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
 #include "ldimesh/topology.h"
+#include "core/timing.h"
 
 namespace {
 
@@ -30,7 +31,7 @@ using hpv::InputError;
 using Clock = std::chrono::steady_clock;
 namespace L = hpv::ldi;
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+using hpv::seconds_since;
 
 std::string num(double v) {
   std::ostringstream o;

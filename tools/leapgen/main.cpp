@@ -16,6 +16,7 @@
 #include "io/atomic_file.h"
 #include "io/volume_io.h"
 #include "leap/leap_volume.h"
+#include "core/timing.h"
 
 namespace {
 
@@ -31,7 +32,7 @@ struct Args {
 };
 
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+using hpv::seconds_since;
 
 int run(int argc, char** argv) {
   Args a;

@@ -25,6 +25,7 @@
 #include "io/volume_io.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_io.h"
+#include "core/timing.h"
 
 namespace {
 
@@ -43,7 +44,7 @@ struct Args {
   bool quiet = false;
 };
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+using hpv::seconds_since;
 
 hpv::TransferFunction pick_tf(const Args& a) {
   if (!a.tf_path.empty() && !a.tf_preset.empty()) throw InputError("--tf and --tf-preset exclude each other");

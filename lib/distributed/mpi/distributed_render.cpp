@@ -26,13 +26,13 @@
 #include "io/image_io.h"
 #include "io/json_file.h"
 #include "render/render.h"
+#include "core/timing.h"
 
 namespace hpv {
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // MPI for the duration of one run; MPI_Init_thread with FUNNELED because OpenMP threads run
 // between the MPI calls, which only the main thread makes.
