@@ -76,6 +76,7 @@ for name in sys.argv[1:]:
         row.update(device=st["device"], gpu=st.get("gpu"), points=st["points"], sites=st["sites"],
                    seconds_solve=st["seconds"]["solve"], seconds_total=st["seconds"]["total"],
                    seconds_init=f["seconds"]["init"], seconds_exchange=f["seconds"]["exchange"],
+                   seconds_exchange_store=f["seconds"].get("exchange_store"),
                    iterations=f["iterations"], stop_reason=f["stop_reason"], energy=f["energy"],
                    peak_device_bytes=st.get("peak_device_bytes"), peak_rss_bytes=st["peak_rss_bytes"])
     except (OSError, KeyError, ValueError) as e:
@@ -114,13 +115,14 @@ echo "== summary"
 python3 - "$OUT/gpu_lccvd.json" <<'PY'
 import json, sys
 rows = json.load(open(sys.argv[1]))["cases"]
-print(f"{'case':28} {'device':6} {'solve s':>8} {'exch s':>8} {'iter':>5} {'stop':>10} {'alpha':>7} {'delta_c':>8} {'q':>6} {'dev MiB':>8}")
+print(f"{'case':28} {'device':6} {'solve s':>8} {'exch s':>8} {'store s':>8} {'iter':>5} {'stop':>10} {'alpha':>7} {'delta_c':>8} {'q':>6} {'dev MiB':>8}")
 for r in rows:
     if "error" in r:
         print(f"{r['case']:28} {r['error']}")
         continue
     dev = (r.get("peak_device_bytes") or 0) / 2**20
-    print(f"{r['case']:28} {r['device']:6} {r['seconds_solve']:8.2f} {r['seconds_exchange']:8.2f} {r['iterations']:5d} "
+    print(f"{r['case']:28} {r['device']:6} {r['seconds_solve']:8.2f} {r['seconds_exchange']:8.2f} "
+          f"{r.get('seconds_exchange_store') or 0:8.2f} {r['iterations']:5d} "
           f"{r['stop_reason']:>10} {r.get('alpha', float('nan')):7.4f} {r.get('delta_c', float('nan')):8.4f} "
           f"{r.get('q', float('nan')):6.3f} {dev:8.1f}")
 print("gpu:", next((r.get("gpu") for r in rows if r.get("gpu")), None))

@@ -20,31 +20,187 @@ using lccvd::SlotCandidate;
 using lccvd::Task;
 using lccvd::TaskResult;
 
-constexpr int kBlock = 128;  // threads per block: four groups (warps)
+constexpr unsigned kFull = 0xffffffffu;
+constexpr int kRefreshBlock = 256;           // refresh: one warp per site, 8 sites per block
+constexpr int kGroupThreads = 32 * kWarpLanes;  // exchange: one block per group, one warp per item
 
-template <int D>
-__global__ void refresh_kernel(SlotArrays<D> v, std::uint32_t sites) {
-  const std::uint32_t s = blockIdx.x * blockDim.x + threadIdx.x;
-  if (s < sites) lccvd::refresh_slot_site(v, s);
+__device__ double warp_sum(double x) {
+  // The butterfly of lane_tree_sum (slot_arrays.h): lane l adds lane l ^ m's value.
+  for (int m = kWarpLanes / 2; m >= 1; m /= 2) x += __shfl_xor_sync(kFull, x, m);
+  return x;
 }
 
+__device__ double warp_max(double x) {
+  for (int m = kWarpLanes / 2; m >= 1; m /= 2) x = hmax(x, __shfl_xor_sync(kFull, x, m));
+  return x;
+}
+
+// refresh_slot_site with the point loops across the warp (same lane partials, same butterfly).
 template <int D>
-__global__ void exchange_kernel(SlotArrays<D> v, const Task* tasks, const GroupSteps* groups, std::uint32_t n_groups,
-                                TaskResult* results, SlotCandidate* scratch) {
-  const std::uint32_t warp = (blockIdx.x * blockDim.x + threadIdx.x) / kWarpLanes;
-  const std::uint32_t lane = threadIdx.x % kWarpLanes;
-  if (warp >= n_groups) return;  // blockDim is a multiple of the warp size: whole warps leave
-  const GroupSteps g = groups[warp];
-  SlotCandidate* ci = scratch + (std::size_t(warp) * kWarpLanes + lane) * 2 * v.cap;
-  SlotCandidate* cj = ci + v.cap;
-  for (std::uint32_t k = 0; k < g.steps; ++k) {
-    const std::size_t t = (std::size_t(g.first) + k) * kWarpLanes + lane;
-    results[t] = lccvd::run_task(v, tasks[t], ci, cj);
-    __syncwarp();  // the next step's items see this step's slots, sums and versions
+__device__ void refresh_warp(const SlotArrays<D>& v, std::uint32_t s, int lane) {
+  Slot<D>* x = v.of(s);
+  const std::uint32_t n = v.count[s];
+  double* site = v.site + std::size_t(s) * D;
+  double* sum = v.sum + std::size_t(s) * D;
+  if (n == 0) {
+    if (lane == 0) {
+      v.radius[s] = 0;
+      v.energy[s] = 0;
+    }
+    return;
+  }
+  double acc[D], pos[D];
+  lccvd::lane_coordinate_sums(x, n, lane, acc);
+  for (int a = 0; a < D; ++a) {
+    double total = warp_sum(acc[a]);
+    const double shift = lccvd::wrap_shift(v.geo, a, total, n);
+    if (shift != 0) total = warp_sum(lccvd::lane_shift_axis(x, n, lane, a, shift));
+    pos[a] = total / double(n);
+    if (lane == 0) {
+      sum[a] = total;
+      site[a] = pos[a];
+    }
+  }
+  double e, r2;
+  lccvd::lane_energy(x, n, lane, pos, &e, &r2);
+  e = warp_sum(e);
+  r2 = warp_max(r2);
+  if (lane == 0) {
+    v.energy[s] = e;
+    v.radius[s] = hsqrt(r2);
   }
 }
 
-std::uint32_t blocks_for(std::size_t threads) { return std::uint32_t((threads + kBlock - 1) / kBlock); }
+template <int D>
+__global__ void refresh_kernel(SlotArrays<D> v, std::uint32_t sites) {
+  const std::uint32_t s = (blockIdx.x * blockDim.x + threadIdx.x) / kWarpLanes;
+  if (s < sites) refresh_warp(v, s, int(threadIdx.x % kWarpLanes));  // whole warps: uniform s
+}
+
+// collect_slot_candidates across the warp: ballots keep the slot order.
+template <int D>
+__device__ std::uint32_t warp_collect(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t n, const double* u,
+                                      double sign, double threshold, SlotCandidate* out, int lane) {
+  std::uint32_t m = 0;
+  const unsigned below = (1u << lane) - 1u;
+  constexpr int B = lccvd::kLaneBatch;  // chunks tested before their ballots: loads in flight
+  for (std::uint32_t base = 0; base < n; base += B * kWarpLanes) {
+    double p[B];
+    bool take[B];
+#pragma unroll
+    for (int b = 0; b < B; ++b) {
+      const std::uint32_t k = base + std::uint32_t(b * kWarpLanes + lane);
+      p[b] = 0;
+      take[b] = k < n && lccvd::is_candidate(v, s, k, u, sign, threshold, &p[b]);
+    }
+#pragma unroll
+    for (int b = 0; b < B; ++b) {
+      const unsigned mask = __ballot_sync(kFull, take[b]);
+      if (take[b]) out[m + __popc(mask & below)] = SlotCandidate{p[b], base + std::uint32_t(b * kWarpLanes + lane)};
+      m += __popc(mask);
+    }
+  }
+  return m;
+}
+
+// close_gaps across the warp: each chunk of 32 slots is read before any of it is written, and
+// a kept slot only moves down, so the compaction keeps the order and reads nothing overwritten.
+template <int D>
+__device__ void warp_close_gaps(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t n, int lane) {
+  Slot<D>* x = v.of(s);
+  const unsigned below = (1u << lane) - 1u;
+  std::uint32_t w = 0;
+  for (std::uint32_t base = 0; base < n; base += kWarpLanes) {
+    const std::uint32_t k = base + std::uint32_t(lane);
+    Slot<D> y;
+    bool keep = false;
+    if (k < n) {
+      y = x[k];
+      keep = y.id != lccvd::kMovedOut;
+    }
+    const unsigned mask = __ballot_sync(kFull, keep);  // also orders the reads before the writes
+    if (keep) x[w + __popc(mask & below)] = y;
+    w += __popc(mask);
+    __syncwarp();
+  }
+  if (lane == 0) v.count[s] = w;
+}
+
+// exchange_slot_pair (slot_arrays.h) with the scans, the candidate collection and the gap
+// closing across the warp; lane 0 runs the serial part (heaps, swaps, moves) and the finish.
+// Every lane computes the same frame, scope and counts, so the control flow is uniform.
+template <int D>
+__device__ std::uint32_t exchange_pair_warp(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j,
+                                            SlotCandidate* ci, SlotCandidate* cj, int lane) {
+  const lccvd::PairFrame<D> f = lccvd::pair_frame(v, i, j);
+  if (!(f.dist > 0)) return 0;
+  double P, Q, ri2, rj2;
+  lccvd::lane_scan_site(v, i, f.u, 1.0, lane, &P, &ri2);
+  lccvd::lane_scan_site(v, j, f.u, -1.0, lane, &Q, &rj2);
+  P = warp_max(P);
+  Q = warp_max(Q);
+  ri2 = warp_max(ri2);
+  rj2 = warp_max(rj2);
+  const std::uint32_t ni = v.count[i], nj = v.count[j];
+  __syncwarp();  // every lane has read the counts and radii before lane 0 writes them
+  if (lane == 0) {
+    v.radius[i] = hsqrt(ri2);
+    v.radius[j] = hsqrt(rj2);
+  }
+  const lccvd::ExchangeScope scope = lccvd::exchange_scope(P, Q, f.dist, ni, nj, v.cmin, v.cmax);
+  if (!scope.any) return 0;
+  const std::uint32_t hi = warp_collect(v, i, ni, f.u, 1.0, scope.thr_i, ci, lane);
+  const std::uint32_t hj = warp_collect(v, j, nj, f.u, -1.0, scope.thr_j, cj, lane);
+  __syncwarp();  // the candidates are in memory
+  lccvd::PairMoves<D> m;
+  if (lane == 0) m = lccvd::pair_swaps_and_moves(v, i, j, f, ni, nj, ci, hi, cj, hj);
+  const std::uint32_t changed = __shfl_sync(kFull, m.changed, 0);
+  const std::uint32_t mi = __shfl_sync(kFull, m.mi, 0), mj = __shfl_sync(kFull, m.mj, 0);
+  if (changed == 0) return 0;
+  __syncwarp();  // lane 0's moves are visible to the compaction
+  if (mi) warp_close_gaps(v, i, ni, lane);
+  if (mj) warp_close_gaps(v, j, nj, lane);
+  __syncwarp();
+  if (lane == 0) lccvd::finish_pair(v, i, j, m);
+  return changed;
+}
+
+template <int D>
+__device__ TaskResult run_task_warp(const SlotArrays<D>& v, const Task& t, SlotCandidate* ci, SlotCandidate* cj,
+                                    int lane) {
+  TaskResult r;
+  r.status = lccvd::task_precheck(v, t);
+  if (r.status != lccvd::kTaskChanged) return r;
+  r.changed = exchange_pair_warp(v, t.i, t.j, ci, cj, lane);
+  __syncwarp();
+  r.status = r.changed ? lccvd::kTaskChanged : lccvd::kTaskUnchanged;
+  r.vi = v.version[t.i];
+  r.vj = v.version[t.j];
+  return r;
+}
+
+// One block per group, one warp per item of a step: the items of a step touch disjoint sites,
+// so their warps run side by side; __syncthreads() orders the steps (the thesis's lockstep).
+template <int D>
+__global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v, const Task* tasks,
+                                                                 const GroupSteps* groups, TaskResult* results,
+                                                                 SlotCandidate* scratch) {
+  const std::uint32_t item = threadIdx.x / kWarpLanes;
+  const int lane = int(threadIdx.x % kWarpLanes);
+  const GroupSteps g = groups[blockIdx.x];
+  SlotCandidate* ci = scratch + (std::size_t(blockIdx.x) * kWarpLanes + item) * 2 * v.cap;
+  SlotCandidate* cj = ci + v.cap;
+  for (std::uint32_t k = 0; k < g.steps; ++k) {
+    const std::size_t t = (std::size_t(g.first) + k) * kWarpLanes + item;
+    const TaskResult r = run_task_warp(v, tasks[t], ci, cj, lane);
+    if (lane == 0) results[t] = r;
+    __syncthreads();  // the next step's items see this step's slots, sums and versions
+  }
+}
+
+std::uint32_t refresh_blocks(std::uint32_t sites) {
+  return std::uint32_t((std::size_t(sites) * kWarpLanes + kRefreshBlock - 1) / kRefreshBlock);
+}
 
 template <int D>
 class CudaSlotStore final : public lccvd::SlotStore<D> {
@@ -89,7 +245,7 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
   }
 
   void refresh(SiteSummary* out) override {
-    refresh_kernel<D><<<blocks_for(S_), kBlock>>>(v_, S_);
+    refresh_kernel<D><<<refresh_blocks(S_), kRefreshBlock>>>(v_, S_);
     HPV_CUDA_CHECK(cudaGetLastError());
     HPV_CUDA_CHECK(cudaDeviceSynchronize());
     out->site.resize(std::size_t(S_) * D);
@@ -115,9 +271,8 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
             "the candidate scratch");
     tasks_.upload(tasks.data(), tasks.size() * sizeof(Task));
     groups_.upload(groups.data(), groups.size() * sizeof(GroupSteps));
-    exchange_kernel<D><<<blocks_for(groups.size() * kWarpLanes), kBlock>>>(
-        v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), std::uint32_t(groups.size()), results_.as<TaskResult>(),
-        scratch_.as<SlotCandidate>());
+    exchange_kernel<D><<<std::uint32_t(groups.size()), kGroupThreads>>>(
+        v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), results_.as<TaskResult>(), scratch_.as<SlotCandidate>());
     HPV_CUDA_CHECK(cudaGetLastError());
     HPV_CUDA_CHECK(cudaDeviceSynchronize());
     results_.download(results->data(), tasks.size() * sizeof(TaskResult));

@@ -1,11 +1,14 @@
 // The CUDA side of the lccvd exchange (B), behind the plain C++ SlotStore interface
 // (lib/lccvd/slot_store.h), so that the host driver lccvd_gpu_cuda.cpp is ordinary C++.
 //
-// The kernels run exactly the per-site and per-item code of the host SlotStore
-// (lib/lccvd/slot_arrays.h): refresh_slot_site one thread per site, and run_task with one site
-// group per warp (four per block of 128 threads, the thesis's block size), one task item per
-// lane, a __syncwarp() between the steps of the group (the thesis's lockstep; no site is in two
-// items of a step). Candidate scratch: 2 * c_max per lane, in global memory.
+// The kernels run the phases of the host SlotStore's per-site and per-item code
+// (lib/lccvd/slot_arrays.h) with the loops over a site's points across a warp:
+// refresh_slot_site one warp per site, and run_task with one site group per block and one task
+// item per warp (32 warps, 1024 threads), a __syncthreads() between the steps of the group (the
+// thesis's lockstep; no site is in two items of a step). Lane 0 of an item's warp runs the
+// serial part of the exchange (candidate heaps, swaps, moves). Reductions use the butterfly of
+// lane_tree_sum, so the kernels give the host twin's bits. Candidate scratch: 2 * c_max per item,
+// in global memory.
 //
 // Every CUDA call is checked; failures throw hpv::Error naming file:line and the call. Buffers
 // are gpu::DeviceBuffer (raycast_kernel.h): plain cudaMalloc, no managed memory.

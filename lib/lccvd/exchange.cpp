@@ -32,24 +32,9 @@ namespace hpv::lccvd {
 namespace {
 
 template <int D>
-struct PairFrame {
-  double u[D], dist;
-  double shift[D];  // frame of i -> frame of j: add shift (a multiple of the box on periodic axes)
-};
-
-template <int D>
 bool pair_frame(const Diagram<D>& g, std::uint32_t i, std::uint32_t j, PairFrame<D>* f) {
-  double d2 = 0, delta[D];
-  for (int a = 0; a < D; ++a) {
-    const double raw = g.site[j][a] - g.site[i][a];
-    delta[a] = g.geo.delta(a, g.site[i][a], g.site[j][a]);
-    f->shift[a] = raw - delta[a];
-    d2 += delta[a] * delta[a];
-  }
-  f->dist = std::sqrt(d2);
-  if (!(f->dist > 0)) return false;
-  for (int a = 0; a < D; ++a) f->u[a] = delta[a] / f->dist;
-  return true;
+  *f = pair_frame_between<D>(g.geo, g.site[i].data(), g.site[j].data());
+  return f->dist > 0;
 }
 
 // Scans the points of site s: their projections onto dir (sign +1 or -1 of u) into *proj, the

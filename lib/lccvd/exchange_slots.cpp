@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/timing.h"
 #include "lccvd/exchange_loop.h"
 #include "lccvd/groups.h"
 
@@ -214,14 +215,18 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
       steps.push_back({std::uint32_t(tasks.size() / kWarpLanes), std::uint32_t(t.size() / kWarpLanes)});
       tasks.insert(tasks.end(), t.begin(), t.end());
     }
+    const auto t_run = std::chrono::steady_clock::now();
     store.run(tasks, steps, &results);
+    st->seconds_store += seconds_since(t_run);
     GroupStats total;
     for (std::size_t k = 0; k < groups.size(); ++k) {
       const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
       tally_results(g, tasks.data() + first, results.data() + first, std::size_t(steps[k].steps) * kWarpLanes, &gs[k]);
       total += gs[k];
     }
+    const auto t_refresh = std::chrono::steady_clock::now();
     store.refresh(&sm);
+    st->seconds_store += seconds_since(t_refresh);
     loop.finish(total, apply_summary(g, sm, &count));
   }
   st->device_bytes = std::max(st->device_bytes, store.peak_bytes());

@@ -41,4 +41,27 @@ struct Geometry {
   }
 };
 
+// The geometry of a site pair (i, j) for an exchange: the unit direction u from i to j (nearest
+// image), the distance (0 for coincident sites; u is then left unset), and the re-imaging shift
+// that takes a point from i's frame to j's on periodic axes (add shift; 0 elsewhere).
+template <int D>
+struct PairFrame {
+  double u[D], shift[D], dist;
+};
+
+template <int D>
+HPV_HD PairFrame<D> pair_frame_between(const Geometry& geo, const double* si, const double* sj) {
+  PairFrame<D> f;
+  double d2 = 0, delta[D];
+  for (int a = 0; a < D; ++a) {
+    delta[a] = geo.delta(a, si[a], sj[a]);
+    f.shift[a] = (sj[a] - si[a]) - delta[a];
+    d2 += delta[a] * delta[a];
+  }
+  f.dist = hsqrt(d2);
+  if (f.dist > 0)
+    for (int a = 0; a < D; ++a) f.u[a] = delta[a] / f.dist;
+  return f;
+}
+
 }  // namespace hpv::lccvd

@@ -1,7 +1,13 @@
 // (A) Site initialization (thesis Sec. 3.2.2 A): sites at S distinct random points; in site
 // order each takes its c_min nearest unassigned points (k-d tree with removal); the points left
 // go, in index order, to the nearest site (at its initial position) that is below c_max, full
-// sites leaving the tree. Frames after the first carry the assignment over instead.
+// sites leaving the tree. Frames after the first carry the assignment over instead. The first
+// phase runs its queries in parallel with the sequential loop's result (take_nearest_points).
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <numeric>
 #include <random>
 
@@ -65,19 +71,67 @@ std::vector<float> place_random_sites(Diagram<D>& g, const float* pos, std::size
 
 }  // namespace
 
+// Whether the balls (centre a, radius ra) and (b, rb) may share a point (Euclidean, as the
+// tree's queries), with a margin far above the rounding of the distances.
+template <int D>
+bool balls_may_touch(const std::array<double, D>& a, double ra, const std::array<double, D>& b, double rb) {
+  double d2 = 0;
+  for (int k = 0; k < D; ++k) d2 += (a[k] - b[k]) * (a[k] - b[k]);
+  const double reach = (ra + rb) * (1 + 1e-6) + 1e-300;
+  return d2 <= reach * reach;
+}
+
+// (A)'s first phase: in site order, each site takes its c_min nearest unassigned points. Run in
+// rounds: the queries of the next sites run in parallel on the tree as it stands, then the
+// longest prefix of them whose balls (site, distance to its c_min-th point) are pairwise
+// disjoint is taken in order, and the first site of a touching pair starts the next round.
+// A site's nearest points can only change through a removal inside its ball, and an earlier
+// site of the prefix removes points inside its own ball only, so every taken result is the one
+// the sequential loop gets: the same assignment for any thread count.
+template <int D>
+void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
+  const std::size_t S = g.sites();
+  const std::size_t threads = std::size_t(std::max(1, omp_get_max_threads()));
+  std::vector<std::vector<std::uint32_t>> near;
+  std::vector<double> r;
+  std::size_t next = 0, batch = threads;
+  while (next < S) {
+    const std::size_t B = std::min(batch, S - next);
+    if (near.size() < B) near.resize(B);
+    r.assign(B, 0);
+#pragma omp parallel for schedule(dynamic, 1) if (B > 1)
+    for (std::ptrdiff_t b = 0; b < std::ptrdiff_t(B); ++b) {
+      double kth_d2 = 0;
+      points.nearest(g.site[next + b].data(), g.cmin, &near[b], &kth_d2);
+      r[b] = std::sqrt(kth_d2);
+    }
+    std::size_t take = 1;  // the first query of a round is exact
+    for (; take < B; ++take) {
+      if (near[take].size() < g.cmin) break;  // it saw every point left: any removal changes it
+      bool touches = false;
+      for (std::size_t t = 0; t < take && !touches; ++t)
+        touches = balls_may_touch<D>(g.site[next + take], r[take], g.site[next + t], r[t]);
+      if (touches) break;
+    }
+    for (std::size_t t = 0; t < take; ++t) {
+      const std::size_t s = next + t;
+      for (std::uint32_t k : near[t]) g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
+      points.remove_all(near[t]);
+    }
+    next += take;
+    // Rounds grow while whole rounds are taken and shrink to what was taken (plus a margin);
+    // the size only affects the time, never the result.
+    batch = take == B ? std::min<std::size_t>(2 * B, 64 * threads) : std::max(threads, take + take / 2 + 1);
+  }
+}
+
 template <int D>
 void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
   const std::size_t S = g.sites();
   const std::vector<float> start = place_random_sites(g, pos, n, seed);
   KdTree<D> points(pos, n);
   std::vector<std::uint32_t> near;
-  for (std::size_t s = 0; s < S; ++s) {
-    points.nearest(g.site[s].data(), g.cmin, &near);
-    for (std::uint32_t k : near) {
-      g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
-      points.remove(k);
-    }
-  }
+  take_nearest_points(g, points, pos);
   if (points.alive_count() > 0) {
     KdTree<D> open_sites(start.data(), S);
     for (std::size_t s = 0; s < S; ++s)

@@ -4,10 +4,16 @@
 // keeps the number of alive points below it, so dead subtrees are skipped in O(1).
 // Distances are Euclidean (no periodic images): the initialization is a starting point only,
 // the exchange works with toroidal distances.
+//
+// The points are copied in tree order (a leaf's points are contiguous), so a query reads
+// memory in order instead of chasing indices; the build splits subtrees in parallel (OpenMP
+// tasks) and numbers the nodes in preorder from the subtree sizes alone, so the tree is the
+// same for any thread count. Queries are const and may run concurrently; removals may not.
 #pragma once
 #include <algorithm>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <queue>
 #include <vector>
@@ -17,67 +23,124 @@ namespace hpv::lccvd {
 template <int D>
 class KdTree {
  public:
-  // pts: n points of D floats (kept by pointer: the caller keeps them alive and unchanged).
-  KdTree(const float* pts, std::size_t n, int leaf_size = 16) : pts_(pts), n_(n), leaf_size_(leaf_size) {
-    order_.resize(n);
-    std::iota(order_.begin(), order_.end(), 0u);
-    leaf_of_.assign(n, 0);
+  // pts: n points of D floats (copied).
+  KdTree(const float* pts, std::size_t n, int leaf_size = 16) : n_(n), leaf_size_(std::max(1, leaf_size)) {
+    items_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      for (int a = 0; a < D; ++a) items_[i].x[a] = pts[i * D + a];
+      items_[i].id = std::uint32_t(i);
+    }
     alive_.assign(n, 1);
-    nodes_.reserve(2 * (n / std::max(1, leaf_size / 2)) + 2);
-    if (n > 0) build(0, n, -1);
+    pos_of_.assign(n, 0);
+    leaf_of_.assign(n, 0);
+    if (n == 0) return;
+    nodes_.resize(node_count(n));
+#pragma omp parallel
+#pragma omp single
+    build(0, 0, std::uint32_t(n), -1);
+    for (std::size_t s = 0; s < n; ++s) pos_of_[items_[s].id] = std::uint32_t(s);
   }
 
   std::size_t alive_count() const { return n_ == 0 ? 0 : nodes_[0].alive; }
-  bool alive(std::uint32_t i) const { return alive_[i] != 0; }
+  bool alive(std::uint32_t i) const { return alive_[pos_of_[i]] != 0; }
 
   void remove(std::uint32_t i) {
-    if (!alive_[i]) return;
-    alive_[i] = 0;
-    for (int nd = int(leaf_of_[i]); nd >= 0; nd = nodes_[nd].parent) --nodes_[nd].alive;
+    const std::uint32_t s = pos_of_[i];
+    if (!alive_[s]) return;
+    alive_[s] = 0;
+    for (int nd = leaf_of_[s]; nd >= 0; nd = nodes_[nd].parent) --nodes_[nd].alive;
   }
 
-  // Up to k nearest alive points to q, nearest first (ties: lower index first).
-  void nearest(const double* q, std::size_t k, std::vector<std::uint32_t>* out) const {
+  // Removes the points `ids` (alive, distinct): one walk up per leaf they touch, not per point
+  // (a site's points are few leaves).
+  void remove_all(const std::vector<std::uint32_t>& ids) {
+    std::vector<int> leaves;
+    leaves.reserve(ids.size());
+    for (std::uint32_t i : ids) {
+      const std::uint32_t s = pos_of_[i];
+      if (!alive_[s]) continue;
+      alive_[s] = 0;
+      leaves.push_back(leaf_of_[s]);
+    }
+    std::sort(leaves.begin(), leaves.end());
+    for (std::size_t b = 0; b < leaves.size();) {
+      std::size_t e = b;
+      while (e < leaves.size() && leaves[e] == leaves[b]) ++e;
+      const std::uint32_t c = std::uint32_t(e - b);
+      for (int nd = leaves[b]; nd >= 0; nd = nodes_[nd].parent) nodes_[nd].alive -= c;
+      b = e;
+    }
+  }
+
+  // Up to k nearest alive points to q, nearest first (ties: lower index first); *kth_d2: the
+  // squared distance of the last one returned (0 when none). The candidates go into a buffer
+  // that is cut back to the k best whenever it holds 2k (nth_element), which costs O(1) per
+  // candidate instead of a heap's O(log k) at k in the thousands.
+  void nearest(const double* q, std::size_t k, std::vector<std::uint32_t>* out, double* kth_d2 = nullptr) const {
     out->clear();
+    if (kth_d2) *kth_d2 = 0;
     if (k == 0 || alive_count() == 0) return;
-    using Item = std::pair<double, std::uint32_t>;  // (squared distance, index)
-    std::priority_queue<Item> best;                  // max-heap of the k best so far
+    using Cand = std::pair<double, std::uint32_t>;  // (squared distance, index): a total order
+    std::vector<Cand> cand;
+    cand.reserve(2 * std::min(k, alive_count()) + leaf_size_);
+    double worst = std::numeric_limits<double>::infinity();  // k-th best so far, once cut
+    auto cut = [&] {
+      std::nth_element(cand.begin(), cand.begin() + std::ptrdiff_t(k - 1), cand.end());
+      cand.resize(k);
+      worst = cand[k - 1].first;
+    };
     std::priority_queue<std::pair<double, int>, std::vector<std::pair<double, int>>, std::greater<>> todo;
     todo.push({0.0, 0});
     while (!todo.empty()) {
       auto [bound, nd] = todo.top();
       todo.pop();
-      if (best.size() == k && bound > best.top().first) break;
+      if (bound > worst) break;  // every point left is farther than k found ones
       const Node& node = nodes_[nd];
       if (node.alive == 0) continue;
       if (node.left < 0) {
         for (std::uint32_t s = node.begin; s < node.end; ++s) {
-          const std::uint32_t i = order_[s];
-          if (!alive_[i]) continue;
+          if (!alive_[s]) continue;
           double d2 = 0;
           for (int a = 0; a < D; ++a) {
-            const double d = double(pts_[std::size_t(i) * D + a]) - q[a];
+            const double d = double(items_[s].x[a]) - q[a];
             d2 += d * d;
           }
-          Item it{d2, i};
-          if (best.size() < k) best.push(it);
-          else if (it < best.top()) { best.pop(); best.push(it); }
+          if (d2 <= worst) cand.push_back({d2, items_[s].id});  // ties kept: the sort decides
         }
+        if (cand.size() >= 2 * k) cut();
         continue;
       }
       for (int c : {node.left, node.right})
         if (nodes_[c].alive > 0) todo.push({box_distance(nodes_[c], q), c});
     }
-    out->resize(best.size());
-    for (std::size_t r = best.size(); r-- > 0;) { (*out)[r] = best.top().second; best.pop(); }
+    if (cand.size() > k) cut();
+    std::sort(cand.begin(), cand.end());
+    out->resize(cand.size());
+    for (std::size_t r = 0; r < cand.size(); ++r) (*out)[r] = cand[r].second;
+    if (kth_d2) *kth_d2 = cand.back().first;
   }
 
  private:
+  struct Item {
+    float x[D];
+    std::uint32_t id;
+  };
   struct Node {
     float lo[D], hi[D];
-    std::uint32_t begin, end, alive;
+    std::uint32_t begin = 0, end = 0, alive = 0;
     int left = -1, right = -1, parent = -1;
   };
+
+  // Nodes of a subtree of m points (preorder numbering needs the left subtree's size): a split
+  // makes halves of floor and ceil size, so only two sizes per level occur; memoized.
+  std::size_t node_count(std::size_t m) {
+    if (m <= std::size_t(leaf_size_)) return 1;
+    auto it = count_memo_.find(m);
+    if (it != count_memo_.end()) return it->second;
+    const std::size_t c = 1 + node_count(m / 2) + node_count(m - m / 2);
+    count_memo_[m] = c;
+    return c;
+  }
 
   double box_distance(const Node& n, const double* q) const {
     double d2 = 0;
@@ -90,9 +153,8 @@ class KdTree {
     return d2;
   }
 
-  int build(std::uint32_t b, std::uint32_t e, int parent) {
-    const int id = int(nodes_.size());
-    nodes_.push_back(Node{});
+  // Builds node `id` over items_[b, e); children are id + 1 and id + 1 + (nodes of the left).
+  void build(int id, std::uint32_t b, std::uint32_t e, int parent) {
     Node nd;
     nd.begin = b;
     nd.end = e;
@@ -101,37 +163,47 @@ class KdTree {
     for (int a = 0; a < D; ++a) { nd.lo[a] = std::numeric_limits<float>::max(); nd.hi[a] = -nd.lo[a]; }
     for (std::uint32_t s = b; s < e; ++s)
       for (int a = 0; a < D; ++a) {
-        const float x = pts_[std::size_t(order_[s]) * D + a];
-        nd.lo[a] = std::min(nd.lo[a], x);
-        nd.hi[a] = std::max(nd.hi[a], x);
+        nd.lo[a] = std::min(nd.lo[a], items_[s].x[a]);
+        nd.hi[a] = std::max(nd.hi[a], items_[s].x[a]);
       }
     if (e - b <= std::uint32_t(leaf_size_)) {
-      for (std::uint32_t s = b; s < e; ++s) leaf_of_[order_[s]] = std::uint32_t(id);
+      for (std::uint32_t s = b; s < e; ++s) leaf_of_[s] = id;
       nodes_[id] = nd;
-      return id;
+      return;
     }
     int axis = 0;
     for (int a = 1; a < D; ++a)
       if (nd.hi[a] - nd.lo[a] > nd.hi[axis] - nd.lo[axis]) axis = a;
     const std::uint32_t mid = b + (e - b) / 2;
-    std::nth_element(order_.begin() + b, order_.begin() + mid, order_.begin() + e, [&](std::uint32_t x, std::uint32_t y) {
-      const float px = pts_[std::size_t(x) * D + axis], py = pts_[std::size_t(y) * D + axis];
-      return px < py || (px == py && x < y);
+    std::nth_element(items_.begin() + b, items_.begin() + mid, items_.begin() + e, [axis](const Item& x, const Item& y) {
+      return x.x[axis] < y.x[axis] || (x.x[axis] == y.x[axis] && x.id < y.id);
     });
+    nd.left = id + 1;
+    nd.right = id + 1 + int(count_memo_or_leaf(mid - b));
     nodes_[id] = nd;
-    const int l = build(b, mid, id);
-    const int r = build(mid, e, id);
-    nodes_[id].left = l;
-    nodes_[id].right = r;
-    return id;
+    const bool spawn = e - b > kParallelBuild;
+#pragma omp task if (spawn)
+    build(nd.left, b, mid, id);
+#pragma omp task if (spawn)
+    build(nd.right, mid, e, id);
+#pragma omp taskwait
   }
 
-  const float* pts_;
+  // node_count for a size already memoized by the constructor (read-only during the build).
+  std::size_t count_memo_or_leaf(std::size_t m) const {
+    return m <= std::size_t(leaf_size_) ? 1 : count_memo_.at(m);
+  }
+
+  static constexpr std::uint32_t kParallelBuild = 1u << 16;  // smaller subtrees: no task
+
   std::size_t n_;
   int leaf_size_;
-  std::vector<std::uint32_t> order_, leaf_of_;
-  std::vector<std::uint8_t> alive_;
+  std::vector<Item> items_;           // tree order
+  std::vector<std::uint8_t> alive_;   // tree order
+  std::vector<std::uint32_t> pos_of_; // point index -> tree position
+  std::vector<int> leaf_of_;          // tree position -> leaf node
   std::vector<Node> nodes_;
+  std::map<std::size_t, std::size_t> count_memo_;
 };
 
 }  // namespace hpv::lccvd

@@ -23,7 +23,7 @@ enum class Mode { kLccvd, kKmeans };
 // that still has room for its share m of the points).
 enum class Init { kThesis, kBalzer };
 // Where (B) runs: kCpu, OpenMP groups (exchange.cpp); kCuda, groups across the multiprocessors
-// of the GPU, one pair per thread of a warp (exchange_slots.cpp, lib/cuda/lccvd_kernel.cu);
+// of the GPU, one pair per warp (exchange_slots.cpp, lib/cuda/lccvd_kernel.cu);
 // kHostSlots, the GPU path's algorithm and slot arrays on the host, one task item after another
 // (tests of the GPU path on machines without one). (A) and (C) run on the CPU, as in the thesis.
 enum class Device { kCpu, kCuda, kHostSlots };
@@ -75,6 +75,9 @@ struct StepStats {
   std::vector<double> energy_history;  // after initialization and after every iteration
   double seconds_init = 0, seconds_exchange = 0, seconds_relax = 0;
   std::uint64_t device_bytes = 0;    // kCuda: peak device memory of (B)
+  // kCuda, kHostSlots: the part of seconds_exchange spent in the store (kernels and transfers);
+  // the rest is the host's groups, pruning, swap network and bookkeeping.
+  double seconds_store = 0;
   nlohmann::json to_json() const;
 };
 

@@ -1,7 +1,8 @@
 // The slot arrays of the GPU path (thesis Sec. 3.2.2 B, "points are stored in an array with
 // c_max elements or slots") and the per-thread code that runs on them. Compiled by the host
 // compiler too: exchange_slots.cpp runs the same functions on the host (tests), and
-// lib/cuda/lccvd_kernel.cu runs them one task item per thread of a warp.
+// lib/cuda/lccvd_kernel.cu runs their phases one task item per warp, the loops over a site's
+// points across its lanes.
 //
 // Site s owns the slots [s * cap, (s + 1) * cap), cap = c_max: count[s] points first, then free
 // slots (count[s] is the thesis's free slot index). A point traded for a free slot leaves a gap
@@ -26,6 +27,7 @@ namespace hpv::lccvd {
 constexpr std::uint32_t kNoSite = 0xffffffffu;     // empty task item; no stability record
 constexpr std::uint32_t kMovedOut = 0xffffffffu;   // slot id of a gap left by a moved point
 constexpr int kWarpLanes = 32;                     // task items per group and step
+constexpr int kLaneBatch = 4;                      // points a lane loads per round of a scan
 
 // Raw pointers to the arrays of S sites (host or device memory).
 template <int D>
@@ -91,10 +93,72 @@ HPV_HD void pop_heap(SlotCandidate* h, std::uint32_t n) {
   sift_down(h, n - 1, 0);
 }
 
-// Exact sum, position, radius and energy of site s; a site that left a periodic box is moved
-// back by whole box lengths with its points (as refresh_sites in exchange.cpp).
+// The reductions over a site's points are written for a warp: lane l takes the points
+// k = l, l + 32, ... and the 32 partial results are combined by the butterfly of
+// lane_tree_sum. The GPU runs one lane per thread (lccvd_kernel.cu, __shfl_xor_sync); the host
+// twin runs the lanes one after another and the same butterfly, so that both sum in the same
+// order and give the same bits (the kernel is built without multiply-add contraction).
+// Maxima do not depend on the order; sums do.
+
+// The butterfly of a warp's xor-shuffle sum: after the step with mask m lane l holds
+// p[l] + p[l ^ m]; every lane ends with the same total, lane 0's is returned.
+inline double lane_tree_sum(double* p) {
+  for (int m = kWarpLanes / 2; m >= 1; m /= 2) {
+    double q[kWarpLanes];
+    for (int l = 0; l < kWarpLanes; ++l) q[l] = p[l] + p[l ^ m];
+    for (int l = 0; l < kWarpLanes; ++l) p[l] = q[l];
+  }
+  return p[0];
+}
+
+// Lane `lane`'s coordinate sums of points x[0, n).
 template <int D>
-HPV_HD void refresh_slot_site(const SlotArrays<D>& v, std::uint32_t s) {
+HPV_HD void lane_coordinate_sums(const Slot<D>* x, std::uint32_t n, int lane, double* acc) {
+  for (int a = 0; a < D; ++a) acc[a] = 0;
+  for (std::uint32_t k = std::uint32_t(lane); k < n; k += kWarpLanes)
+    for (int a = 0; a < D; ++a) acc[a] += x[k].x[a];
+}
+
+// Moves lane `lane`'s points by `shift` along axis a; returns their new coordinate sum on a.
+template <int D>
+HPV_HD double lane_shift_axis(Slot<D>* x, std::uint32_t n, int lane, int a, double shift) {
+  double acc = 0;
+  for (std::uint32_t k = std::uint32_t(lane); k < n; k += kWarpLanes) {
+    x[k].x[a] = float(double(x[k].x[a]) + shift);
+    acc += x[k].x[a];
+  }
+  return acc;
+}
+
+// Lane `lane`'s energy sum |x - site|^2 and largest squared distance.
+template <int D>
+HPV_HD void lane_energy(const Slot<D>* x, std::uint32_t n, int lane, const double* site, double* e, double* r2) {
+  double E = 0, R = 0;
+  for (std::uint32_t k = std::uint32_t(lane); k < n; k += kWarpLanes) {
+    double d2 = 0;
+    for (int a = 0; a < D; ++a) {
+      const double d = double(x[k].x[a]) - site[a];
+      d2 += d * d;
+    }
+    E += d2;
+    R = hmax(R, d2);
+  }
+  *e = E;
+  *r2 = R;
+}
+
+// Where a site's mean lies outside a periodic box, the shift by whole box lengths that brings it
+// back (0: none); the site moves back with its points (as refresh_sites in exchange.cpp).
+HPV_HD double wrap_shift(const Geometry& geo, int a, double sum, std::uint32_t n) {
+  const double c = sum / double(n);
+  const double w = geo.wrap(a, c);
+  return w != c ? w - c : 0.0;
+}
+
+// Exact sum, position, radius and energy of site s (the host twin of the kernel's
+// refresh_warp): lane partials combined by lane_tree_sum.
+template <int D>
+void refresh_slot_site(const SlotArrays<D>& v, std::uint32_t s) {
   Slot<D>* x = v.of(s);
   const std::uint32_t n = v.count[s];
   double* site = v.site + std::size_t(s) * D;
@@ -104,35 +168,30 @@ HPV_HD void refresh_slot_site(const SlotArrays<D>& v, std::uint32_t s) {
     v.energy[s] = 0;
     return;
   }
-  double acc[D];
-  for (int a = 0; a < D; ++a) acc[a] = 0;
-  for (std::uint32_t k = 0; k < n; ++k)
-    for (int a = 0; a < D; ++a) acc[a] += x[k].x[a];
+  double part[D][kWarpLanes];
+  for (int l = 0; l < kWarpLanes; ++l) {
+    double acc[D];
+    lane_coordinate_sums(x, n, l, acc);
+    for (int a = 0; a < D; ++a) part[a][l] = acc[a];
+  }
   for (int a = 0; a < D; ++a) {
-    const double c = acc[a] / double(n);
-    const double w = v.geo.wrap(a, c);
-    if (w != c) {
-      const double shift = w - c;
-      acc[a] = 0;
-      for (std::uint32_t k = 0; k < n; ++k) {
-        x[k].x[a] = float(double(x[k].x[a]) + shift);
-        acc[a] += x[k].x[a];
-      }
+    double total = lane_tree_sum(part[a]);
+    const double shift = wrap_shift(v.geo, a, total, n);
+    if (shift != 0) {
+      double moved[kWarpLanes];
+      for (int l = 0; l < kWarpLanes; ++l) moved[l] = lane_shift_axis(x, n, l, a, shift);
+      total = lane_tree_sum(moved);
     }
-    sum[a] = acc[a];
-    site[a] = acc[a] / double(n);
+    sum[a] = total;
+    site[a] = total / double(n);
   }
-  double e = 0, r2 = 0;
-  for (std::uint32_t k = 0; k < n; ++k) {
-    double d2 = 0;
-    for (int a = 0; a < D; ++a) {
-      const double d = double(x[k].x[a]) - site[a];
-      d2 += d * d;
-    }
-    e += d2;
-    r2 = hmax(r2, d2);
+  double e[kWarpLanes], r2 = 0;
+  for (int l = 0; l < kWarpLanes; ++l) {
+    double rl = 0;
+    lane_energy(x, n, l, site, &e[l], &rl);
+    r2 = hmax(r2, rl);
   }
-  v.energy[s] = e;
+  v.energy[s] = lane_tree_sum(e);
   v.radius[s] = hsqrt(r2);
 }
 
@@ -146,41 +205,66 @@ HPV_HD double slot_site_distance(const SlotArrays<D>& v, std::uint32_t i, std::u
   return hsqrt(d2);
 }
 
-// Largest projection (times sign) of site s's points onto u, and the largest squared radius.
 template <int D>
-HPV_HD void scan_slot_site(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign, double* pmax,
-                           double* r2max) {
+HPV_HD PairFrame<D> pair_frame(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j) {
+  return pair_frame_between<D>(v.geo, v.site + std::size_t(i) * D, v.site + std::size_t(j) * D);
+}
+
+// Projection of x onto u relative to c, and (r2) the squared distance of x from c.
+template <int D>
+HPV_HD double slot_projection(const Slot<D>& x, const double* c, const double* u, double* r2) {
+  double p = 0, q = 0;
+  for (int a = 0; a < D; ++a) {
+    const double d = double(x.x[a]) - c[a];
+    p += d * u[a];
+    q += d * d;
+  }
+  *r2 = q;
+  return p;
+}
+
+// Largest projection (times sign) of lane `lane`'s points of site s onto u, and their largest
+// squared radius (-1e300 and 0 for none).
+template <int D>
+HPV_HD void lane_scan_site(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign, int lane,
+                           double* pmax, double* r2max) {
   const Slot<D>* x = v.of(s);
   const double* c = v.site + std::size_t(s) * D;
+  const std::uint32_t n = v.count[s];
   double P = -1e300, R = 0;
-  for (std::uint32_t k = 0; k < v.count[s]; ++k) {
-    double p = 0, r2 = 0;
-    for (int a = 0; a < D; ++a) {
-      const double d = double(x[k].x[a]) - c[a];
-      p += d * u[a];
-      r2 += d * d;
+  // kLaneBatch points per lane and round: their loads are independent, so a warp has that many
+  // in flight (one at a time left the kernel waiting on memory latency).
+  for (std::uint32_t base = std::uint32_t(lane); base < n; base += kLaneBatch * kWarpLanes)
+    for (int b = 0; b < kLaneBatch; ++b) {
+      const std::uint32_t k = base + std::uint32_t(b) * kWarpLanes;
+      if (k >= n) break;
+      double r2;
+      const double p = slot_projection(x[k], c, u, &r2);
+      P = hmax(P, sign * p);
+      R = hmax(R, r2);
     }
-    P = hmax(P, sign * p);
-    R = hmax(R, r2);
-  }
   *pmax = P;
   *r2max = R;
 }
 
-// The points of s projecting (times sign) above `threshold`, as a heap in out[0, return).
+// Whether point k of site s projects (times sign) above `threshold`; its projection in *p.
 template <int D>
-HPV_HD std::uint32_t collect_slot_candidates(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign,
-                                             double threshold, SlotCandidate* out) {
-  const Slot<D>* x = v.of(s);
-  const double* c = v.site + std::size_t(s) * D;
+HPV_HD bool is_candidate(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t k, const double* u, double sign,
+                         double threshold, double* p) {
+  double r2;
+  *p = sign * slot_projection(v.of(s)[k], v.site + std::size_t(s) * D, u, &r2);
+  return *p > threshold;
+}
+
+// The points of s projecting (times sign) above `threshold`, in slot order, into out[0, return).
+template <int D>
+std::uint32_t collect_slot_candidates(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign,
+                                      double threshold, SlotCandidate* out) {
   std::uint32_t n = 0;
   for (std::uint32_t k = 0; k < v.count[s]; ++k) {
-    double p = 0;
-    for (int a = 0; a < D; ++a) p += (double(x[k].x[a]) - c[a]) * u[a];
-    p *= sign;
-    if (p > threshold) out[n++] = SlotCandidate{p, k};
+    double p;
+    if (is_candidate(v, s, k, u, sign, threshold, &p)) out[n++] = SlotCandidate{p, k};
   }
-  make_heap(out, n);
   return n;
 }
 
@@ -202,12 +286,11 @@ HPV_HD double slot_distance(const Slot<D>& x, const double* s) {
 }
 
 // Moves the m points in the slots named by c[0, m) from site `from` to the free slots of `to`,
-// re-imaged by sign * shift, then closes the gaps. Updates the sums and the farthest incoming
-// point's distance from `to`'s old position.
+// re-imaged by sign * shift; the slots left behind are marked kMovedOut (close_gaps removes
+// them). Updates the sums and the farthest incoming point's distance from `to`'s old position.
 template <int D>
-HPV_HD void move_slots(const SlotArrays<D>& v, std::uint32_t from, std::uint32_t to, const SlotCandidate* c,
-                       std::uint32_t m, const double* shift, double sign, const double* old_to, double* in_to) {
-  if (m == 0) return;
+HPV_HD void move_out_slots(const SlotArrays<D>& v, std::uint32_t from, std::uint32_t to, const SlotCandidate* c,
+                           std::uint32_t m, const double* shift, double sign, const double* old_to, double* in_to) {
   Slot<D>* src = v.of(from);
   Slot<D>* dst = v.of(to);
   double* sf = v.sum + std::size_t(from) * D;
@@ -223,40 +306,38 @@ HPV_HD void move_slots(const SlotArrays<D>& v, std::uint32_t from, std::uint32_t
     dst[v.count[to]++] = x2;
     x.id = kMovedOut;
   }
-  std::uint32_t w = 0;
-  for (std::uint32_t k = 0; k < v.count[from]; ++k)
-    if (src[k].id != kMovedOut) src[w++] = src[k];
-  v.count[from] = w;
 }
 
-// One pair with the sites fixed: swaps while they gain, then free-slot moves, both within
-// [c_min, c_max] (see exchange_pair); then the new means, radius bounds and versions.
-// ci, cj: scratch for c_max candidates each. Returns the number of points that changed site.
+// Closes the gaps of site s's n slots, keeping the order (host twin of the kernel's warp
+// compaction, which keeps it too).
 template <int D>
-HPV_HD std::uint32_t exchange_slot_pair(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, SlotCandidate* ci,
-                                        SlotCandidate* cj) {
-  double* si = v.site + std::size_t(i) * D;
-  double* sj = v.site + std::size_t(j) * D;
-  double u[D], shift[D], d2 = 0;
-  for (int a = 0; a < D; ++a) {
-    const double delta = v.geo.delta(a, si[a], sj[a]);
-    shift[a] = (sj[a] - si[a]) - delta;  // frame of i -> frame of j
-    u[a] = delta;
-    d2 += delta * delta;
-  }
-  const double dist = hsqrt(d2);
-  if (!(dist > 0)) return 0;  // coincident sites: no exchange can gain with sites fixed
-  for (int a = 0; a < D; ++a) u[a] /= dist;
-  double P, Q, ri2, rj2;
-  scan_slot_site(v, i, u, 1.0, &P, &ri2);
-  scan_slot_site(v, j, u, -1.0, &Q, &rj2);
-  v.radius[i] = hsqrt(ri2);
-  v.radius[j] = hsqrt(rj2);
-  const std::uint32_t ni = v.count[i], nj = v.count[j];
-  const ExchangeScope scope = exchange_scope(P, Q, dist, ni, nj, v.cmin, v.cmax);
-  if (!scope.any) return 0;
-  std::uint32_t hi = collect_slot_candidates(v, i, u, 1.0, scope.thr_i, ci);
-  std::uint32_t hj = collect_slot_candidates(v, j, u, -1.0, scope.thr_j, cj);
+void close_gaps(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t n) {
+  Slot<D>* x = v.of(s);
+  std::uint32_t w = 0;
+  for (std::uint32_t k = 0; k < n; ++k)
+    if (x[k].id != kMovedOut) x[w++] = x[k];
+  v.count[s] = w;
+}
+
+// What the serial part of a pair exchange decided and did (pair_swaps_and_moves).
+template <int D>
+struct PairMoves {
+  std::uint32_t changed = 0, mi = 0, mj = 0;
+  double old_i[D], old_j[D], in_i = 0, in_j = 0;  // old positions; farthest incoming points
+};
+
+// The serial part of a pair exchange (exchange_pair's rules), once the candidates are collected:
+// ci[0, hi) and cj[0, hj) in slot order. Takes candidates largest projection first from binary
+// heaps: swaps while they gain, then free-slot moves, both within [c_min, c_max]; applies the
+// swaps and moves the points (gaps left for close_gaps). ni, nj: the counts before.
+template <int D>
+HPV_HD PairMoves<D> pair_swaps_and_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j,
+                                         const PairFrame<D>& f, std::uint32_t ni, std::uint32_t nj, SlotCandidate* ci,
+                                         std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj) {
+  PairMoves<D> m;
+  make_heap(ci, hi);
+  make_heap(cj, hj);
+  const double dist = f.dist;
   const std::uint32_t ti = hi, tj = hj;  // taken candidates end up in c[h, t), best last
   std::uint32_t k = 0;
   while (hi > 0 && hj > 0 && swap_gains(ci[0].p, cj[0].p, dist)) {
@@ -264,24 +345,23 @@ HPV_HD std::uint32_t exchange_slot_pair(const SlotArrays<D>& v, std::uint32_t i,
     pop_heap(cj, hj--);
     ++k;
   }
-  std::uint32_t mi = 0, mj = 0;
-  while (hi > 0 && move_gains(ci[0].p, dist, ni, nj, mi, v.cmin, v.cmax)) {
+  while (hi > 0 && move_gains(ci[0].p, dist, ni, nj, m.mi, v.cmin, v.cmax)) {
     pop_heap(ci, hi--);
-    ++mi;
+    ++m.mi;
   }
-  if (mi == 0)
-    while (hj > 0 && move_gains(cj[0].p, dist, nj, ni, mj, v.cmin, v.cmax)) {
+  if (m.mi == 0)
+    while (hj > 0 && move_gains(cj[0].p, dist, nj, ni, m.mj, v.cmin, v.cmax)) {
       pop_heap(cj, hj--);
-      ++mj;
+      ++m.mj;
     }
-  const std::uint32_t changed = 2 * k + mi + mj;
-  if (changed == 0) return 0;
-  double old_i[D], old_j[D];
+  m.changed = 2 * k + m.mi + m.mj;
+  if (m.changed == 0) return m;
+  const double* si = v.site + std::size_t(i) * D;
+  const double* sj = v.site + std::size_t(j) * D;
   for (int a = 0; a < D; ++a) {
-    old_i[a] = si[a];
-    old_j[a] = sj[a];
+    m.old_i[a] = si[a];
+    m.old_j[a] = sj[a];
   }
-  double in_i = 0, in_j = 0;  // farthest incoming point from the old positions
   Slot<D>* pi = v.of(i);
   Slot<D>* pj = v.of(j);
   double* sum_i = v.sum + std::size_t(i) * D;
@@ -290,48 +370,93 @@ HPV_HD std::uint32_t exchange_slot_pair(const SlotArrays<D>& v, std::uint32_t i,
   for (std::uint32_t t = 0; t < k; ++t) {
     Slot<D>& x = pi[ci[ti - 1 - t].slot];
     Slot<D>& y = pj[cj[tj - 1 - t].slot];
-    const Slot<D> x2 = shifted_slot(x, shift, 1.0), y2 = shifted_slot(y, shift, -1.0);
+    const Slot<D> x2 = shifted_slot(x, f.shift, 1.0), y2 = shifted_slot(y, f.shift, -1.0);
     for (int a = 0; a < D; ++a) {
       sum_i[a] += double(y2.x[a]) - double(x.x[a]);
       sum_j[a] += double(x2.x[a]) - double(y.x[a]);
     }
     x = y2;
     y = x2;
-    in_i = hmax(in_i, slot_distance(y2, old_i));
-    in_j = hmax(in_j, slot_distance(x2, old_j));
+    m.in_i = hmax(m.in_i, slot_distance(y2, m.old_i));
+    m.in_j = hmax(m.in_j, slot_distance(x2, m.old_j));
   }
-  // The moved candidates: c[h, t - k) (those taken after the swaps).
-  move_slots(v, i, j, ci + hi, mi, shift, 1.0, old_j, &in_j);
-  move_slots(v, j, i, cj + hj, mj, shift, -1.0, old_i, &in_i);
+  // The moved candidates: c[h, t - k) (those taken after the swaps). Only one side moves.
+  move_out_slots(v, i, j, ci + hi, m.mi, f.shift, 1.0, m.old_j, &m.in_j);
+  move_out_slots(v, j, i, cj + hj, m.mj, f.shift, -1.0, m.old_i, &m.in_i);
+  return m;
+}
+
+// After the gaps are closed: the new means, radius bounds and versions of the pair.
+template <int D>
+HPV_HD void finish_pair(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const PairMoves<D>& m) {
+  double* si = v.site + std::size_t(i) * D;
+  double* sj = v.site + std::size_t(j) * D;
+  const double* sum_i = v.sum + std::size_t(i) * D;
+  const double* sum_j = v.sum + std::size_t(j) * D;
   double mvi = 0, mvj = 0;
   for (int a = 0; a < D; ++a) {
     if (v.count[i] > 0) si[a] = sum_i[a] / double(v.count[i]);
     if (v.count[j] > 0) sj[a] = sum_j[a] / double(v.count[j]);
-    mvi += (si[a] - old_i[a]) * (si[a] - old_i[a]);
-    mvj += (sj[a] - old_j[a]) * (sj[a] - old_j[a]);
+    mvi += (si[a] - m.old_i[a]) * (si[a] - m.old_i[a]);
+    mvj += (sj[a] - m.old_j[a]) * (sj[a] - m.old_j[a]);
   }
-  v.radius[i] = hmax(v.radius[i], in_i) + hsqrt(mvi);
-  v.radius[j] = hmax(v.radius[j], in_j) + hsqrt(mvj);
+  v.radius[i] = hmax(v.radius[i], m.in_i) + hsqrt(mvi);
+  v.radius[j] = hmax(v.radius[j], m.in_j) + hsqrt(mvj);
   ++v.version[i];
   ++v.version[j];
-  return changed;
 }
 
-// One task item: the stability and bounding-sphere criteria at the current state, then the
-// exchange.
+// Whether task t is skipped before its points are read: stable (its record's versions are the
+// sites' current ones) or pruned (bounding-sphere criterion at the current state).
 template <int D>
-HPV_HD TaskResult run_task(const SlotArrays<D>& v, const Task& t, SlotCandidate* ci, SlotCandidate* cj) {
-  TaskResult r;
-  if (t.i == kNoSite) return r;
-  if (t.vi != kNoSite && t.vi == v.version[t.i] && t.vj == v.version[t.j]) {
-    r.status = kTaskStable;
-    return r;
-  }
+HPV_HD TaskStatus task_precheck(const SlotArrays<D>& v, const Task& t) {
+  if (t.i == kNoSite) return kTaskEmpty;
+  if (t.vi != kNoSite && t.vi == v.version[t.i] && t.vj == v.version[t.j]) return kTaskStable;
   if (!bounds_allow_exchange(slot_site_distance(v, t.i, t.j), v.radius[t.i], v.radius[t.j], v.count[t.i],
-                             v.count[t.j], v.cmin, v.cmax)) {
-    r.status = kTaskPruned;
-    return r;
+                             v.count[t.j], v.cmin, v.cmax))
+    return kTaskPruned;
+  return kTaskChanged;  // to be run
+}
+
+// One pair with the sites fixed, on the host (the kernel's exchange_pair_warp runs the same
+// phases with the point loops across a warp). ci, cj: scratch for c_max candidates each.
+// Returns the number of points that changed site.
+template <int D>
+std::uint32_t exchange_slot_pair(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, SlotCandidate* ci,
+                                 SlotCandidate* cj) {
+  const PairFrame<D> f = pair_frame(v, i, j);
+  if (!(f.dist > 0)) return 0;  // coincident sites: no exchange can gain with sites fixed
+  double P = -1e300, Q = -1e300, ri2 = 0, rj2 = 0;
+  for (int l = 0; l < kWarpLanes; ++l) {
+    double p, r2;
+    lane_scan_site(v, i, f.u, 1.0, l, &p, &r2);
+    P = hmax(P, p);
+    ri2 = hmax(ri2, r2);
+    lane_scan_site(v, j, f.u, -1.0, l, &p, &r2);
+    Q = hmax(Q, p);
+    rj2 = hmax(rj2, r2);
   }
+  v.radius[i] = hsqrt(ri2);
+  v.radius[j] = hsqrt(rj2);
+  const std::uint32_t ni = v.count[i], nj = v.count[j];
+  const ExchangeScope scope = exchange_scope(P, Q, f.dist, ni, nj, v.cmin, v.cmax);
+  if (!scope.any) return 0;
+  const std::uint32_t hi = collect_slot_candidates(v, i, f.u, 1.0, scope.thr_i, ci);
+  const std::uint32_t hj = collect_slot_candidates(v, j, f.u, -1.0, scope.thr_j, cj);
+  const PairMoves<D> m = pair_swaps_and_moves(v, i, j, f, ni, nj, ci, hi, cj, hj);
+  if (m.changed == 0) return 0;
+  if (m.mi) close_gaps(v, i, ni);
+  if (m.mj) close_gaps(v, j, nj);
+  finish_pair(v, i, j, m);
+  return m.changed;
+}
+
+// One task item on the host: the stability and bounding-sphere criteria, then the exchange.
+template <int D>
+TaskResult run_task(const SlotArrays<D>& v, const Task& t, SlotCandidate* ci, SlotCandidate* cj) {
+  TaskResult r;
+  r.status = task_precheck(v, t);
+  if (r.status != kTaskChanged) return r;
   r.changed = exchange_slot_pair(v, t.i, t.j, ci, cj);
   r.status = r.changed ? kTaskChanged : kTaskUnchanged;
   r.vi = v.version[t.i];

@@ -59,7 +59,9 @@ nlohmann::json StepStats::to_json() const {
           {"pairs_pruned", pairs_pruned}, {"pairs_stable", pairs_stable}, {"relax_rounds", relax_rounds},
           {"bad_sites", bad_sites}, {"stop_reason", stop_reason}, {"energy_initial", energy_initial},
           {"energy", energy}, {"device_bytes", device_bytes},
-          {"seconds", {{"init", seconds_init}, {"exchange", seconds_exchange}, {"relax", seconds_relax}}}};
+          {"seconds",
+           {{"init", seconds_init}, {"exchange", seconds_exchange}, {"exchange_store", seconds_store},
+            {"relax", seconds_relax}}}};
 }
 
 struct Solver::Impl {
