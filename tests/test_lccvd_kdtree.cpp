@@ -77,12 +77,12 @@ TEST(LccvdKdTree, NearestAliveMatchesBruteForce3D) { check_against_brute_force<3
 // The first phase of (A) takes the nearest points of several sites per round in parallel; with
 // 1, 3 and 8 threads (rounds of different sizes) it must give the sequential loop's diagram.
 TEST(LccvdKdTree, ParallelInitializationRoundsMatchOneThread) {
-  const Particles pts = read_particles("synthetic:balzer-constant?n=40000&seed=3", ReadOptions{});
+  const Particles pts = read_particles("synthetic:balzer-constant?n=80000&seed=3", ReadOptions{});
   std::vector<double> first;
   std::vector<std::uint32_t> first_assignment;
   for (int threads : {1, 3, 8}) {
     Params p;
-    p.points_per_site = 40;
+    p.points_per_site = 400;  // >= 256: the rounds run in parallel (init.cpp)
     p.threads = threads;
     p.max_iterations = 0;  // the initialization alone
     Solver solver(pts, p);

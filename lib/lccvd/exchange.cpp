@@ -285,13 +285,8 @@ namespace {
 template <int D>
 GroupStats process_group(Diagram<D>& g, const std::vector<std::uint32_t>& sites) {
   GroupStats st;
-  std::vector<SitePair> pairs;  // local indices into `sites`
-  const std::uint32_t n = std::uint32_t(sites.size());
-  for (std::uint32_t a = 0; a < n; ++a)
-    for (std::uint32_t b = a + 1; b < n; ++b) {
-      if (!may_exchange(g, sites[a], sites[b])) { ++st.pruned; continue; }
-      pairs.push_back({a, b});
-    }
+  const auto pairs = candidate_pairs(g, sites, [&](std::uint32_t i, std::uint32_t j) { return may_exchange(g, i, j); },
+                                     &st.pruned);  // local indices into `sites`
   for (const auto& pass : swap_network(pairs))
     for (const auto& [a, b] : pass) {
       const std::uint32_t i = sites[a], j = sites[b];  // i < j: groups list sites in index order

@@ -85,14 +85,16 @@ class HostSlotStore final : public SlotStore<D> {
 // counts into *count; stale stability records forgotten. Returns the energy (site order).
 template <int D>
 double apply_summary(Diagram<D>& g, const SiteSummary& s, std::vector<std::uint32_t>* count) {
-  double energy = 0;
-  for (std::size_t k = 0; k < g.sites(); ++k) {
-    for (int a = 0; a < D; ++a) g.site[k][a] = s.site[k * D + a];
+  const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t k = 0; k < S; ++k) {
+    for (int a = 0; a < D; ++a) g.site[k][a] = s.site[std::size_t(k) * D + a];
     g.radius[k] = s.radius[k];
     g.version[k] = s.version[k];
     forget_stale_records(&g.stable[k], g.version[k]);
-    energy += s.energy[k];
   }
+  double energy = 0;  // in site order, whatever the thread count
+  for (std::ptrdiff_t k = 0; k < S; ++k) energy += s.energy[k];
   *count = s.count;
   return energy;
 }
@@ -112,13 +114,9 @@ bool pair_may_exchange(const Diagram<D>& g, const std::vector<std::uint32_t>& co
 template <int D>
 std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& count,
                               const std::vector<std::uint32_t>& sites, GroupStats* st) {
-  std::vector<SitePair> pairs;  // local indices into `sites`
-  const std::uint32_t n = std::uint32_t(sites.size());
-  for (std::uint32_t a = 0; a < n; ++a)
-    for (std::uint32_t b = a + 1; b < n; ++b) {
-      if (!pair_may_exchange(g, count, sites[a], sites[b])) { ++st->pruned; continue; }
-      pairs.push_back({a, b});
-    }
+  const auto pairs = candidate_pairs(
+      g, sites, [&](std::uint32_t i, std::uint32_t j) { return pair_may_exchange(g, count, i, j); },
+      &st->pruned);  // local indices into `sites`
   std::vector<Task> tasks;
   for (const auto& pass : swap_network(pairs))
     for (std::size_t first = 0; first < pass.size(); first += kWarpLanes) {
@@ -209,21 +207,29 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k)
       per_group[k] = group_tasks(g, count, groups[k], &gs[k]);
-    tasks.clear();
-    steps.clear();
-    for (const auto& t : per_group) {
-      steps.push_back({std::uint32_t(tasks.size() / kWarpLanes), std::uint32_t(t.size() / kWarpLanes)});
-      tasks.insert(tasks.end(), t.begin(), t.end());
+    steps.assign(groups.size(), GroupSteps());
+    std::size_t items = 0;
+    for (std::size_t k = 0; k < groups.size(); ++k) {
+      steps[k] = {std::uint32_t(items / kWarpLanes), std::uint32_t(per_group[k].size() / kWarpLanes)};
+      items += per_group[k].size();
     }
+    tasks.resize(items);
+    const std::ptrdiff_t G = std::ptrdiff_t(groups.size());
+#pragma omp parallel for schedule(dynamic, 4)
+    for (std::ptrdiff_t k = 0; k < G; ++k)
+      std::copy(per_group[k].begin(), per_group[k].end(), tasks.begin() + std::ptrdiff_t(steps[k].first) * kWarpLanes);
     const auto t_run = std::chrono::steady_clock::now();
     store.run(tasks, steps, &results);
     st->seconds_store += seconds_since(t_run);
-    GroupStats total;
-    for (std::size_t k = 0; k < groups.size(); ++k) {
+    // A group's items name only its own sites, so the groups' records are disjoint: tallied in
+    // parallel, the statistics summed in group order.
+#pragma omp parallel for schedule(dynamic, 4)
+    for (std::ptrdiff_t k = 0; k < G; ++k) {
       const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
       tally_results(g, tasks.data() + first, results.data() + first, std::size_t(steps[k].steps) * kWarpLanes, &gs[k]);
-      total += gs[k];
     }
+    GroupStats total;
+    for (const GroupStats& s_k : gs) total += s_k;
     const auto t_refresh = std::chrono::steady_clock::now();
     store.refresh(&sm);
     st->seconds_store += seconds_since(t_refresh);

@@ -41,9 +41,16 @@ struct SiteTree {
   std::vector<Node> nodes;
   std::vector<int> leaf_of_site;
 
-  int build(const Diagram<D>& g, std::vector<std::uint32_t>& ids, std::size_t b, std::size_t e, int group_size) {
-    const int id = int(nodes.size());
-    nodes.emplace_back();
+  // Nodes of a subtree of m sites: preorder numbering from the sizes alone lets the halves be
+  // built in parallel with the ids of the sequential recursion.
+  static std::size_t node_count(std::size_t m, int group_size) {
+    if (m <= std::size_t(group_size)) return 1;
+    return 1 + node_count(m / 2, group_size) + node_count(m - m / 2, group_size);
+  }
+
+  // Node `id` over ids[b, e); its children are id + 1 and id + 1 + (nodes of the left half).
+  void build(const Diagram<D>& g, std::vector<std::uint32_t>& ids, int id, std::size_t b, std::size_t e,
+             int group_size) {
     std::array<double, D> lo, hi;
     lo.fill(std::numeric_limits<double>::max());
     hi.fill(-std::numeric_limits<double>::max());
@@ -56,7 +63,7 @@ struct SiteTree {
     if (e - b <= std::size_t(group_size)) {
       for (int a = 0; a < D; ++a) nodes[id].extent[a] = e > b ? hi[a] - lo[a] : 0;
       for (std::size_t k = b; k < e; ++k) leaf_of_site[ids[k]] = id;
-      return id;
+      return;
     }
     int axis = 0;
     for (int a = 1; a < D; ++a)
@@ -67,14 +74,19 @@ struct SiteTree {
       const double kx = key(x), ky = key(y);
       return kx < ky || (kx == ky && x < y);
     });
-    const double split = key(ids[mid]);
-    const int l = build(g, ids, b, mid, group_size);
-    const int r = build(g, ids, mid, e, group_size);
-    nodes[id].axis = axis;
-    nodes[id].split = split;
-    nodes[id].left = l;
-    nodes[id].right = r;
-    return id;
+    Node& nd = nodes[id];
+    nd.axis = axis;
+    nd.split = key(ids[mid]);
+    nd.left = id + 1;
+    nd.right = id + 1 + int(node_count(mid - b, group_size));
+    const int l = nd.left, r = nd.right;
+    const bool spawn = e - b > 4096;  // smaller subtrees: not worth a task
+    // shared: a task would otherwise copy the referenced diagram (firstprivate references).
+#pragma omp task if (spawn) shared(g, ids)
+    build(g, ids, l, b, mid, group_size);
+#pragma omp task if (spawn) shared(g, ids)
+    build(g, ids, r, mid, e, group_size);
+#pragma omp taskwait
   }
 
   int descend(const std::array<double, D>& p) const {
@@ -93,11 +105,16 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
   tree.leaf_of_site.assign(S, 0);
   std::vector<std::uint32_t> ids(S);
   std::iota(ids.begin(), ids.end(), 0u);
-  tree.nodes.reserve(4 * (S / std::max(1, group_size)) + 2);
-  if (S > 0) tree.build(g, ids, 0, S, group_size);
+  if (S > 0) {
+    tree.nodes.resize(SiteTree<D>::node_count(S, group_size));
+#pragma omp parallel if (S > 4096)
+#pragma omp single
+    tree.build(g, ids, 0, 0, S, group_size);
+  }
   const auto dir = direction<D>(it % displacement_cycle(D));
   std::vector<int> leaf(S);
-  for (std::uint32_t s = 0; s < S; ++s) {
+#pragma omp parallel for schedule(static) if (S > 4096)
+  for (std::ptrdiff_t s = 0; s < std::ptrdiff_t(S); ++s) {
     const auto& ext = tree.nodes[tree.leaf_of_site[s]].extent;
     std::array<double, D> p;
     for (int a = 0; a < D; ++a) p[a] = g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);

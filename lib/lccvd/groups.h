@@ -1,6 +1,7 @@
 // Partition of sites into groups for the parallel point exchange (thesis Fig. 3.13(a), 3.14) and
 // the swap network inside a group (Fig. 3.13(c)).
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -23,6 +24,48 @@ template <int D>
 std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it);
 
 using SitePair = std::pair<std::uint32_t, std::uint32_t>;
+
+// The pairs (a, b), a < b, of a group's sites (local indices into `sites`) that may(i, j)
+// admits, in lexicographic order (the order the swap network colours them in); *pruned
+// counts the others. may must be false whenever the sites are 2 * max(r_i, r_j) or farther
+// apart (the bounding-sphere criterion is: exchange_rule.h): then, unless every axis is
+// periodic, a sweep along a non-periodic axis visits only the pairs within that reach instead
+// of all n(n-1)/2, with the same result.
+template <int D, class May>
+std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std::uint32_t>& sites, May may,
+                                      std::uint64_t* pruned) {
+  const std::uint32_t n = std::uint32_t(sites.size());
+  std::vector<SitePair> pairs;
+  int axis = -1;
+  for (int a = 0; a < D && axis < 0; ++a)
+    if (!g.geo.periodic[a]) axis = a;
+  if (axis < 0 || n < 16) {
+    for (std::uint32_t a = 0; a < n; ++a)
+      for (std::uint32_t b = a + 1; b < n; ++b)
+        if (may(sites[a], sites[b])) pairs.push_back({a, b});
+  } else {
+    std::vector<std::uint32_t> by_x(n);
+    for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
+    const auto x = [&](std::uint32_t a) { return g.site[sites[a]][axis]; };
+    std::sort(by_x.begin(), by_x.end(), [&](std::uint32_t p, std::uint32_t q) { return x(p) < x(q) || (x(p) == x(q) && p < q); });
+    double rmax = 0;
+    for (std::uint32_t s : sites) rmax = std::max(rmax, g.radius[s]);
+    for (std::uint32_t u = 0; u < n; ++u) {
+      const std::uint32_t a = by_x[u];
+      // Reach of a with any partner, with a margin far above rounding (the criterion's own
+      // margin is 1e-12).
+      const double reach = 2 * std::max(g.radius[sites[a]], rmax) * (1 + 1e-9);
+      for (std::uint32_t w = u + 1; w < n && x(by_x[w]) - x(a) < reach; ++w) {
+        const std::uint32_t b = by_x[w];
+        const SitePair pr = a < b ? SitePair{a, b} : SitePair{b, a};
+        if (may(sites[pr.first], sites[pr.second])) pairs.push_back(pr);
+      }
+    }
+    std::sort(pairs.begin(), pairs.end());
+  }
+  *pruned += std::uint64_t(n) * (n - 1) / 2 - pairs.size();
+  return pairs;
+}
 
 // Orders pairs into passes so that no site is in two pairs of one pass (greedy edge colouring
 // in the given order): the pairs of a pass are independent and could run in lockstep (one per

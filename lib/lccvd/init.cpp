@@ -91,7 +91,11 @@ bool balls_may_touch(const std::array<double, D>& a, double ra, const std::array
 template <int D>
 void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
   const std::size_t S = g.sites();
-  const std::size_t threads = std::size_t(std::max(1, omp_get_max_threads()));
+  // Below kParallelQueryPoints a query costs less than waking the other threads for it (and
+  // their spinning afterwards slows the serial part on a loaded machine): rounds of one.
+  constexpr std::uint32_t kParallelQueryPoints = 256;
+  const std::size_t threads =
+      g.cmin >= kParallelQueryPoints ? std::size_t(std::max(1, omp_get_max_threads())) : std::size_t(1);
   std::vector<std::vector<std::uint32_t>> near;
   std::vector<double> r;
   std::size_t next = 0, batch = threads;
@@ -99,7 +103,7 @@ void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
     const std::size_t B = std::min(batch, S - next);
     if (near.size() < B) near.resize(B);
     r.assign(B, 0);
-#pragma omp parallel for schedule(dynamic, 1) if (B > 1)
+#pragma omp parallel for schedule(dynamic, 1) if (threads > 1)
     for (std::ptrdiff_t b = 0; b < std::ptrdiff_t(B); ++b) {
       double kth_d2 = 0;
       points.nearest(g.site[next + b].data(), g.cmin, &near[b], &kth_d2);
@@ -121,7 +125,8 @@ void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
     next += take;
     // Rounds grow while whole rounds are taken and shrink to what was taken (plus a margin);
     // the size only affects the time, never the result.
-    batch = take == B ? std::min<std::size_t>(2 * B, 64 * threads) : std::max(threads, take + take / 2 + 1);
+    if (threads > 1)
+      batch = take == B ? std::min<std::size_t>(2 * B, 64 * threads) : std::max(threads, take + take / 2 + 1);
   }
 }
 
