@@ -234,15 +234,20 @@ HPV_HD void lane_scan_site(const SlotArrays<D>& v, std::uint32_t s, const double
   double P = -1e300, R = 0;
   // kLaneBatch points per lane and round: their loads are independent, so a warp has that many
   // in flight (one at a time left the kernel waiting on memory latency).
-  for (std::uint32_t base = std::uint32_t(lane); base < n; base += kLaneBatch * kWarpLanes)
-    for (int b = 0; b < kLaneBatch; ++b) {
+  for (std::uint32_t base = std::uint32_t(lane); base < n; base += kLaneBatch * kWarpLanes) {
+    Slot<D> xs[kLaneBatch];
+    for (int b = 0; b < kLaneBatch; ++b) {  // all loads first
       const std::uint32_t k = base + std::uint32_t(b) * kWarpLanes;
-      if (k >= n) break;
+      if (k < n) xs[b] = x[k];
+    }
+    for (int b = 0; b < kLaneBatch; ++b) {
+      if (base + std::uint32_t(b) * kWarpLanes >= n) break;
       double r2;
-      const double p = slot_projection(x[k], c, u, &r2);
+      const double p = slot_projection(xs[b], c, u, &r2);
       P = hmax(P, sign * p);
       R = hmax(R, r2);
     }
+  }
   *pmax = P;
   *r2max = R;
 }
