@@ -14,7 +14,8 @@
 #   1. nvidia-smi (read only).
 #   2. hpv_tests --gtest_filter='Vdi*:-VdiCli*': the VDI suite, VdiGpu.* included
 #      (VdiGpu.SplatMatchesCpuSplat: the CUDA splat against the CPU splat and the CUDA march).
-#   3. For Marschner-Lobb 512^3 (preset "default") and Shepp-Logan 512^3 (the soft window of
+#   3. (below: also the CPU splat at 45 and 90 deg, the reference of both CUDA renderers)
+#      For Marschner-Lobb 512^3 (preset "default") and Shepp-Logan 512^3 (the soft window of
 #      bench/vdi_bench.py) at 512^2, step 0.5, ert 0.99, generating orbit 30,20, gamma 1
 #      (vdigen --device cuda): the CUDA raycast, render --vdi --vdi-method march and splat
 #      (--device cuda) at rotations 0, 5, 10, 45, 90 deg, each run twice (the second kept: the
@@ -67,6 +68,11 @@ scene() {  # name volume tf-args...
     step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
       --vdi-method auto --device cuda -q -o /tmp/auto.pfm --stats "$OUT/${name}_auto_$a.json"
   done
+  # The CPU splat (geometry in double) as the reference of both CUDA renderers at 45 and 90 deg.
+  for a in 45 90; do
+    step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
+      --vdi-method splat --device cpu -q -o "$IMG/${name}_cpusplat_$a.pfm"
+  done
 }
 
 scene ml512 'synthetic:marschner-lobb?n=512' --tf-preset default
@@ -116,6 +122,11 @@ for name in ("ml512", "sl512"):
                      "splat_fragments": spl.get("fragments"), "splat_bin_entries": spl.get("bin_entries"),
                      "march_cells": mar.get("cells"), "auto": (aut or {}).get("method"),
                      "auto_estimate": (aut or {}).get("estimate")})
+    for a in (45, 90):
+        cs, cx = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_cpusplat_{a}.pfm")
+        ms, mx = diff(f"{img}/{name}_march_{a}.pfm", f"{img}/{name}_cpusplat_{a}.pfm")
+        print(f"  {a} deg against the CPU splat (rmse/max): CUDA splat {cs:.2e}/{cx:.2e}, CUDA march {ms:.2e}/{mx:.2e}")
+        rows.append({"scene": name, "angle": a, "cuda_splat_vs_cpu_splat": [cs, cx], "cuda_march_vs_cpu_splat": [ms, mx]})
 json.dump(rows, open(os.path.join(out, "summary.json"), "w"), indent=1)
 PY
 echo "rc: tests=$tests_rc tools=$tools_rc"
