@@ -76,7 +76,7 @@ for name in sys.argv[1:]:
         row.update(device=st["device"], gpu=st.get("gpu"), points=st["points"], sites=st["sites"],
                    seconds_solve=st["seconds"]["solve"], seconds_total=st["seconds"]["total"],
                    seconds_init=f["seconds"]["init"], seconds_exchange=f["seconds"]["exchange"],
-                   seconds_exchange_store=f["seconds"].get("exchange_store"),
+                   seconds_exchange_store=f["seconds"].get("exchange_store"), lockstep_steps=f.get("lockstep_steps"),
                    iterations=f["iterations"], stop_reason=f["stop_reason"], energy=f["energy"],
                    peak_device_bytes=st.get("peak_device_bytes"), peak_rss_bytes=st["peak_rss_bytes"])
     except (OSError, KeyError, ValueError) as e:

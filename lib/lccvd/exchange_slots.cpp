@@ -109,8 +109,15 @@ bool pair_may_exchange(const Diagram<D>& g, const std::vector<std::uint32_t>& co
   return bounds_allow_exchange(std::sqrt(d2), g.radius[i], g.radius[j], count[i], count[j], g.cmin, g.cmax);
 }
 
-// The task items of one group: its pruned pairs in swap-network order, every pass cut into
-// steps of kWarpLanes items (the last step of a pass padded with empty items).
+// The task items of one group: its pruned pairs in swap-network order, packed into steps of
+// kWarpLanes items that the device runs one after the other.
+// - A pair whose stability record matches the sites' versions at the start of the iteration,
+//   and whose sites no earlier kept item of this iteration can change, is surely stable: it is
+//   counted as such here and never sent.
+// - Each kept item joins the last open step unless that step is full or already names one of
+//   its sites. Items of one step touch disjoint sites, so they commute, and no item moves ahead
+//   of one it shares a site with: the steps give the result of running the items in order (as
+//   the CPU runs the passes), in fewer lockstep steps than one per pass.
 template <int D>
 std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& count,
                               const std::vector<std::uint32_t>& sites, GroupStats* st) {
@@ -118,19 +125,30 @@ std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& c
       g, sites, [&](std::uint32_t i, std::uint32_t j) { return pair_may_exchange(g, count, i, j); },
       &st->pruned);  // local indices into `sites`
   std::vector<Task> tasks;
+  std::vector<std::uint8_t> touched(sites.size(), 0);  // in a kept item of this iteration
+  std::vector<std::uint32_t> step_of(sites.size(), 0);  // last step (1-based) naming the site
+  std::uint32_t step = 0, filled = kWarpLanes;
   for (const auto& pass : swap_network(pairs))
-    for (std::size_t first = 0; first < pass.size(); first += kWarpLanes) {
-      tasks.resize(tasks.size() + kWarpLanes);
-      Task* step = &tasks[tasks.size() - kWarpLanes];
-      for (std::size_t l = 0; l < kWarpLanes && first + l < pass.size(); ++l) {
-        Task& t = step[l];
-        t.i = sites[pass[first + l].first];  // i < j: groups list sites in index order
-        t.j = sites[pass[first + l].second];
-        if (const StableRecord* r = find_record(g.stable[t.i], t.j)) {
-          t.vi = r->version_self;
-          t.vj = r->version_other;
+    for (const auto& [a, b] : pass) {
+      Task t;
+      t.i = sites[a];  // i < j: groups list sites in index order
+      t.j = sites[b];
+      if (const StableRecord* r = find_record(g.stable[t.i], t.j)) {
+        t.vi = r->version_self;
+        t.vj = r->version_other;
+        if (!touched[a] && !touched[b] && t.vi == g.version[t.i] && t.vj == g.version[t.j]) {
+          ++st->stable;
+          continue;
         }
       }
+      touched[a] = touched[b] = 1;
+      if (filled == kWarpLanes || step_of[a] == step || step_of[b] == step) {
+        tasks.resize(tasks.size() + kWarpLanes);  // empty items pad the step
+        ++step;
+        filled = 0;
+      }
+      tasks[std::size_t(step - 1) * kWarpLanes + filled++] = t;
+      step_of[a] = step_of[b] = step;
     }
   return tasks;
 }
@@ -209,10 +227,13 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
       per_group[k] = group_tasks(g, count, groups[k], &gs[k]);
     steps.assign(groups.size(), GroupSteps());
     std::size_t items = 0;
+    std::uint32_t longest = 0;
     for (std::size_t k = 0; k < groups.size(); ++k) {
       steps[k] = {std::uint32_t(items / kWarpLanes), std::uint32_t(per_group[k].size() / kWarpLanes)};
       items += per_group[k].size();
+      longest = std::max(longest, steps[k].steps);
     }
+    st->lockstep_steps += longest;
     tasks.resize(items);
     const std::ptrdiff_t G = std::ptrdiff_t(groups.size());
 #pragma omp parallel for schedule(dynamic, 4)
