@@ -220,6 +220,28 @@ HPV_HD bool clip_to_depths(const PyramidClip<R>& c, R tf, R tb, R* s_in, R* s_ou
   return true;
 }
 
+// The supersegments [*k0, *k1) of a depth-sorted, disjoint list that a ray clipped to the list's
+// pyramid (c, hit) may meet: those whose depth range comes within a margin m of the ray's,
+// [D(s0), D(s1)] ordered. clip_to_depths decides for each; the margin (1e-9 of the magnitudes
+// D is computed from, far above the rounding of D and of the clip's division) only keeps a
+// borderline supersegment among the candidates, so restricting the clips to the candidates
+// leaves every fragment, and so the image, unchanged.
+template <class R>
+HPV_HD void depth_candidates(const PyramidClip<R>& c, const Supersegment* list, std::uint32_t n, std::uint32_t* k0,
+                             std::uint32_t* k1) {
+  const R da = c.d0 + c.dd * c.s0, db = c.d0 + c.dd * c.s1;
+  const R m = R(1e-9) * (habs(c.d0) + habs(c.dd) * (habs(c.s0) + habs(c.s1)));
+  const R lo = hmin(da, db) - m, hi = hmax(da, db) + m;
+  std::uint32_t a = 0, b = n;  // the first t_back >= lo (t_back ascends along the list)
+  while (a < b) {
+    const std::uint32_t mid = (a + b) / 2;
+    if (R(list[mid].t_back) >= lo) b = mid; else a = mid + 1;
+  }
+  *k0 = a;
+  while (a < n && R(list[a].t_front) <= hi) ++a;
+  *k1 = a;
+}
+
 // Clips the ray to the frustum: the 4 side planes (through the generating eye, or parallel for
 // an orthographic one), the box and the 2 depth planes. True with the fragment [*s_in, *s_out].
 // (Clipping is a max of lower and a min of upper bounds, so the order of the planes does not

@@ -1,13 +1,24 @@
 // The OpenMP frustum-splatting VDI renderer (the method: vdi_splat.h).
 //
+// The unit of work is a run: consecutive supersegments of one list (one generating pixel) whose
+// gaps project to at most kRunGapPixels in the new view. A run's supersegments are slices of
+// one pyramid, so the frustum between the run's first front and last back depth contains them
+// all: its footprint is computed once for the run, and each pixel it covers clips its ray to the
+// pyramid once and then only to the depth planes of the run's supersegments its depth range
+// meets (depth_candidates). Per supersegment (the CUDA kernel's unit) the footprints, their
+// per-row column ranges and the pyramid clips were repeated for every supersegment of a list,
+// and those were half of a render's time at 90 degrees (bench/RESULTS.md, VDI). Splitting at
+// wide gaps keeps a run's footprint from covering empty space between its supersegments.
+//
 // Two phases, both independent of the thread count:
-//  1. Binning: the supersegments, in index order, split into fixed bands of generating rows;
-//     each band (in parallel) lists the output tiles every supersegment's footprint touches.
-//     The bands' lists are then scattered into one bin per tile, in band order, so every bin
-//     holds its supersegments in index order.
-//  2. Per tile (in parallel, dynamic): every binned supersegment is clipped against the tile's
-//     pixels its footprint covers; the fragments are grouped by pixel, sorted front to back by
+//  1. Binning: the lists, in index order, split into fixed bands of generating rows; each band
+//     (in parallel) splits its lists into runs and lists the output tiles every run's footprint
+//     touches. The bands' lists are then scattered into one bin per tile, in band order, so
+//     every bin holds its runs in supersegment order.
+//  2. Per tile (in parallel, dynamic): every binned run is clipped against the tile's pixels its
+//     footprint covers; the fragments are grouped by pixel, sorted front to back by
 //     fragment_before and composited. Only one tile's fragments exist per thread at a time.
+//     A pixel's fragments are emitted in supersegment order, as sort_fragments expects.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -29,9 +40,10 @@ using Clock = std::chrono::steady_clock;
 // order is the same whatever the thread count.
 constexpr int kBinBands = 64;
 
-// A supersegment binned to a tile: its index and its generating pixel (row-major).
-struct BinRef {
-  std::uint32_t seg, pixel;
+// A run binned to a tile: supersegments [seg, seg + count) of generating pixel `pixel`
+// (row-major).
+struct RunRef {
+  std::uint32_t seg, count, pixel;
 };
 
 // Everything the per-tile pass reads.
@@ -44,10 +56,58 @@ struct SplatScene {
   int tile, tiles_x, tiles_y;
 };
 
-// Tiles per supersegment, in index order: one list of (tile, BinRef) per band of generating rows.
+// Gaps between a list's supersegments that project to at most this many pixels (along x or y)
+// stay inside one run: the pixels of such a gap cost a pyramid clip each and yield nothing,
+// which is cheaper than a second footprint with its per-row column ranges.
+constexpr SplatReal kRunGapPixels = 2;
+
+// Where gp's pyramid axis (the mean of its 4 edges) at depth t projects in the new view; false
+// at or behind a perspective eye.
+bool project_axis(const GenPixel<SplatReal>& gp, const SplatView<SplatReal>& nv, SplatReal t, SplatReal* x,
+                  SplatReal* y) {
+  const Vec3<SplatReal> P = (gp.base[0] + gp.base[1] + gp.base[2] + gp.base[3] +
+                             (gp.dir[0] + gp.dir[1] + gp.dir[2] + gp.dir[3]) * t) * SplatReal(0.25);
+  if (nv.ortho) {
+    *x = P.x;
+    *y = P.y;
+    return true;
+  }
+  if (!(P.z > nv.min_z)) return false;
+  *x = P.x / P.z;
+  *y = P.y / P.z;
+  return true;
+}
+
+// Whether the gap between depths t0 < t1 of gp's pyramid is short enough in the new view to
+// stay inside a run (kRunGapPixels); a gap reaching to or behind a perspective eye is not.
+bool short_gap(const GenPixel<SplatReal>& gp, const SplatView<SplatReal>& nv, SplatReal t0, SplatReal t1) {
+  SplatReal x0, y0, x1, y1;
+  if (!project_axis(gp, nv, t0, &x0, &y0) || !project_axis(gp, nv, t1, &x1, &y1)) return false;
+  return std::fabs(x1 - x0) <= kRunGapPixels && std::fabs(y1 - y0) <= kRunGapPixels;
+}
+
+// Calls run(first, count) for the runs of list [0, n) of gp, in order.
+template <class Run>
+void for_each_run(const GenPixel<SplatReal>& gp, const SplatView<SplatReal>& nv, const Supersegment* list,
+                  std::uint32_t n, Run&& run) {
+  std::uint32_t first = 0;
+  for (std::uint32_t k = 1; k <= n; ++k)
+    if (k == n || !short_gap(gp, nv, SplatReal(list[k - 1].t_back), SplatReal(list[k].t_front))) {
+      run(first, k - first);
+      first = k;
+    }
+}
+
+// The footprint of the frustum holding a run's supersegments list[0, count).
+Footprint<SplatReal> run_footprint(const GenPixel<SplatReal>& gp, const SplatView<SplatReal>& nv,
+                                   const Supersegment* list, std::uint32_t count) {
+  return frustum_footprint(gp, nv, SplatReal(list[0].t_front), SplatReal(list[count - 1].t_back));
+}
+
+// Tiles per run, in supersegment order: one list of (tile, RunRef) per band of generating rows.
 struct BandBins {
   std::vector<std::uint32_t> tile;
-  std::vector<BinRef> ref;
+  std::vector<RunRef> ref;
 };
 
 BandBins bin_band(const SplatScene& sc, int row0, int row1) {
@@ -58,15 +118,15 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
       if (v.counts[pixel] == 0) continue;
       const GenPixel<SplatReal> gp = gen_pixel(sc.gen, sc.nv, px, py);
-      for (std::uint32_t k = 0; k < v.counts[pixel]; ++k) {
-        const std::uint64_t seg = v.offsets[pixel] + k;
-        const Supersegment& s = v.segments[seg];
-        const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
+      const Supersegment* list = v.segments.data() + v.offsets[pixel];
+      for_each_run(gp, sc.nv, list, v.counts[pixel], [&](std::uint32_t first, std::uint32_t count) {
+        const Footprint<SplatReal> fp = run_footprint(gp, sc.nv, list + first, count);
+        const RunRef ref{std::uint32_t(v.offsets[pixel] + first), count, std::uint32_t(pixel)};
         for_each_footprint_tile(fp, sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
           b.tile.push_back(std::uint32_t(t));
-          b.ref.push_back(BinRef{std::uint32_t(seg), std::uint32_t(pixel)});
+          b.ref.push_back(ref);
         });
-      }
+      });
     }
   return b;
 }
@@ -74,7 +134,7 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
 // The per-tile bins: bins[start[t], start[t + 1]) is tile t's, in supersegment order.
 struct TileBins {
   std::vector<std::uint64_t> start;
-  std::vector<BinRef> refs;
+  std::vector<RunRef> refs;
 };
 
 TileBins bin_supersegments(const SplatScene& sc) {
@@ -115,54 +175,58 @@ struct TileFragment {
   std::uint32_t pixel;
 };
 
-// pyramid_of of a pixel that no supersegment has reached yet in this tile (its ray not set up).
-constexpr std::uint32_t kNoPyramid = std::numeric_limits<std::uint32_t>::max();
-
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
-  std::vector<SplatRay<SplatReal>> rays;         // per pixel, set up when first needed: ...
-  std::vector<PyramidClip<SplatReal>> pyramid;   // ... the clip to the pyramid of ...
-  std::vector<std::uint32_t> pyramid_of;         // ... this generating pixel (or kNoPyramid)
+  std::vector<SplatRay<SplatReal>> rays;  // per pixel, set up when a footprint first reaches it ...
+  std::vector<unsigned char> has_ray;     // ... (the background, which none covers, needs none)
   std::vector<TileFragment> frags;
   std::vector<SplatFragment> sorted;
-  std::vector<std::uint32_t> first;
+  std::vector<std::uint32_t> first, next;
 };
 
-// Clips every supersegment of tile r's bin against the pixels its footprint covers there.
+// Clips run b to the pixels of tile r its footprint fp covers, appending the fragments.
+void run_fragments(const SplatScene& sc, const RunRef& b, const GenPixel<SplatReal>& gp,
+                   const Footprint<SplatReal>& fp, const TileRect& r, TileScratch* ts, VdiRenderStats* st) {
+  const Supersegment* list = sc.vdi->segments.data() + b.seg;
+  const int tw = r.x1 - r.x0;
+  for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
+    int x0, x1;
+    if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
+    for (int x = std::max(x0, r.x0); x <= std::min(x1, r.x1 - 1); ++x) {
+      const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
+      if (!ts->has_ray[lp]) {
+        ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
+        ts->has_ray[lp] = 1;
+      }
+      const PyramidClip<SplatReal> c = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
+      if (!c.hit) continue;
+      std::uint32_t k0, k1;
+      depth_candidates(c, list, b.count, &k0, &k1);
+      st->clip_tests += k1 - k0;
+      for (std::uint32_t k = k0; k < k1; ++k) {
+        SplatReal s_in, s_out;
+        if (clip_to_depths(c, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out))
+          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), b.seg + k}, lp});
+      }
+    }
+  }
+}
+
+// Clips every run of tile r's bin against the pixels its footprint covers there.
 void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts,
                     VdiRenderStats* st) {
   const Vdi& v = *sc.vdi;
-  const int tw = r.x1 - r.x0;
   ts->frags.clear();
   GenPixel<SplatReal> gp;
   std::uint32_t gp_pixel = std::numeric_limits<std::uint32_t>::max();
   for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
-    const BinRef b = bins.refs[i];
-    if (b.pixel != gp_pixel) {  // a list's supersegments are binned consecutively: one pyramid each
+    const RunRef b = bins.refs[i];
+    if (b.pixel != gp_pixel) {  // a list's runs are binned consecutively: one pyramid each
       gp_pixel = b.pixel;
       gp = gen_pixel(sc.gen, sc.nv, int(b.pixel % std::uint32_t(v.camera.width)),
                      int(b.pixel / std::uint32_t(v.camera.width)));
     }
-    const Supersegment& s = v.segments[b.seg];
-    const SegFrustum<SplatReal> fr = seg_frustum(gp, s);
-    const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
-    for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
-      int x0, x1;
-      if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
-      for (int x = std::max(x0, r.x0); x <= std::min(x1, r.x1 - 1); ++x) {
-        const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
-        SplatReal s_in, s_out;
-        ++st->clip_tests;
-        if (ts->pyramid_of[lp] != b.pixel) {
-          // Rays are set up lazily: the background, which no footprint covers, needs none.
-          if (ts->pyramid_of[lp] == kNoPyramid) ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
-          ts->pyramid_of[lp] = b.pixel;
-          ts->pyramid[lp] = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
-        }
-        if (clip_to_depths(ts->pyramid[lp], fr.tf, fr.tb, &s_in, &s_out))
-          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), b.seg}, lp});
-      }
-    }
+    run_fragments(sc, b, gp, run_footprint(gp, sc.nv, v.segments.data() + b.seg, b.count), r, ts, st);
   }
   st->fragments += ts->frags.size();
 }
@@ -175,10 +239,8 @@ void composite_tile(const SplatScene& sc, const TileRect& r, TileScratch* ts, Im
   for (const TileFragment& f : ts->frags) ++ts->first[f.pixel + 1];
   for (int i = 0; i < np; ++i) ts->first[std::size_t(i) + 1] += ts->first[std::size_t(i)];
   ts->sorted.resize(ts->frags.size());
-  {
-    std::vector<std::uint32_t> next(ts->first.begin(), ts->first.end() - 1);
-    for (const TileFragment& f : ts->frags) ts->sorted[next[f.pixel]++] = f.f;
-  }
+  ts->next.assign(ts->first.begin(), ts->first.end() - 1);
+  for (const TileFragment& f : ts->frags) ts->sorted[ts->next[f.pixel]++] = f.f;
   for (int lp = 0; lp < np; ++lp) {
     SplatFragment* a = ts->sorted.data() + ts->first[std::size_t(lp)];
     const int n = int(ts->first[std::size_t(lp) + 1] - ts->first[std::size_t(lp)]);
@@ -196,8 +258,7 @@ void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, 
                  VdiRenderStats* st) {
   const std::size_t np = std::size_t((r.x1 - r.x0) * (r.y1 - r.y0));
   ts->rays.resize(np);
-  ts->pyramid.resize(np);
-  ts->pyramid_of.assign(np, kNoPyramid);
+  ts->has_ray.assign(np, 0);
   tile_fragments(sc, bins, r, ts, st);
   composite_tile(sc, r, ts, img, st);
 }
