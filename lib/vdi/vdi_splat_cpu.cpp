@@ -104,11 +104,54 @@ Footprint<SplatReal> run_footprint(const GenPixel<SplatReal>& gp, const SplatVie
   return frustum_footprint(gp, nv, SplatReal(list[0].t_front), SplatReal(list[count - 1].t_back));
 }
 
-// Tiles per run, in supersegment order: one list of (tile, RunRef) per band of generating rows.
-struct BandBins {
-  std::vector<std::uint32_t> tile;
-  std::vector<RunRef> ref;
+// A footprint's pixel columns [x0, x1] in one row (x0 > x1: none). 16 bits: widths up to 32767.
+struct ColRange {
+  std::int16_t x0, x1;
 };
+constexpr int kMaxSplatWidth = 32767;
+
+// A run with its footprint's column range in each of its rows: binning computes them once per
+// run, and the tile pass reads them instead of recomputing the footprint and the row's
+// columns for every tile the run touches (2.6 tiles per supersegment at 90 degrees on
+// Shepp-Logan 512^3; the footprints and the per-row columns were a third of a render).
+struct RunSpan {
+  RunRef ref;
+  int row0, rows;      // rows [row0, row0 + rows)
+  std::uint32_t cols;  // their ranges: BandBins::cols[cols, cols + rows)
+};
+
+// One band of generating rows: its runs and the (tile, run) pairs they are binned to, in
+// supersegment order.
+struct BandBins {
+  std::vector<RunSpan> runs;
+  std::vector<ColRange> cols;
+  std::vector<std::uint32_t> tile, run;
+};
+
+// Appends run `ref` of gp with its rows to b and bins it to every tile its rows' columns touch.
+void bin_run(const SplatScene& sc, const GenPixel<SplatReal>& gp, const Supersegment* list, const RunRef& ref,
+             BandBins* b) {
+  const Footprint<SplatReal> fp = run_footprint(gp, sc.nv, list, ref.count);
+  if (!fp.on_screen && !fp.whole) return;
+  const std::uint32_t run = std::uint32_t(b->runs.size());
+  b->runs.push_back(RunSpan{ref, fp.row0, fp.row1 - fp.row0 + 1, std::uint32_t(b->cols.size())});
+  const int width = sc.rg.width, tile = sc.tile;
+  for (int ty = fp.row0 / tile; ty <= fp.row1 / tile; ++ty) {
+    int lo = width, hi = -1;  // the columns of the band's rows, for its tiles
+    for (int y = std::max(fp.row0, ty * tile); y <= std::min(fp.row1, ty * tile + tile - 1); ++y) {
+      int x0 = 1, x1 = 0;
+      if (footprint_columns(fp, width, y, y, &x0, &x1)) {
+        lo = std::min(lo, x0);
+        hi = std::max(hi, x1);
+      }
+      b->cols.push_back(ColRange{std::int16_t(x0), std::int16_t(x1)});
+    }
+    for (int tx = lo / tile; hi >= lo && tx <= hi / tile; ++tx) {
+      b->tile.push_back(std::uint32_t(ty * sc.tiles_x + tx));
+      b->run.push_back(run);
+    }
+  }
+}
 
 BandBins bin_band(const SplatScene& sc, int row0, int row1) {
   BandBins b;
@@ -120,34 +163,37 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
       const GenPixel<SplatReal> gp = gen_pixel(sc.gen, sc.nv, px, py);
       const Supersegment* list = v.segments.data() + v.offsets[pixel];
       for_each_run(gp, sc.nv, list, v.counts[pixel], [&](std::uint32_t first, std::uint32_t count) {
-        const Footprint<SplatReal> fp = run_footprint(gp, sc.nv, list + first, count);
-        const RunRef ref{std::uint32_t(v.offsets[pixel] + first), count, std::uint32_t(pixel)};
-        for_each_footprint_tile(fp, sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
-          b.tile.push_back(std::uint32_t(t));
-          b.ref.push_back(ref);
-        });
+        bin_run(sc, gp, list + first, RunRef{std::uint32_t(v.offsets[pixel] + first), count, std::uint32_t(pixel)},
+                &b);
       });
     }
   return b;
 }
 
-// The per-tile bins: bins[start[t], start[t + 1]) is tile t's, in supersegment order.
-struct TileBins {
-  std::vector<std::uint64_t> start;
-  std::vector<RunRef> refs;
+// A binned entry: run `run` of band `band`.
+struct BinEntry {
+  std::uint32_t band, run;
 };
 
-TileBins bin_supersegments(const SplatScene& sc) {
+// The per-tile bins: refs[start[t], start[t + 1]) is tile t's, in supersegment order.
+struct TileBins {
+  std::vector<BandBins> bands;
+  std::vector<std::uint64_t> start;
+  std::vector<BinEntry> refs;
+};
+
+TileBins bin_runs(const SplatScene& sc) {
   const int H = sc.vdi->camera.height, nb = std::min(H, kBinBands);
   const std::size_t ntiles = std::size_t(sc.tiles_x) * std::size_t(sc.tiles_y);
-  std::vector<BandBins> bands(static_cast<std::size_t>(nb));
+  TileBins bins;
+  bins.bands.resize(static_cast<std::size_t>(nb));
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int b = 0; b < nb; ++b) bands[std::size_t(b)] = bin_band(sc, int(std::int64_t(H) * b / nb), int(std::int64_t(H) * (b + 1) / nb));
+  for (int b = 0; b < nb; ++b)
+    bins.bands[std::size_t(b)] = bin_band(sc, int(std::int64_t(H) * b / nb), int(std::int64_t(H) * (b + 1) / nb));
   // Counts per (band, tile), scanned tile-major so that each tile's bin lists the bands in order.
   std::vector<std::uint64_t> at(std::size_t(nb) * ntiles, 0);
   for (int b = 0; b < nb; ++b)
-    for (std::uint32_t t : bands[std::size_t(b)].tile) ++at[std::size_t(b) * ntiles + t];
-  TileBins bins;
+    for (std::uint32_t t : bins.bands[std::size_t(b)].tile) ++at[std::size_t(b) * ntiles + t];
   bins.start.assign(ntiles + 1, 0);
   std::uint64_t sum = 0;
   for (std::size_t t = 0; t < ntiles; ++t) {
@@ -163,8 +209,8 @@ TileBins bin_supersegments(const SplatScene& sc) {
 #pragma omp parallel for schedule(dynamic, 1)
   for (int b = 0; b < nb; ++b) {
     std::uint64_t* next = &at[std::size_t(b) * ntiles];
-    const BandBins& bb = bands[std::size_t(b)];
-    for (std::size_t i = 0; i < bb.tile.size(); ++i) bins.refs[next[bb.tile[i]]++] = bb.ref[i];
+    const BandBins& bb = bins.bands[std::size_t(b)];
+    for (std::size_t i = 0; i < bb.tile.size(); ++i) bins.refs[next[bb.tile[i]]++] = BinEntry{std::uint32_t(b), bb.run[i]};
   }
   return bins;
 }
@@ -184,49 +230,61 @@ struct TileScratch {
   std::vector<std::uint32_t> first, next;
 };
 
-// Clips run b to the pixels of tile r its footprint fp covers, appending the fragments.
-void run_fragments(const SplatScene& sc, const RunRef& b, const GenPixel<SplatReal>& gp,
-                   const Footprint<SplatReal>& fp, const TileRect& r, TileScratch* ts, VdiRenderStats* st) {
-  const Supersegment* list = sc.vdi->segments.data() + b.seg;
+// The pyramid of a generating pixel as the clip needs it: bounds and central ray.
+struct PixelPyramid {
+  PixelBounds<SplatReal> pb;
+  Vec3<SplatReal> oc, dc;
+};
+
+PixelPyramid pixel_pyramid(const RayGen<SplatReal>& gen, std::uint32_t pixel) {
+  const int px = int(pixel % std::uint32_t(gen.width)), py = int(pixel / std::uint32_t(gen.width));
+  PixelPyramid pp;
+  pp.pb = pixel_bounds(gen, px, py);
+  gen.ray(px, py, &pp.oc, &pp.dc);
+  return pp;
+}
+
+// Clips run sp to the pixels of tile r its rows' columns cover, appending the fragments.
+void run_fragments(const SplatScene& sc, const RunSpan& sp, const ColRange* cols, const PixelPyramid& pp,
+                   const TileRect& r, TileScratch* ts, VdiRenderStats* st) {
+  const Supersegment* list = sc.vdi->segments.data() + sp.ref.seg;
   const int tw = r.x1 - r.x0;
-  for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
-    int x0, x1;
-    if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
-    for (int x = std::max(x0, r.x0); x <= std::min(x1, r.x1 - 1); ++x) {
+  for (int y = std::max(sp.row0, r.y0); y <= std::min(sp.row0 + sp.rows - 1, r.y1 - 1); ++y) {
+    const ColRange c = cols[y - sp.row0];
+    for (int x = std::max(int(c.x0), r.x0); x <= std::min(int(c.x1), r.x1 - 1); ++x) {
       const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
       if (!ts->has_ray[lp]) {
         ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
         ts->has_ray[lp] = 1;
       }
-      const PyramidClip<SplatReal> c = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
-      if (!c.hit) continue;
+      const PyramidClip<SplatReal> pc = clip_to_pyramid(pp.pb, pp.oc, pp.dc, ts->rays[lp]);
+      if (!pc.hit) continue;
       std::uint32_t k0, k1;
-      depth_candidates(c, list, b.count, &k0, &k1);
+      depth_candidates(pc, list, sp.ref.count, &k0, &k1);
       st->clip_tests += k1 - k0;
       for (std::uint32_t k = k0; k < k1; ++k) {
         SplatReal s_in, s_out;
-        if (clip_to_depths(c, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out))
-          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), b.seg + k}, lp});
+        if (clip_to_depths(pc, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out))
+          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), sp.ref.seg + k}, lp});
       }
     }
   }
 }
 
-// Clips every run of tile r's bin against the pixels its footprint covers there.
+// Clips every run of tile r's bin against the pixels it covers there.
 void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts,
                     VdiRenderStats* st) {
-  const Vdi& v = *sc.vdi;
   ts->frags.clear();
-  GenPixel<SplatReal> gp;
-  std::uint32_t gp_pixel = std::numeric_limits<std::uint32_t>::max();
+  PixelPyramid pp;
+  std::uint32_t pp_pixel = std::numeric_limits<std::uint32_t>::max();
   for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
-    const RunRef b = bins.refs[i];
-    if (b.pixel != gp_pixel) {  // a list's runs are binned consecutively: one pyramid each
-      gp_pixel = b.pixel;
-      gp = gen_pixel(sc.gen, sc.nv, int(b.pixel % std::uint32_t(v.camera.width)),
-                     int(b.pixel / std::uint32_t(v.camera.width)));
+    const BandBins& bb = bins.bands[bins.refs[i].band];
+    const RunSpan& sp = bb.runs[bins.refs[i].run];
+    if (sp.ref.pixel != pp_pixel) {  // a list's runs are binned consecutively: one pyramid each
+      pp_pixel = sp.ref.pixel;
+      pp = pixel_pyramid(sc.gen, pp_pixel);
     }
-    run_fragments(sc, b, gp, run_footprint(gp, sc.nv, v.segments.data() + b.seg, b.count), r, ts, st);
+    run_fragments(sc, sp, bb.cols.data() + sp.cols, pp, r, ts, st);
   }
   st->fragments += ts->frags.size();
 }
@@ -270,6 +328,7 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   require(v.segments.size() < std::numeric_limits<std::uint32_t>::max() &&
               v.pixels() < std::numeric_limits<std::uint32_t>::max(),
           "--vdi-method splat", "supports up to 2^32 - 1 supersegments and generating pixels");
+  require(cam.width <= kMaxSplatWidth, "--vdi-method splat", "supports images up to 32767 pixels wide");
   VdiRenderStats local;
   VdiRenderStats* st = stats ? stats : &local;
   *st = VdiRenderStats();
@@ -287,7 +346,7 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   st->seconds_setup = vdi_seconds_since(t0);
 
   const auto t1 = Clock::now();
-  const TileBins bins = bin_supersegments(sc);
+  const TileBins bins = bin_runs(sc);
   st->bin_entries = bins.refs.size();
   Image img(cam.width, cam.height);
   std::vector<VdiRenderStats> tile_stats(std::size_t(tile_count(cam.width, cam.height, o.tile)));
