@@ -1,17 +1,22 @@
 // Choosing between the march and the splat renderer (VdiMethod::Auto) and the dispatch to the
 // devices.
 //
-// Two sampled quantities drive both estimates:
-//   cells: generating cells the new rays cross (the march's DDA steps, empty cells included),
-//          from a grid of up to 32 x 32 new rays clipped to the box and the generating view;
-//   F:     pixels the footprints cover (the splat's clips, about the fragments both methods
-//          composite), from up to 4096 supersegments spread over the index range.
+// Sampled quantities drive both estimates:
+//   cells:      generating cells the new rays cross (the march's DDA steps, empty cells
+//               included), from a grid of up to 32 x 32 new rays clipped to the box and the
+//               generating view;
+//   F:          pixels the supersegments' footprints cover (about the fragments both methods
+//               composite),
+//   runs:       the CPU splat's runs (vdi_splat_runs.h), and
+//   run pixels: the pixels their footprints cover (the splat's pyramid clips), all three from
+//               up to 1024 non-empty lists spread over the image.
 // march = rays * per_ray + cells * per_cell + F * per_fragment,
-// splat = supersegments * per_segment + F * per_clip + rays * per_pixel,
-// with the weights fitted by least squares to bench/vdi_bench.py's CPU runs (512^2, three scenes,
-// gamma 1 and 0.15, 0-90 degrees; bench/RESULTS.md, VDI): it picks the faster method in 28 of
-// those 30 cases (the two misses: the CT head at gamma 0.15, 45 and 90 degrees, where it keeps
-// the march, 30 % and 60 % slower there). Sampling costs 1-3 ms.
+// splat = runs * per_run + run_pixels * per_run_pixel + F * per_fragment_splat + rays * per_pixel,
+// with the weights fitted by non-negative least squares (residuals weighted by 1 / sqrt(time))
+// to CPU runs of the three scenes of bench/vdi_bench.py (512^2, gamma 1 and 0.15, 0-90 degrees,
+// 2 threads; bench/RESULTS.md, VDI, "runs" section): it picks the faster method in 27 of those
+// 30 cases; the misses cost 1.02-1.27x (the CT head at gamma 0.15, 5 and 10 degrees, and
+// Marschner-Lobb 128^3 at gamma 0.15, 45 degrees). Sampling costs a few ms.
 #include <chrono>
 #include <cmath>
 
@@ -19,21 +24,23 @@
 #include "render/render.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_splat.h"
+#include "vdi/vdi_splat_runs.h"
 #include "vdi/vdi_tiles.h"
 
 namespace hpv {
 
 namespace {
 
-// Nanoseconds per unit (wall time, 2 threads; only the ratios matter).
+// Nanoseconds per unit (wall time, 2 threads, measured at load average 6-7 on the shared 2-core
+// machine, so about 1.5-2x the quiet machine's; only the ratios matter).
 struct CostModel {
-  double per_ray, per_cell, per_fragment;    // march
-  double per_segment, per_clip, per_pixel;   // splat
+  double per_ray, per_cell, per_fragment;                        // march
+  double per_run, per_run_pixel, per_fragment_splat, per_pixel;  // splat
 };
-constexpr CostModel kCpuCost{97, 0.7, 112, 339, 84, 73};
+constexpr CostModel kCpuCost{75, 13.4, 53, 358, 53.5, 13.2, 141};
 
 constexpr int kRaySamples = 32;     // per image axis
-constexpr std::size_t kSegSamples = 4096;
+constexpr std::size_t kListSamples = 1024;
 
 // Mean generating cells crossed per new ray (0 for rays that miss), over a grid of rays.
 double mean_cells_per_ray(const Vdi& v, const Camera& cam) {
@@ -68,26 +75,43 @@ double footprint_pixels(const Footprint<SplatReal>& fp, int width) {
   return n;
 }
 
-// Mean pixels covered per supersegment, over every stride-th supersegment.
-double mean_footprint_pixels(const Vdi& v, const Camera& cam) {
-  if (v.segments.empty()) return 0;
-  const std::size_t stride = std::max<std::size_t>(1, v.segments.size() / kSegSamples);
+// The splat's work, extrapolated from every stride-th non-empty list: F (pixels covered by the
+// supersegments' footprints, about the fragments), the runs and the pixels their footprints
+// cover (the splat's pyramid clips; vdi_splat_runs.h).
+struct SplatWork {
+  double F = 0, runs = 0, run_pixels = 0;
+};
+
+SplatWork sample_splat_work(const Vdi& v, const Camera& cam) {
+  SplatWork w;
+  std::size_t lists = 0;
+  for (std::uint32_t c : v.counts) lists += c > 0;
+  if (lists == 0) return w;
+  const std::size_t stride = std::max<std::size_t>(1, lists / kListSamples);
   const RayGen<SplatReal> gen = make_raygen<SplatReal>(v.camera);
   const SplatView<SplatReal> nv = splat_view(make_raygen<SplatReal>(cam), splat_min_z<SplatReal>(v.box_min, v.box_max));
-  double sum = 0;
-  std::size_t n = 0;
+  std::size_t seen = 0, sampled = 0;
   for (int py = 0; py < v.camera.height; ++py)
     for (int px = 0; px < v.camera.width; ++px) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
-      const std::uint64_t a = v.offsets[pixel], b = a + v.counts[pixel];
-      std::uint64_t k = (a + stride - 1) / stride * stride;
-      if (k >= b) continue;
+      const std::uint32_t n = v.counts[pixel];
+      if (n == 0 || seen++ % stride != 0) continue;
+      ++sampled;
       const GenPixel<SplatReal> gp = gen_pixel(gen, nv, px, py);
-      for (; k < b; k += stride, ++n)
-        sum += footprint_pixels(frustum_footprint(gp, nv, SplatReal(v.segments[k].t_front), SplatReal(v.segments[k].t_back)),
+      const Supersegment* list = v.segments.data() + v.offsets[pixel];
+      for (std::uint32_t k = 0; k < n; ++k)
+        w.F += footprint_pixels(frustum_footprint(gp, nv, SplatReal(list[k].t_front), SplatReal(list[k].t_back)),
                                 cam.width);
+      for_each_run(gp, nv, list, n, [&](std::uint32_t first, std::uint32_t count) {
+        w.runs += 1;
+        w.run_pixels += footprint_pixels(run_footprint(gp, nv, list + first, count), cam.width);
+      });
     }
-  return n ? sum / double(n) : 0;
+  const double scale = double(lists) / double(sampled);
+  w.F *= scale;
+  w.runs *= scale;
+  w.run_pixels *= scale;
+  return w;
 }
 
 }  // namespace
@@ -110,11 +134,13 @@ VdiMethod parse_vdi_method(const std::string& s) {
 
 VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam) {
   const CostModel& c = kCpuCost;
-  const double rays = double(cam.width) * double(cam.height), segs = double(v.segments.size());
+  const double rays = double(cam.width) * double(cam.height);
   VdiCostEstimate e;
-  const double cells = rays * mean_cells_per_ray(v, cam), F = segs * mean_footprint_pixels(v, cam);
-  e.march = 1e-9 * (rays * c.per_ray + cells * c.per_cell + F * c.per_fragment);
-  e.splat = 1e-9 * (segs * c.per_segment + F * c.per_clip + rays * c.per_pixel);
+  const double cells = rays * mean_cells_per_ray(v, cam);
+  const SplatWork w = sample_splat_work(v, cam);
+  e.march = 1e-9 * (rays * c.per_ray + cells * c.per_cell + w.F * c.per_fragment);
+  e.splat = 1e-9 * (w.runs * c.per_run + w.run_pixels * c.per_run_pixel + w.F * c.per_fragment_splat +
+                    rays * c.per_pixel);
   return e;
 }
 

@@ -21,6 +21,11 @@
 // result up to rounding. The footprint only decides which pixels are tried: an over-large one
 // costs time, never accuracy; a corner at or behind a perspective eye (a camera inside or at
 // the volume) makes it the whole screen.
+//
+// The drivers' units differ: the CUDA kernel splats each supersegment's frustum; the OpenMP
+// driver splats runs of a list's consecutive supersegments (one footprint and one pyramid clip
+// per pixel for the run, then depth_candidates and clip_to_depths per supersegment; see
+// vdi_splat_cpu.cpp). Both produce the same fragments.
 #pragma once
 #include <cstdint>
 
