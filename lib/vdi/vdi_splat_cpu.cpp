@@ -7,8 +7,10 @@
 // pyramid once and then only to the depth planes of the run's supersegments its depth range
 // meets (depth_candidates). Per supersegment (the CUDA kernel's unit) the footprints, their
 // per-row column ranges and the pyramid clips were repeated for every supersegment of a list,
-// and those were half of a render's time at 90 degrees (bench/RESULTS.md, VDI). Splitting at
-// wide gaps keeps a run's footprint from covering empty space between its supersegments.
+// and those were half of a render's time at 90 degrees (bench/RESULTS.md, VDI); by runs the
+// render is 1.2-1.3x faster at 45-90 degrees on Shepp-Logan 512^3 (RESULTS.md, "CPU splat by
+// runs"), with the same fragments. Splitting at wide gaps keeps a run's footprint from
+// covering empty space between its supersegments.
 //
 // Two phases, both independent of the thread count:
 //  1. Binning: the lists, in index order, split into fixed bands of generating rows; each band
