@@ -1,13 +1,26 @@
 // The OpenMP frustum-splatting VDI renderer (the method: vdi_splat.h).
 //
+// The unit of work is a run: consecutive supersegments of one list (one generating pixel) whose
+// gaps project to at most kRunGapPixels in the new view. A run's supersegments are slices of
+// one pyramid, so the frustum between the run's first front and last back depth contains them
+// all: its footprint is computed once for the run, and each pixel it covers clips its ray to the
+// pyramid once and then only to the depth planes of the run's supersegments its depth range
+// meets (depth_candidates). Per supersegment (the CUDA kernel's unit) the footprints, their
+// per-row column ranges and the pyramid clips were repeated for every supersegment of a list,
+// and those were half of a render's time at 90 degrees (bench/RESULTS.md, VDI); by runs the
+// render is 1.2-1.3x faster at 45-90 degrees on Shepp-Logan 512^3 (RESULTS.md, "CPU splat by
+// runs"), with the same fragments. Splitting at wide gaps keeps a run's footprint from
+// covering empty space between its supersegments.
+//
 // Two phases, both independent of the thread count:
-//  1. Binning: the supersegments, in index order, split into fixed bands of generating rows;
-//     each band (in parallel) lists the output tiles every supersegment's footprint touches.
-//     The bands' lists are then scattered into one bin per tile, in band order, so every bin
-//     holds its supersegments in index order.
-//  2. Per tile (in parallel, dynamic): every binned supersegment is clipped against the tile's
-//     pixels its footprint covers; the fragments are grouped by pixel, sorted front to back by
+//  1. Binning: the lists, in index order, split into fixed bands of generating rows; each band
+//     (in parallel) splits its lists into runs and lists the output tiles every run's footprint
+//     touches. The bands' lists are then scattered into one bin per tile, in band order, so
+//     every bin holds its runs in supersegment order.
+//  2. Per tile (in parallel, dynamic): every binned run is clipped against the tile's pixels its
+//     footprint covers; the fragments are grouped by pixel, sorted front to back by
 //     fragment_before and composited. Only one tile's fragments exist per thread at a time.
+//     A pixel's fragments are emitted in supersegment order, as sort_fragments expects.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -17,6 +30,7 @@
 #include "core/error.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_splat.h"
+#include "vdi/vdi_splat_runs.h"
 #include "vdi/vdi_tiles.h"
 
 namespace hpv {
@@ -29,9 +43,10 @@ using Clock = std::chrono::steady_clock;
 // order is the same whatever the thread count.
 constexpr int kBinBands = 64;
 
-// A supersegment binned to a tile: its index and its generating pixel (row-major).
-struct BinRef {
-  std::uint32_t seg, pixel;
+// A run binned to a tile: supersegments [seg, seg + count) of generating pixel `pixel`
+// (row-major).
+struct RunRef {
+  std::uint32_t seg, count, pixel;
 };
 
 // Everything the per-tile pass reads.
@@ -44,11 +59,54 @@ struct SplatScene {
   int tile, tiles_x, tiles_y;
 };
 
-// Tiles per supersegment, in index order: one list of (tile, BinRef) per band of generating rows.
-struct BandBins {
-  std::vector<std::uint32_t> tile;
-  std::vector<BinRef> ref;
+// A footprint's pixel columns [x0, x1] in one row (x0 > x1: none). 16 bits: widths up to 32767.
+struct ColRange {
+  std::int16_t x0, x1;
 };
+constexpr int kMaxSplatWidth = 32767;
+
+// A run with its footprint's column range in each of its rows: binning computes them once per
+// run, and the tile pass reads them instead of recomputing the footprint and the row's
+// columns for every tile the run touches (2.6 tiles per supersegment at 90 degrees on
+// Shepp-Logan 512^3; the footprints and the per-row columns were a third of a render).
+struct RunSpan {
+  RunRef ref;
+  int row0, rows;      // rows [row0, row0 + rows)
+  std::uint32_t cols;  // their ranges: BandBins::cols[cols, cols + rows)
+};
+
+// One band of generating rows: its runs and the (tile, run) pairs they are binned to, in
+// supersegment order.
+struct BandBins {
+  std::vector<RunSpan> runs;
+  std::vector<ColRange> cols;
+  std::vector<std::uint32_t> tile, run;
+};
+
+// Appends run `ref` of gp with its rows to b and bins it to every tile its rows' columns touch.
+void bin_run(const SplatScene& sc, const GenPixel<SplatReal>& gp, const Supersegment* list, const RunRef& ref,
+             BandBins* b) {
+  const Footprint<SplatReal> fp = run_footprint(gp, sc.nv, list, ref.count);
+  if (!fp.on_screen && !fp.whole) return;
+  const std::uint32_t run = std::uint32_t(b->runs.size());
+  b->runs.push_back(RunSpan{ref, fp.row0, fp.row1 - fp.row0 + 1, std::uint32_t(b->cols.size())});
+  const int width = sc.rg.width, tile = sc.tile;
+  for (int ty = fp.row0 / tile; ty <= fp.row1 / tile; ++ty) {
+    int lo = width, hi = -1;  // the columns of the band's rows, for its tiles
+    for (int y = std::max(fp.row0, ty * tile); y <= std::min(fp.row1, ty * tile + tile - 1); ++y) {
+      int x0 = 1, x1 = 0;
+      if (footprint_columns(fp, width, y, y, &x0, &x1)) {
+        lo = std::min(lo, x0);
+        hi = std::max(hi, x1);
+      }
+      b->cols.push_back(ColRange{std::int16_t(x0), std::int16_t(x1)});
+    }
+    for (int tx = lo / tile; hi >= lo && tx <= hi / tile; ++tx) {
+      b->tile.push_back(std::uint32_t(ty * sc.tiles_x + tx));
+      b->run.push_back(run);
+    }
+  }
+}
 
 BandBins bin_band(const SplatScene& sc, int row0, int row1) {
   BandBins b;
@@ -58,36 +116,39 @@ BandBins bin_band(const SplatScene& sc, int row0, int row1) {
       const std::size_t pixel = std::size_t(py) * std::size_t(v.camera.width) + std::size_t(px);
       if (v.counts[pixel] == 0) continue;
       const GenPixel<SplatReal> gp = gen_pixel(sc.gen, sc.nv, px, py);
-      for (std::uint32_t k = 0; k < v.counts[pixel]; ++k) {
-        const std::uint64_t seg = v.offsets[pixel] + k;
-        const Supersegment& s = v.segments[seg];
-        const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
-        for_each_footprint_tile(fp, sc.rg.width, sc.tile, sc.tiles_x, [&](int t) {
-          b.tile.push_back(std::uint32_t(t));
-          b.ref.push_back(BinRef{std::uint32_t(seg), std::uint32_t(pixel)});
-        });
-      }
+      const Supersegment* list = v.segments.data() + v.offsets[pixel];
+      for_each_run(gp, sc.nv, list, v.counts[pixel], [&](std::uint32_t first, std::uint32_t count) {
+        bin_run(sc, gp, list + first, RunRef{std::uint32_t(v.offsets[pixel] + first), count, std::uint32_t(pixel)},
+                &b);
+      });
     }
   return b;
 }
 
-// The per-tile bins: bins[start[t], start[t + 1]) is tile t's, in supersegment order.
-struct TileBins {
-  std::vector<std::uint64_t> start;
-  std::vector<BinRef> refs;
+// A binned entry: run `run` of band `band`.
+struct BinEntry {
+  std::uint32_t band, run;
 };
 
-TileBins bin_supersegments(const SplatScene& sc) {
+// The per-tile bins: refs[start[t], start[t + 1]) is tile t's, in supersegment order.
+struct TileBins {
+  std::vector<BandBins> bands;
+  std::vector<std::uint64_t> start;
+  std::vector<BinEntry> refs;
+};
+
+TileBins bin_runs(const SplatScene& sc) {
   const int H = sc.vdi->camera.height, nb = std::min(H, kBinBands);
   const std::size_t ntiles = std::size_t(sc.tiles_x) * std::size_t(sc.tiles_y);
-  std::vector<BandBins> bands(static_cast<std::size_t>(nb));
+  TileBins bins;
+  bins.bands.resize(static_cast<std::size_t>(nb));
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int b = 0; b < nb; ++b) bands[std::size_t(b)] = bin_band(sc, int(std::int64_t(H) * b / nb), int(std::int64_t(H) * (b + 1) / nb));
+  for (int b = 0; b < nb; ++b)
+    bins.bands[std::size_t(b)] = bin_band(sc, int(std::int64_t(H) * b / nb), int(std::int64_t(H) * (b + 1) / nb));
   // Counts per (band, tile), scanned tile-major so that each tile's bin lists the bands in order.
   std::vector<std::uint64_t> at(std::size_t(nb) * ntiles, 0);
   for (int b = 0; b < nb; ++b)
-    for (std::uint32_t t : bands[std::size_t(b)].tile) ++at[std::size_t(b) * ntiles + t];
-  TileBins bins;
+    for (std::uint32_t t : bins.bands[std::size_t(b)].tile) ++at[std::size_t(b) * ntiles + t];
   bins.start.assign(ntiles + 1, 0);
   std::uint64_t sum = 0;
   for (std::size_t t = 0; t < ntiles; ++t) {
@@ -103,8 +164,8 @@ TileBins bin_supersegments(const SplatScene& sc) {
 #pragma omp parallel for schedule(dynamic, 1)
   for (int b = 0; b < nb; ++b) {
     std::uint64_t* next = &at[std::size_t(b) * ntiles];
-    const BandBins& bb = bands[std::size_t(b)];
-    for (std::size_t i = 0; i < bb.tile.size(); ++i) bins.refs[next[bb.tile[i]]++] = bb.ref[i];
+    const BandBins& bb = bins.bands[std::size_t(b)];
+    for (std::size_t i = 0; i < bb.tile.size(); ++i) bins.refs[next[bb.tile[i]]++] = BinEntry{std::uint32_t(b), bb.run[i]};
   }
   return bins;
 }
@@ -115,54 +176,70 @@ struct TileFragment {
   std::uint32_t pixel;
 };
 
-// pyramid_of of a pixel that no supersegment has reached yet in this tile (its ray not set up).
-constexpr std::uint32_t kNoPyramid = std::numeric_limits<std::uint32_t>::max();
-
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
-  std::vector<SplatRay<SplatReal>> rays;         // per pixel, set up when first needed: ...
-  std::vector<PyramidClip<SplatReal>> pyramid;   // ... the clip to the pyramid of ...
-  std::vector<std::uint32_t> pyramid_of;         // ... this generating pixel (or kNoPyramid)
+  std::vector<SplatRay<SplatReal>> rays;  // per pixel, set up when a footprint first reaches it ...
+  std::vector<unsigned char> has_ray;     // ... (the background, which none covers, needs none)
   std::vector<TileFragment> frags;
   std::vector<SplatFragment> sorted;
-  std::vector<std::uint32_t> first;
+  std::vector<std::uint32_t> first, next;
 };
 
-// Clips every supersegment of tile r's bin against the pixels its footprint covers there.
-void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts,
-                    VdiRenderStats* st) {
-  const Vdi& v = *sc.vdi;
+// The pyramid of a generating pixel as the clip needs it: bounds and central ray.
+struct PixelPyramid {
+  PixelBounds<SplatReal> pb;
+  Vec3<SplatReal> oc, dc;
+};
+
+PixelPyramid pixel_pyramid(const RayGen<SplatReal>& gen, std::uint32_t pixel) {
+  const int px = int(pixel % std::uint32_t(gen.width)), py = int(pixel / std::uint32_t(gen.width));
+  PixelPyramid pp;
+  pp.pb = pixel_bounds(gen, px, py);
+  gen.ray(px, py, &pp.oc, &pp.dc);
+  return pp;
+}
+
+// Clips run sp to the pixels of tile r its rows' columns cover, appending the fragments.
+void run_fragments(const SplatScene& sc, const RunSpan& sp, const ColRange* cols, const PixelPyramid& pp,
+                   const TileRect& r, TileScratch* ts, VdiRenderStats* st) {
+  const Supersegment* list = sc.vdi->segments.data() + sp.ref.seg;
   const int tw = r.x1 - r.x0;
-  ts->frags.clear();
-  GenPixel<SplatReal> gp;
-  std::uint32_t gp_pixel = std::numeric_limits<std::uint32_t>::max();
-  for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
-    const BinRef b = bins.refs[i];
-    if (b.pixel != gp_pixel) {  // a list's supersegments are binned consecutively: one pyramid each
-      gp_pixel = b.pixel;
-      gp = gen_pixel(sc.gen, sc.nv, int(b.pixel % std::uint32_t(v.camera.width)),
-                     int(b.pixel / std::uint32_t(v.camera.width)));
-    }
-    const Supersegment& s = v.segments[b.seg];
-    const SegFrustum<SplatReal> fr = seg_frustum(gp, s);
-    const Footprint<SplatReal> fp = frustum_footprint(gp, sc.nv, SplatReal(s.t_front), SplatReal(s.t_back));
-    for (int y = std::max(fp.row0, r.y0); y <= std::min(fp.row1, r.y1 - 1); ++y) {
-      int x0, x1;
-      if (!footprint_columns(fp, sc.rg.width, y, y, &x0, &x1)) continue;
-      for (int x = std::max(x0, r.x0); x <= std::min(x1, r.x1 - 1); ++x) {
-        const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
+  for (int y = std::max(sp.row0, r.y0); y <= std::min(sp.row0 + sp.rows - 1, r.y1 - 1); ++y) {
+    const ColRange c = cols[y - sp.row0];
+    for (int x = std::max(int(c.x0), r.x0); x <= std::min(int(c.x1), r.x1 - 1); ++x) {
+      const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
+      if (!ts->has_ray[lp]) {
+        ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
+        ts->has_ray[lp] = 1;
+      }
+      const PyramidClip<SplatReal> pc = clip_to_pyramid(pp.pb, pp.oc, pp.dc, ts->rays[lp]);
+      if (!pc.hit) continue;
+      std::uint32_t k0, k1;
+      depth_candidates(pc, list, sp.ref.count, &k0, &k1);
+      st->clip_tests += k1 - k0;
+      for (std::uint32_t k = k0; k < k1; ++k) {
         SplatReal s_in, s_out;
-        ++st->clip_tests;
-        if (ts->pyramid_of[lp] != b.pixel) {
-          // Rays are set up lazily: the background, which no footprint covers, needs none.
-          if (ts->pyramid_of[lp] == kNoPyramid) ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
-          ts->pyramid_of[lp] = b.pixel;
-          ts->pyramid[lp] = clip_to_pyramid(gp.pb, gp.oc, gp.dc, ts->rays[lp]);
-        }
-        if (clip_to_depths(ts->pyramid[lp], fr.tf, fr.tb, &s_in, &s_out))
-          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), b.seg}, lp});
+        if (clip_to_depths(pc, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out))
+          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), sp.ref.seg + k}, lp});
       }
     }
+  }
+}
+
+// Clips every run of tile r's bin against the pixels it covers there.
+void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts,
+                    VdiRenderStats* st) {
+  ts->frags.clear();
+  PixelPyramid pp;
+  std::uint32_t pp_pixel = std::numeric_limits<std::uint32_t>::max();
+  for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
+    const BandBins& bb = bins.bands[bins.refs[i].band];
+    const RunSpan& sp = bb.runs[bins.refs[i].run];
+    if (sp.ref.pixel != pp_pixel) {  // a list's runs are binned consecutively: one pyramid each
+      pp_pixel = sp.ref.pixel;
+      pp = pixel_pyramid(sc.gen, pp_pixel);
+    }
+    run_fragments(sc, sp, bb.cols.data() + sp.cols, pp, r, ts, st);
   }
   st->fragments += ts->frags.size();
 }
@@ -175,10 +252,8 @@ void composite_tile(const SplatScene& sc, const TileRect& r, TileScratch* ts, Im
   for (const TileFragment& f : ts->frags) ++ts->first[f.pixel + 1];
   for (int i = 0; i < np; ++i) ts->first[std::size_t(i) + 1] += ts->first[std::size_t(i)];
   ts->sorted.resize(ts->frags.size());
-  {
-    std::vector<std::uint32_t> next(ts->first.begin(), ts->first.end() - 1);
-    for (const TileFragment& f : ts->frags) ts->sorted[next[f.pixel]++] = f.f;
-  }
+  ts->next.assign(ts->first.begin(), ts->first.end() - 1);
+  for (const TileFragment& f : ts->frags) ts->sorted[ts->next[f.pixel]++] = f.f;
   for (int lp = 0; lp < np; ++lp) {
     SplatFragment* a = ts->sorted.data() + ts->first[std::size_t(lp)];
     const int n = int(ts->first[std::size_t(lp) + 1] - ts->first[std::size_t(lp)]);
@@ -196,8 +271,7 @@ void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, 
                  VdiRenderStats* st) {
   const std::size_t np = std::size_t((r.x1 - r.x0) * (r.y1 - r.y0));
   ts->rays.resize(np);
-  ts->pyramid.resize(np);
-  ts->pyramid_of.assign(np, kNoPyramid);
+  ts->has_ray.assign(np, 0);
   tile_fragments(sc, bins, r, ts, st);
   composite_tile(sc, r, ts, img, st);
 }
@@ -209,6 +283,7 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   require(v.segments.size() < std::numeric_limits<std::uint32_t>::max() &&
               v.pixels() < std::numeric_limits<std::uint32_t>::max(),
           "--vdi-method splat", "supports up to 2^32 - 1 supersegments and generating pixels");
+  require(cam.width <= kMaxSplatWidth, "--vdi-method splat", "supports images up to 32767 pixels wide");
   VdiRenderStats local;
   VdiRenderStats* st = stats ? stats : &local;
   *st = VdiRenderStats();
@@ -226,7 +301,7 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   st->seconds_setup = vdi_seconds_since(t0);
 
   const auto t1 = Clock::now();
-  const TileBins bins = bin_supersegments(sc);
+  const TileBins bins = bin_runs(sc);
   st->bin_entries = bins.refs.size();
   Image img(cam.width, cam.height);
   std::vector<VdiRenderStats> tile_stats(std::size_t(tile_count(cam.width, cam.height, o.tile)));
