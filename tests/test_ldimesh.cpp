@@ -376,24 +376,24 @@ TEST(LdimeshLdi, EveryCrossingOfASlicesRayIsFound) {
   }
 }
 
-TEST(LdimeshStages, UnimplementedStagesAreRefused) {
-  for (const char* s : {"preview,refine", "preview,refine,combine", "preview,refine,combine,quads"}) {
-    try {
-      L::parse_stages(s);
-      ADD_FAILURE() << s << " accepted";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("not implemented"), std::string::npos) << e.what();
-    }
-  }
+TEST(LdimeshStages, StageListsAreChecked) {
   EXPECT_THROW(L::parse_stages("refine"), InputError);
   EXPECT_THROW(L::parse_stages("preview,bogus"), InputError);
   EXPECT_THROW(L::parse_stages("preview,combine,combine"), InputError);
+  EXPECT_THROW(L::parse_stages("preview,combine,refine"), InputError);
   EXPECT_EQ(L::parse_stages("preview").size(), 1u);
   EXPECT_EQ(L::parse_stages("preview,combine").size(), 2u);
+  EXPECT_EQ(L::parse_stages("preview,refine,combine,quads").size(), 4u);
   TempDir t;
-  auto r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine -o " + t.file("m.ply"));
+  auto r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine --refine-levels 0 -o " + t.file("m.ply"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("not implemented"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--refine-levels"), std::string::npos) << r.output;
+  EXPECT_FALSE(test::file_exists(t.file("m.ply")));
+  r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine --refine-tol nan -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--refine-tol"), std::string::npos) << r.output;
+  r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine --refine-levels 99 -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_FALSE(test::file_exists(t.file("m.ply")));
 }
 

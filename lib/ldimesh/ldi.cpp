@@ -45,12 +45,12 @@ double refine_crossing(const ScalarSource& src, Vec3d p, int axis, double a, dou
   return t;
 }
 
-void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j, double step,
-               std::vector<LdiSample>& out) {
-  const int a = ldi.axis;
-  const double lo = ldi.box.lo[a], hi = ldi.box.hi[a];
+// Every crossing on the segment of the ray through p (p's coordinate along axis a ignored) from
+// depth lo to hi, appended by increasing depth.
+void march_segment(const ScalarSource& src, double iso, int a, Vec3d p, double lo, double hi, double step,
+                   std::vector<LdiSample>& out) {
   const double inv_l = 1 / src.lipschitz(a);  // 0 without a bound
-  Vec3d p = ldi.position(i, j, lo);
+  p[a] = lo;
   double t0 = lo, f0 = src.value(p) - iso;
   while (t0 < hi) {
     // Within |f0| / L of t0 the field cannot reach iso; the 0.99 absorbs rounding.
@@ -67,6 +67,12 @@ void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j
     t0 = t1;
     f0 = f1;
   }
+}
+
+void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j, double step,
+               std::vector<LdiSample>& out) {
+  const int a = ldi.axis;
+  march_segment(src, iso, a, ldi.position(i, j, 0), ldi.box.lo[a], ldi.box.hi[a], step, out);
 }
 
 }  // namespace
@@ -105,6 +111,23 @@ Ldi build_ldi(const ScalarSource& src, double iso, int axis, const LdiParams& pr
   }
   ldi.offsets[std::size_t(n) * n] = k;
   return ldi;
+}
+
+std::vector<std::vector<LdiSample>> cast_segments(const ScalarSource& src, double iso, int axis,
+                                                  const std::vector<RaySegment>& rays, double step, int threads) {
+  std::vector<std::vector<LdiSample>> out(rays.size());
+  const long n = long(rays.size());
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  // Each segment writes only its own list: the result does not depend on the thread count.
+#pragma omp parallel for schedule(dynamic, 64) num_threads(nt)
+  for (long r = 0; r < n; ++r) {
+    const RaySegment& s = rays[r];
+    Vec3d p;
+    p[(axis + 1) % 3] = s.u;
+    p[(axis + 2) % 3] = s.v;
+    march_segment(src, iso, axis, p, s.t0, s.t1, step, out[r]);
+  }
+  return out;
 }
 
 }  // namespace hpv::ldi

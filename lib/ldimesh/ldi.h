@@ -41,4 +41,16 @@ struct LdiParams {
 // Deterministic for any thread count (each ray is independent; rows are stored in order).
 Ldi build_ldi(const ScalarSource& src, double iso, int axis, const LdiParams& p);
 
+// A ray segment along `axis` at world coordinates (u, v) on the other two axes (u = (axis+1)%3,
+// v = (axis+2)%3), from depth t0 to t1: the LDI extension samples of refinement (Sec. 5.2.2 (ii))
+// are rays at sub-pixel positions, searched only near the depth their neighbours predict.
+struct RaySegment {
+  double u, v, t0, t1;
+};
+// The crossings of each segment (by increasing depth), found exactly as build_ldi's rays find
+// them (same step, Lipschitz skipping and Newton refinement). One batch runs in parallel;
+// deterministic for any thread count.
+std::vector<std::vector<LdiSample>> cast_segments(const ScalarSource& src, double iso, int axis,
+                                                  const std::vector<RaySegment>& rays, double step, int threads);
+
 }  // namespace hpv::ldi

@@ -12,6 +12,7 @@
 #include "ldimesh/quad_flips.h"
 #include "ldimesh/quad_paths.h"
 #include "ldimesh/quads.h"
+#include "ldimesh/refine.h"
 #include "ldimesh/sew_quality.h"
 
 namespace hpv::ldi {
@@ -48,7 +49,7 @@ const std::vector<std::string>& all_stages() {
   return s;
 }
 const std::vector<std::string>& implemented_stages() {
-  static const std::vector<std::string> s{"preview", "combine", "quads"};
+  static const std::vector<std::string> s{"preview", "refine", "combine", "quads"};
   return s;
 }
 
@@ -69,13 +70,8 @@ std::vector<std::string> parse_stages(const std::string& list) {
   require(st.front() == "preview", "--stages", "the list must start with 'preview' (every later stage works on its mesh)");
   for (const auto& s : st) {
     const auto& impl = implemented_stages();
-    const std::string why = s == "refine"
-                                ? ": the quadtree / quad 2-refinement templates with LDI extension samples "
-                                  "(thesis Sec. 5.2.2) are missing; combine splits edges at new surface "
-                                  "points where the mesh is too coarse instead"
-                                : "";
     require(std::find(impl.begin(), impl.end(), s) != impl.end(), "--stages",
-            "stage '" + s + "' is not implemented in this version" + why + " (implemented: " + join(impl) + ")");
+            "stage '" + s + "' is not implemented in this version (implemented: " + join(impl) + ")");
   }
   return st;
 }
@@ -98,6 +94,10 @@ void validate(const PipelineParams& p) {
   require(std::isfinite(p.step) && p.step > 0 && p.step <= 4, "--step", "must be in (0, 4] (got " + fmt(p.step) + ")");
   require(std::isfinite(p.max_match_pixels) && p.max_match_pixels > 0, "--max-match", "must be > 0");
   require(std::isfinite(p.max_bridge_pixels) && p.max_bridge_pixels > 0, "--max-bridge", "must be > 0");
+  require(p.refine_levels >= 1 && p.refine_levels <= 8, "--refine-levels",
+          "must be in [1, 8] (got " + std::to_string(p.refine_levels) + ")");
+  require(std::isfinite(p.refine_tol) && p.refine_tol > 0 && p.refine_tol <= 100, "--refine-tol",
+          "must be in (0, 100] pixels (got " + fmt(p.refine_tol) + ")");
   require(p.smooth_iterations >= 0 && p.smooth_iterations <= 1000, "--smooth",
           "must be in [0, 1000] (got " + std::to_string(p.smooth_iterations) + ")");
 }
@@ -141,6 +141,29 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
   st["seconds"]["preview"] = since(t1);
   st["preview"] = {{"quads_untrimmed", ps.quads_untrimmed}, {"quads", ps.quads}};
   // parse_stages admits only implemented stages, in pipeline order.
+  if (std::find(p.stages.begin(), p.stages.end(), "refine") != p.stages.end()) {
+    auto tr = Clock::now();
+    RefineParams rp;
+    rp.levels = p.refine_levels;
+    rp.tol = p.refine_tol;
+    rp.grow = p.refine_grow;
+    rp.max_match_pixels = p.max_match_pixels;
+    rp.trim = p.trim;
+    rp.step = p.step;
+    rp.threads = p.threads;
+    RefineStats rs;
+    std::vector<int> axes_out;
+    r.mesh = refine_mesh(r.mesh, face_axes, ldis, src, iso, rp, &rs, &axes_out);
+    face_axes = std::move(axes_out);
+    st["seconds"]["refine"] = since(tr);
+    st["refine"] = {{"cells_in", rs.cells_in}, {"cells_grown", rs.cells_grown},
+                    {"split_per_pass", rs.split_per_pass}, {"balance_per_pass", rs.balance_per_pass},
+                    {"rays", rs.rays}, {"batches", rs.batches}, {"samples_ray", rs.samples_ray},
+                    {"samples_snapped", rs.samples_snapped}, {"samples_invalid", rs.samples_invalid},
+                    {"faces_dropped_invalid", rs.faces_dropped_invalid},
+                    {"faces_dropped_trim", rs.faces_dropped_trim}, {"quads", rs.quads},
+                    {"triangles", rs.triangles}};
+  }
   if (std::find(p.stages.begin(), p.stages.end(), "combine") != p.stages.end()) {
     ldis.clear();  // the LDIs are not needed any more
     auto t2 = Clock::now();

@@ -26,6 +26,11 @@ struct PipelineParams {
   double trim = 0.5;
   double step = 0.5;  // ray step in pixel spacings
   double max_match_pixels = 4.0;
+  // refine: subdivision levels of a preview cell, and the midpoint distance (pixels) above which
+  // a cell is split.
+  int refine_levels = 2;
+  double refine_tol = 0.02;
+  bool refine_grow = true;  // refine: grow cells across the patches' open edges
   // combine: longest bridge / hole-filling edge in pixel spacings.
   double max_bridge_pixels = 5.0;
   // combine and quads: Laplacian smoothing iterations (projected onto the surface) of the sewing

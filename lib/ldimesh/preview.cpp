@@ -73,9 +73,11 @@ void ldi_quads(const Ldi& l, int base, double max_match_pixels, int threads,
 
 bool quad_passes_trim(const Mesh& m, const std::array<int, 4>& q, int axis, const std::vector<int>& axes,
                       double r) {
-  for (int c = 0; c < 4; ++c) {
+  // Triangles too (the refinement templates make them; combine re-trims the refined mesh).
+  const int nc = corners(q);
+  for (int c = 0; c < nc; ++c) {
     const Vec3d& v = m.vertices[q[c]];
-    Vec3d n = cross(v - m.vertices[q[(c + 3) % 4]], v - m.vertices[q[(c + 1) % 4]]);
+    Vec3d n = cross(v - m.vertices[q[(c + nc - 1) % nc]], v - m.vertices[q[(c + 1) % nc]]);
     double best = 0;
     for (int d : axes) best = std::max(best, std::fabs(n[d]));
     if (!(best > 0) || std::fabs(n[axis]) < r * best) return false;

@@ -28,7 +28,7 @@ struct PreviewStats {
 Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewStats* st = nullptr,
                   std::vector<int>* face_axes = nullptr);
 
-// The corner test of Sec. 5.2.1 on one quad generated from axis `axis`; `axes` are the LDI
+// The corner test of Sec. 5.2.1 on one quad (or triangle) generated from axis `axis`; `axes` are the LDI
 // directions present.
 bool quad_passes_trim(const Mesh& m, const std::array<int, 4>& q, int axis,
                       const std::vector<int>& axes, double r);

@@ -1,6 +1,7 @@
 // ldimesh: isosurface meshes from layered depth images, and Marching Cubes as the baseline
 // (thesis Sec. 5.2, README-ldimesh).
 //   ldimesh SOURCE -o mesh.ply [--iso V] [--res N] [--dirs x,y,z] [--trim R] [--stages preview]
+//           [--refine-levels L] [--refine-tol T] [--refine-no-grow]
 //           [--quads] [--ascii] [--step S] [--method ldi|mc] [--mc-cells N] [--threads N]
 //           [--stats FILE.json] [-q] [reader options]
 //   ldimesh compare MESH --against SOURCE [--iso V] [--ref-cells N] [--threads N] [--stats FILE.json]
@@ -66,9 +67,15 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--res", pp.res, "LDI resolution N (N x N rays per direction, default 128)");
   app.add_option("--dirs", dirs, "LDI directions (default x,y,z)");
   app.add_option("--trim", pp.trim, "trimming parameter r in [0, 1] (default 0.5)");
-  app.add_option("--stages", stages, "pipeline stages in order, from preview,refine,combine,quads (default preview; refine is not implemented)");
+  app.add_option("--stages", stages, "pipeline stages in order, from preview,refine,combine,quads (default preview)");
   app.add_option("--step", pp.step, "ray step in pixel spacings for finding crossings (default 0.5)");
   app.add_option("--max-match", pp.max_match_pixels, "largest accepted depth-prediction error in pixels (default 4)");
+  app.add_option("--refine-levels", pp.refine_levels,
+                 "refine: subdivision levels of a preview cell, 1..8 (default 2: edges down to 1/4 pixel)");
+  app.add_option("--refine-tol", pp.refine_tol,
+                 "refine: split a cell whose midpoint is farther than this many pixels from the surface (default 0.02)");
+  bool no_grow = false;
+  app.add_flag("--refine-no-grow", no_grow, "refine: do not grow cells across the patches' open edges");
   app.add_option("--max-bridge", pp.max_bridge_pixels,
                  "combine: longest bridge and hole-filling edge in pixel spacings (default 5)");
   app.add_option("--smooth", pp.smooth_iterations,
@@ -90,6 +97,7 @@ int run_mesh(int argc, char** argv) {
   check_threads(app, pp.threads);
   hpv::require(method == "ldi" || method == "mc", "--method", "must be ldi or mc (got '" + method + "')");
   pp.stages = L::parse_stages(stages);
+  pp.refine_grow = !no_grow;
   pp.axes = L::parse_dirs(dirs);
   L::validate(pp);
   hpv::require(mc_cells >= 1 && mc_cells <= 4096, "--mc-cells", "must be in [1, 4096]");
@@ -127,6 +135,9 @@ int run_mesh(int argc, char** argv) {
     params["step"] = pp.step;
     params["max_match"] = pp.max_match_pixels;
     params["max_bridge"] = pp.max_bridge_pixels;
+    params["refine_levels"] = pp.refine_levels;
+    params["refine_tol"] = pp.refine_tol;
+    params["refine_grow"] = pp.refine_grow;
     params["smooth"] = pp.smooth_iterations;
   }
   params["quads"] = quads;

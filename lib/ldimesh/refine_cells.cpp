@@ -1,0 +1,215 @@
+#include "ldimesh/refine_cells.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <unordered_set>
+
+#include "core/error.h"
+
+namespace hpv::ldi::refine {
+
+double Lattice::u(int axis, long U) const {
+  const Ldi& l = ldi(axis);
+  return l.box.lo[l.u_axis()] + (double(U) / scale + 0.5) * l.pixel_u();
+}
+double Lattice::v(int axis, long V) const {
+  const Ldi& l = ldi(axis);
+  return l.box.lo[l.v_axis()] + (double(V) / scale + 0.5) * l.pixel_v();
+}
+double Lattice::pixel(int axis) const { return std::max(ldi(axis).pixel_u(), ldi(axis).pixel_v()); }
+Vec3d Lattice::position(int axis, long U, long V, double depth) const {
+  const Ldi& l = ldi(axis);
+  Vec3d p;
+  p[axis] = depth;
+  p[l.u_axis()] = u(axis, U);
+  p[l.v_axis()] = v(axis, V);
+  return p;
+}
+
+int CellMesh::add_vertex(const Vec3d& p, const RefineVertex& v) {
+  pos.push_back(p);
+  vert.push_back(v);
+  return int(pos.size()) - 1;
+}
+
+int CellMesh::midpoint_of(int a, int b) const {
+  auto it = midpoint.find(ukey(a, b));
+  return it == midpoint.end() ? -1 : it->second;
+}
+
+CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_axes, const Lattice& lat,
+                            const ScalarSource& src) {
+  if (face_axes.size() != preview.faces.size())
+    throw Error("refine: " + std::to_string(face_axes.size()) + " face axes for " +
+                std::to_string(preview.faces.size()) + " faces");
+  CellMesh cm;
+  cm.pos = preview.vertices;
+  cm.vert.assign(preview.vertices.size(), RefineVertex{});
+  std::vector<char> seen(preview.vertices.size(), 0);
+  for (std::size_t f = 0; f < preview.faces.size(); ++f) {
+    const auto& q = preview.faces[f];
+    const int a = face_axes[f];
+    if (Mesh::is_triangle(q) || a < 0 || a > 2 || lat.of_axis[a] < 0)
+      throw Error("refine: face " + std::to_string(f) + " is not a quad of one of the LDIs");
+    const Ldi& l = lat.ldi(a);
+    for (int v : q) {
+      if (seen[v]) continue;
+      seen[v] = 1;
+      const Vec3d& p = preview.vertices[v];
+      // Preview vertices sit on pixel centres (ldi.h position).
+      long i = std::lround((p[l.u_axis()] - l.box.lo[l.u_axis()]) / l.pixel_u() - 0.5);
+      long j = std::lround((p[l.v_axis()] - l.box.lo[l.v_axis()]) / l.pixel_v() - 0.5);
+      cm.vert[v] = {a, i * lat.scale, j * lat.scale, true, normalize(src.gradient(p))};
+    }
+    // A pixel square: consecutive corners one pixel apart along u or v.
+    for (int c = 0; c < 4; ++c) {
+      const RefineVertex &x = cm.vert[q[c]], &y = cm.vert[q[(c + 1) % 4]];
+      if (x.axis != a || std::labs(x.U - y.U) + std::labs(x.V - y.V) != lat.scale)
+        throw Error("refine: face " + std::to_string(f) + " is not one pixel cell of its LDI");
+    }
+    cm.leaves.push_back({q, a, 0, false, -1});
+  }
+  return cm;
+}
+
+namespace {
+
+std::array<std::uint64_t, 4> edge_keys(const Cell& c) {
+  return {ukey(c.c[0], c.c[1]), ukey(c.c[1], c.c[2]), ukey(c.c[2], c.c[3]), ukey(c.c[3], c.c[0])};
+}
+
+// Whether an unmarked leaf must be split so that, after this pass, no neighbour is more than one
+// level finer and at most two of its edges are halved.
+bool violates(const CellMesh& cm, const Cell& cell, const std::unordered_set<std::uint64_t>& split) {
+  int halved = 0;
+  for (int k = 0; k < 4; ++k) {
+    int a = cell.c[k], b = cell.c[(k + 1) % 4];
+    if (!split.count(ukey(a, b))) continue;
+    ++halved;
+    int m = cm.midpoint_of(a, b);
+    // The finer neighbour's edge halves are halved again: two levels finer.
+    if (m >= 0 && (split.count(ukey(a, m)) || split.count(ukey(m, b)))) return true;
+  }
+  return halved >= 3;
+}
+
+}  // namespace
+
+std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked) {
+  // Edges that will carry a midpoint after this pass: those that have one, and those of the
+  // marked leaves.
+  std::unordered_set<std::uint64_t> split;
+  split.reserve(cm.midpoint.size() + 4 * cm.leaves.size());
+  for (const auto& kv : cm.midpoint) split.insert(kv.first);
+  for (std::size_t i = 0; i < cm.leaves.size(); ++i)
+    if (marked[i])
+      for (auto k : edge_keys(cm.leaves[i])) split.insert(k);
+  std::size_t added = 0;
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
+      const Cell& c = cm.leaves[i];
+      if (marked[i] || c.level >= levels || !violates(cm, c, split)) continue;
+      marked[i] = 1;
+      ++added;
+      changed = true;
+      for (auto k : edge_keys(c)) split.insert(k);
+    }
+  }
+  return added;
+}
+
+void split_marked(CellMesh& cm, const std::vector<char>& marked) {
+  std::vector<Cell> next;
+  next.reserve(cm.leaves.size() * 2);
+  for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
+    const Cell& p = cm.leaves[i];
+    if (!marked[i]) {
+      next.push_back(p);
+      continue;
+    }
+    std::array<int, 4> m;
+    for (int k = 0; k < 4; ++k) m[k] = cm.midpoint_of(p.c[k], p.c[(k + 1) % 4]);
+    const int x = p.center;
+    if (x < 0 || *std::min_element(m.begin(), m.end()) < 0) throw Error("refine: internal: split without samples");
+    // Children keep the parent's corner order (and so its orientation).
+    const std::array<std::array<int, 4>, 4> kids{{{p.c[0], m[0], x, m[3]},
+                                                  {m[0], p.c[1], m[1], x},
+                                                  {x, m[1], p.c[2], m[2]},
+                                                  {m[3], x, m[2], p.c[3]}}};
+    for (const auto& k : kids) next.push_back({k, p.axis, p.level + 1, p.grown, -1});
+  }
+  cm.leaves = std::move(next);
+}
+
+namespace {
+
+// Rotates the corners by r: corner k of the result is corner (k + r) % 4 of c.
+std::array<int, 4> rotate(const std::array<int, 4>& c, int r) {
+  return {c[r % 4], c[(r + 1) % 4], c[(r + 2) % 4], c[(r + 3) % 4]};
+}
+
+// Template faces of a leaf with corners p and edge midpoints m (m[k] halves p[k]-p[k+1], -1 if not).
+void template_faces(const std::array<int, 4>& p, const std::array<int, 4>& m,
+                    std::vector<std::array<int, 4>>& out) {
+  int n = 0;
+  for (int x : m) n += x >= 0;
+  if (n == 0) {
+    out.push_back(p);
+    return;
+  }
+  int r = 0;  // rotate so the (first) halved edge is edge 0
+  if (n == 1) {
+    while (m[r] < 0) ++r;
+  } else if (n == 2) {
+    // Adjacent halved edges as edges 0 and 1, opposite ones as 0 and 2.
+    while (!(m[r] >= 0 && (m[(r + 1) % 4] >= 0 || m[(r + 2) % 4] >= 0))) ++r;
+  } else {
+    throw Error("refine: internal: a leaf with " + std::to_string(n) + " hanging midpoints");
+  }
+  const auto q = rotate(p, r), h = rotate(m, r);
+  if (n == 1) {
+    // Midpoint on q0-q1: a fan from it to the far corners.
+    out.push_back({q[0], h[0], q[3], -1});
+    out.push_back({h[0], q[1], q[2], -1});
+    out.push_back({h[0], q[2], q[3], -1});
+  } else if (h[1] >= 0) {
+    // Midpoints on q0-q1 and q1-q2: the corner q1 cut off, the rest fanned from q3.
+    out.push_back({h[0], q[1], h[1], -1});
+    out.push_back({q[3], q[0], h[0], -1});
+    out.push_back({q[3], h[0], h[1], -1});
+    out.push_back({q[3], h[1], q[2], -1});
+  } else {
+    // Midpoints on q0-q1 and q2-q3: two half quads.
+    out.push_back({q[0], h[0], h[2], q[3]});
+    out.push_back({h[0], q[1], q[2], h[2]});
+  }
+}
+
+}  // namespace
+
+Emitted emit_faces(const CellMesh& cm, std::size_t* dropped) {
+  Emitted e;
+  std::vector<std::array<int, 4>> faces;
+  for (const Cell& c : cm.leaves) {
+    std::array<int, 4> m;
+    for (int k = 0; k < 4; ++k) m[k] = cm.midpoint_of(c.c[k], c.c[(k + 1) % 4]);
+    faces.clear();
+    template_faces(c.c, m, faces);
+    for (const auto& f : faces) {
+      bool ok = true;
+      for (int k = 0; k < corners(f); ++k) ok &= cm.vert[f[k]].valid;
+      if (!ok) {
+        ++*dropped;
+        continue;
+      }
+      e.faces.push_back(f);
+      e.axes.push_back(c.axis);
+      e.grown.push_back(c.grown);
+    }
+  }
+  return e;
+}
+
+}  // namespace hpv::ldi::refine
