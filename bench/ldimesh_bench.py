@@ -5,10 +5,12 @@
 
 For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
 `ldimesh SOURCE --res N --stats` (LDI generation and the preview mesh), `--quads`, and
-`--stages preview,combine` (combination with its quality pass) and `--stages preview,combine,quads
---quads` (stage seconds from `--stats`)
+`--stages preview,combine` (combination with its quality pass), `--stages preview,refine` (refinement,
+Sec. 5.2.2), `--stages preview,refine,combine` and `--stages preview,combine,quads --quads` (stage
+seconds from `--stats`)
 and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
-same source with lattices chosen for the preview's and for the combined mesh's triangle counts
+same source with lattices chosen for the preview's, the combined mesh's and the refined+combined
+mesh's triangle counts
 (`--method mc --mc-triangles T`, within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
 vertices, and separately triangle centroids, to the true surface; backward: reference surface points to the candidate mesh; units of
 the domain size). Writes OUT/ldimesh.json and OUT/ldimesh_error.png (error against triangle count,
@@ -106,8 +108,16 @@ def bench_one(tool, ds, n, tmp, ref_cells):
                          "quads": full.get("quads"), "quad_paths": full.get("quad_paths"),
                          "peak_rss_bytes": full["peak_rss_bytes"], "wall": full["wall"]}
     row["full_quads"].update(compare(tool, full_mesh, ds, tmp, ref_cells))
+    # Refinement alone and followed by the combination.
+    for key, stages in (("refined", "preview,refine"), ("refined_combined", "preview,refine,combine")):
+        mesh, path = os.path.join(tmp, key + ".ply"), os.path.join(tmp, key + ".json")
+        j = stats_of([tool, ds["source"], "--res", str(n), "--stages", stages, "-q", "-o", mesh, "--stats", path], path)
+        row[key] = {"seconds": j["seconds"], "triangles": j["triangles"], "faces": j["faces"],
+                    "refine": j.get("refine"), "combine": j.get("combine"),
+                    "peak_rss_bytes": j["peak_rss_bytes"], "wall": j["wall"]}
+        row[key].update(compare(tool, mesh, ds, tmp, ref_cells))
     # Marching Cubes at the preview's and at the combined mesh's triangle count.
-    for key, count in (("mc", tri), ("mc_comb", comb["triangles"])):
+    for key, count in (("mc", tri), ("mc_comb", comb["triangles"]), ("mc_refcomb", row["refined_combined"]["triangles"])):
         mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
         mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(count), "-q", "-o", mc_mesh,
                        "--stats", mc_stats], mc_stats)
@@ -127,10 +137,14 @@ def plot(rows, path):
         rs = sorted([r for r in rows if r["dataset"] == name and "mc" in r], key=lambda r: r["ours"]["triangles"])
         for row_i, kind in enumerate(("forward", "backward")):
             ax = axes[row_i][c]
-            labels = {"ours": "LDI preview", "combined": "LDI preview+combine (with quality pass)", "mc": "Marching Cubes"}
-            for method, marker in (("ours", "o"), ("combined", "^"), ("mc", "s")):
-                # MC's curve through both of its lattices per row (preview and combined counts).
-                keys = lambda r: [method] if method != "mc" else [k for k in ("mc", "mc_comb") if k in r]
+            labels = {"ours": "LDI preview", "combined": "LDI preview+combine (with quality pass)",
+                      "refined": "LDI preview+refine", "refined_combined": "LDI preview+refine+combine",
+                      "mc": "Marching Cubes"}
+            for method, marker in (("ours", "o"), ("combined", "^"), ("refined", "v"), ("refined_combined", "D"),
+                                   ("mc", "s")):
+                # MC's curve through all of its lattices per row (preview, combined, refined+combined counts).
+                keys = lambda r: ([method] if method in r else []) if method != "mc" else [
+                    k for k in ("mc", "mc_comb", "mc_refcomb") if k in r]
                 pts = sorted([(r[m]["triangles"], r[m]) for r in rs for m in keys(r)], key=lambda t: t[0])
                 xs = [t for t, _ in pts]
                 ys = [max(x[kind]["mean"], 1e-18) for _, x in pts]

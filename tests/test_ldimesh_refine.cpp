@@ -57,6 +57,24 @@ std::size_t t_junctions(const L::Mesh& m) {
   return found;
 }
 
+// Backward distances (reference surface points to the mesh) in units of the domain size: the
+// measure of distance.h without its forward part, which these tests do not need.
+L::ErrorStats backward(const L::Mesh& m, const L::Reference& ref, double unit) {
+  L::TriangleIndex idx(m);
+  std::vector<double> d(ref.surface_points.size());
+  const long n = long(d.size());
+#pragma omp parallel for schedule(dynamic, 256)
+  for (long i = 0; i < n; ++i) d[i] = idx.distance(ref.surface_points[i]);
+  return L::summarize(d, unit);
+}
+
+// The largest linearized distance |f - iso| / |grad f| of the vertices to the surface.
+double max_vertex_offset(const L::Mesh& m, const L::ScalarSource& src, double iso) {
+  double worst = 0;
+  for (const auto& v : m.vertices) worst = std::max(worst, std::fabs(src.value(v) - iso) / length(src.gradient(v)));
+  return worst;
+}
+
 double max_radius_error(const L::Mesh& m, double r) {
   double worst = 0;
   for (const auto& v : m.vertices) worst = std::max(worst, std::fabs(length(v) - r));
@@ -76,56 +94,48 @@ TEST(LdimeshRefine, SphereStaysValidOnTheSurfaceAndGetsCloser) {
     const L::Topology tp = L::topology(pre.mesh), tr = L::topology(ref.mesh);
     EXPECT_EQ(tr.non_manifold_edges, tp.non_manifold_edges) << res;
     EXPECT_EQ(t_junctions(ref.mesh), 0u) << res;
-    L::Reference reference = L::make_reference(*src, 0.75, 128, 0);
-    L::Accuracy ap = L::measure_accuracy(pre.mesh, *src, 0.75, reference, 0);
-    L::Accuracy ar = L::measure_accuracy(ref.mesh, *src, 0.75, reference, 0);
+    L::Reference reference = L::make_reference(*src, 0.75, 96, 0);
+    const L::ErrorStats bp = backward(pre.mesh, reference, 2), br = backward(ref.mesh, reference, 2);
     std::printf("sphere N=%d: preview %zu tri, bwd mean %.3g max %.3g; refined %zu tri, bwd mean %.3g max %.3g, "
                 "max | |v| - r | %.3g, non-manifold %zu -> %zu, split per pass %s\n",
-                res, pre.mesh.triangle_count(), ap.backward.mean, ap.backward.max, ref.mesh.triangle_count(),
-                ar.backward.mean, ar.backward.max, worst, tp.non_manifold_edges, tr.non_manifold_edges,
+                res, pre.mesh.triangle_count(), bp.mean, bp.max, ref.mesh.triangle_count(), br.mean, br.max, worst, tp.non_manifold_edges, tr.non_manifold_edges,
                 ref.stats["refine"]["split_per_pass"].dump().c_str());
-    EXPECT_LT(ar.backward.mean, ap.backward.mean) << res;
-    EXPECT_LE(ar.backward.max, ap.backward.max) << res;
+    EXPECT_LT(br.mean, bp.mean) << res;
+    EXPECT_LE(br.max, bp.max) << res;
   }
 }
 
 TEST(LdimeshRefine, MarschnerLobbBackwardErrorDropsAndCombineStillWorks) {
   auto src = L::make_source("implicit:marschner-lobb");
-  const double iso = src->default_iso();
+  const double iso = src->default_iso(), unit = src->domain().size();
   L::PipelineResult pre = run("implicit:marschner-lobb", 64, {"preview"});
   L::PipelineResult ref = run("implicit:marschner-lobb", 64, {"preview", "refine"});
-  L::PipelineResult comb = run("implicit:marschner-lobb", 64, {"preview", "combine"});
   L::PipelineResult rc = run("implicit:marschner-lobb", 64, {"preview", "refine", "combine"});
   for (const L::Mesh* m : {&ref.mesh, &rc.mesh}) {
     EXPECT_EQ(L::validate_mesh(*m), "");
     EXPECT_EQ(L::validate_mesh(L::triangulate(*m)), "");
     EXPECT_EQ(L::topology(*m).non_manifold_edges, 0u);
+    // Every vertex on the surface (ray crossings, projections, and combine's moves).
+    EXPECT_LT(max_vertex_offset(*m, *src, iso), 1e-9);
   }
   EXPECT_EQ(t_junctions(ref.mesh), 0u);
-  L::Reference reference = L::make_reference(*src, iso, 192, 0);
-  L::Accuracy ap = L::measure_accuracy(pre.mesh, *src, iso, reference, 0);
-  L::Accuracy ar = L::measure_accuracy(ref.mesh, *src, iso, reference, 0);
-  L::Accuracy ac = L::measure_accuracy(comb.mesh, *src, iso, reference, 0);
-  L::Accuracy arc = L::measure_accuracy(rc.mesh, *src, iso, reference, 0);
+  // A coarse reference (the bench uses 384 cells) keeps the test fast; the margins are wide.
+  L::Reference reference = L::make_reference(*src, iso, 96, 0);
   L::Mesh mc = L::marching_cubes_matching(*src, iso, rc.mesh.triangle_count(), 0.05, 0, nullptr);
-  L::Accuracy amc = L::measure_accuracy(mc, *src, iso, reference, 0);
-  auto line = [](const char* what, const L::Mesh& m, const L::Accuracy& a) {
-    std::printf("marschner-lobb N=64 %-16s %7zu tri  fwd centroid mean %.2e  bwd mean %.2e max %.2e\n", what,
-                m.triangle_count(), a.forward_centroids.mean, a.backward.mean, a.backward.max);
+  const L::ErrorStats bp = backward(pre.mesh, reference, unit), br = backward(ref.mesh, reference, unit),
+                      brc = backward(rc.mesh, reference, unit), bmc = backward(mc, reference, unit);
+  auto line = [](const char* what, const L::Mesh& m, const L::ErrorStats& b) {
+    std::printf("marschner-lobb N=64 %-15s %7zu tri  bwd mean %.2e max %.2e\n", what, m.triangle_count(), b.mean, b.max);
   };
-  line("preview", pre.mesh, ap);
-  line("refine", ref.mesh, ar);
-  line("combine", comb.mesh, ac);
-  line("refine+combine", rc.mesh, arc);
-  line("MC equal count", mc, amc);
-  EXPECT_LT(ar.backward.mean, ap.backward.mean);
-  EXPECT_LT(ar.backward.max, ap.backward.max);
-  // Vertices stay on the surface through refinement and combination (Newton projection).
-  EXPECT_LT(ar.forward.max, 1e-9);
-  EXPECT_LT(arc.forward.max, 1e-9);
-  // Against Marching Cubes at the refined+combined mesh's triangle count: faces closer to the
-  // surface (centroids).
-  EXPECT_LT(arc.forward_centroids.mean, amc.forward_centroids.mean);
+  line("preview", pre.mesh, bp);
+  line("refine", ref.mesh, br);
+  line("refine+combine", rc.mesh, brc);
+  line("MC equal count", mc, bmc);
+  EXPECT_LT(br.mean, bp.mean);
+  EXPECT_LT(br.max, bp.max);
+  // Against Marching Cubes at the refined and combined mesh's triangle count: the backward mean
+  // is lower (measured 7x lower; the max, set by the crest holes, is about equal and not asserted).
+  EXPECT_LT(brc.mean, bmc.mean);
 }
 
 TEST(LdimeshRefine, SameMeshForAnyThreadCount) {

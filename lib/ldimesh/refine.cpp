@@ -25,7 +25,7 @@ using refine::SampleRequest;
 // The lattice spacing (world) of a cell's edges at its level.
 double cell_size(const Lattice& lat, const Cell& c) { return lat.pixel(c.axis) / double(1 << c.level); }
 
-SampleRequest center_request(const CellMesh& cm, const Lattice& lat, const Cell& c) {
+SampleRequest center_request(const CellMesh& cm, const Lattice& lat, const Cell& c, double max_match) {
   SampleRequest r;
   r.axis = c.axis;
   const auto &a = cm.vert[c.c[0]], &b = cm.vert[c.c[2]];
@@ -34,13 +34,14 @@ SampleRequest center_request(const CellMesh& cm, const Lattice& lat, const Cell&
   r.from = c.c;
   r.count = 4;
   r.reach = cell_size(lat, c);
+  r.max_cost = max_match * cell_size(lat, c);
   return r;
 }
 
 // Requests the centres of the given leaves (one batch) and stores them in the cells.
 void request_centers(CellMesh& cm, const std::vector<std::size_t>& leaves, const SampleContext& ctx, RefineStats* st) {
   std::vector<SampleRequest> req;
-  for (std::size_t i : leaves) req.push_back(center_request(cm, ctx.lat, cm.leaves[i]));
+  for (std::size_t i : leaves) req.push_back(center_request(cm, ctx.lat, cm.leaves[i], ctx.p.max_match_pixels));
   std::vector<int> v = refine::resolve_samples(cm, req, ctx, st);
   for (std::size_t k = 0; k < leaves.size(); ++k) cm.leaves[leaves[k]].center = v[k];
 }
@@ -76,6 +77,7 @@ void request_midpoints(CellMesh& cm, const std::vector<char>& marked, const Samp
       r.from = {a, b, -1, -1};
       r.count = 2;
       r.reach = 0.5 * cell_size(ctx.lat, c);
+      r.max_cost = ctx.p.max_match_pixels * cell_size(ctx.lat, c);
       req.push_back(r);
       keys.push_back(e);
     }

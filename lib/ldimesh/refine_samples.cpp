@@ -91,11 +91,11 @@ std::vector<int> resolve_samples(CellMesh& cm, const std::vector<SampleRequest>&
   for (int axis = 0; axis < 3; ++axis) {
     if (lat.of_axis[axis] < 0) continue;
     const Ldi& l = lat.ldi(axis);
-    const double reach = ctx.p.max_match_pixels * lat.pixel(axis);
     std::vector<RaySegment> segs;
     std::vector<long> owner;
     for (long i = 0; i < n; ++i) {
       if (req[i].axis != axis || !pred[i].valid) continue;
+      const double reach = req[i].max_cost;
       double t0 = std::max(l.box.lo[axis], pred[i].depth - reach), t1 = std::min(l.box.hi[axis], pred[i].depth + reach);
       if (!(t0 < t1)) continue;
       segs.push_back({lat.u(axis, req[i].U), lat.v(axis, req[i].V), t0, t1});
@@ -106,12 +106,11 @@ std::vector<int> resolve_samples(CellMesh& cm, const std::vector<SampleRequest>&
     auto hits = cast_segments(ctx.src, ctx.iso, axis, segs, step, ctx.p.threads);
     st->rays += segs.size();
     ++st->batches;
-    const double max_cost = ctx.p.max_match_pixels * lat.pixel(axis);
     const long ns = long(segs.size());
 #pragma omp parallel for schedule(dynamic, 64) num_threads(threads)
     for (long s = 0; s < ns; ++s) {
       const long i = owner[s];
-      double bc = max_cost;
+      double bc = req[i].max_cost;
       for (const LdiSample& h : hits[s]) {
         double c = match_cost(cm, lat, req[i], h);
         if (c < bc) {
@@ -142,6 +141,8 @@ std::vector<int> resolve_samples(CellMesh& cm, const std::vector<SampleRequest>&
 
   // Vertices in request order.
   std::vector<int> out(req.size());
+  cm.pos.reserve(cm.pos.size() + req.size());
+  cm.vert.reserve(cm.vert.size() + req.size());
   for (long i = 0; i < n; ++i) {
     const SampleRequest& r = req[i];
     RefineVertex v{r.axis, r.U, r.V, true, {}};

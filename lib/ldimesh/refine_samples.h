@@ -16,6 +16,10 @@ struct SampleRequest {
   std::array<int, 4> from;  // the neighbouring vertices that predict its depth
   int count = 0;            // 2 (edge midpoint) or 4 (cell centre)
   double reach = 0;         // how far a fallback projection may move (world units)
+  // The largest accepted two-sided prediction error (world units): max_match_pixels times the
+  // requesting cell's edge, as the preview's limit is for one-pixel cells. The ray segment
+  // spans the predicted depth +- this much, as no crossing beyond could be accepted.
+  double max_cost = 0;
 };
 
 struct SampleContext {
