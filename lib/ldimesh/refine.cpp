@@ -46,14 +46,17 @@ void request_centers(CellMesh& cm, const std::vector<std::size_t>& leaves, const
   for (std::size_t k = 0; k < leaves.size(); ++k) cm.leaves[leaves[k]].center = v[k];
 }
 
-// The refinement criterion: a cell with an invalid corner or centre (it reaches past the
-// surface's boundary, or across a crest its samples do not resolve), or whose centre sample lies
-// farther than `tol` from the cell's bilinear midpoint, measured along the surface normal.
+// The refinement criterion: a cell with valid and invalid samples (it reaches past the surface's
+// boundary, or across a crest its samples do not resolve), or whose centre sample lies farther
+// than `tol` from the cell's bilinear midpoint, measured along the surface normal. A cell without
+// a valid corner lies wholly beyond the boundary: splitting it could only make more invalid
+// cells (the count would grow fourfold per level).
 bool needs_split(const CellMesh& cm, const Cell& c, double tol) {
-  for (int v : c.c)
-    if (!cm.vert[v].valid) return true;
+  int valid = 0;
+  for (int v : c.c) valid += cm.vert[v].valid;
+  if (valid == 0) return false;
   const int x = c.center;
-  if (!cm.vert[x].valid) return true;
+  if (valid < 4 || !cm.vert[x].valid) return true;
   Vec3d mid = (cm.pos[c.c[0]] + cm.pos[c.c[1]] + cm.pos[c.c[2]] + cm.pos[c.c[3]]) * 0.25;
   return std::fabs(dot(cm.pos[x] - mid, cm.vert[x].normal)) > tol;
 }
