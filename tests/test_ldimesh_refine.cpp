@@ -1,6 +1,6 @@
 // ldimesh refinement (lib/ldimesh/refine.h, thesis Sec. 5.2.2): validity, surface accuracy,
-// hanging vertices, the backward error against the preview, combination after refinement and
-// determinism.
+// hanging vertices, the backward error against the preview, combination after refinement, the
+// quad 2-refinement templates and determinism.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -19,13 +19,13 @@ namespace {
 namespace L = ldi;
 
 L::PipelineResult run(const std::string& source, int res, const std::vector<std::string>& stages, int threads = 0,
-                      int levels = 2) {
+                      bool quad_templates = false) {
   auto src = L::make_source(source);
   L::PipelineParams p;
   p.res = res;
   p.stages = stages;
   p.threads = threads;
-  p.refine_levels = levels;
+  p.refine_quad_templates = quad_templates;
   return L::run_pipeline(*src, src->default_iso(), p);
 }
 
@@ -138,6 +138,33 @@ TEST(LdimeshRefine, MarschnerLobbBackwardErrorDropsAndCombineStillWorks) {
   EXPECT_LT(brc.mean, bmc.mean);
 }
 
+TEST(LdimeshRefine, QuadTemplatesGiveAConformingQuadMesh) {
+  auto src = L::make_source("implicit:sphere");
+  L::PipelineResult pre = run("implicit:sphere", 32, {"preview"});
+  L::PipelineResult tri = run("implicit:sphere", 32, {"preview", "refine"});
+  L::PipelineResult quad = run("implicit:sphere", 32, {"preview", "refine"}, 0, true);
+  L::PipelineResult comb = run("implicit:sphere", 32, {"preview", "refine", "combine"}, 0, true);
+  ASSERT_GT(quad.mesh.faces.size(), pre.mesh.faces.size());
+  for (const auto& f : quad.mesh.faces) ASSERT_FALSE(L::Mesh::is_triangle(f));
+  EXPECT_EQ(L::validate_mesh(quad.mesh), "");
+  EXPECT_EQ(L::validate_mesh(L::triangulate(quad.mesh)), "");
+  EXPECT_LT(max_radius_error(quad.mesh, 0.75), 1e-9);
+  EXPECT_EQ(t_junctions(quad.mesh), 0u);
+  const L::Topology tq = L::topology(quad.mesh), tt = L::topology(tri.mesh);
+  EXPECT_EQ(tq.non_manifold_edges, 0u);
+  // The same growth and trimming: the patch borders agree with the triangle templates' (a
+  // hanging vertex would add boundary edges).
+  EXPECT_EQ(tq.boundary_edges, tt.boundary_edges);
+  EXPECT_EQ(L::validate_mesh(comb.mesh), "");
+  EXPECT_EQ(L::topology(comb.mesh).non_manifold_edges, 0u);
+  L::Reference reference = L::make_reference(*src, 0.75, 96, 0);
+  const L::ErrorStats bp = backward(pre.mesh, reference, 2), bq = backward(quad.mesh, reference, 2);
+  std::printf("sphere N=32 quad templates: %zu quads (preview %zu), boundary %zu, bwd mean %.3g -> %.3g, split per pass %s\n",
+              quad.mesh.faces.size(), pre.mesh.faces.size(), tq.boundary_edges, bp.mean, bq.mean,
+              quad.stats["refine"]["split_per_pass"].dump().c_str());
+  EXPECT_LT(bq.mean, bp.mean);
+}
+
 TEST(LdimeshRefine, SameMeshForAnyThreadCount) {
   L::PipelineResult a = run("implicit:marschner-lobb", 32, {"preview", "refine"}, 1);
   L::PipelineResult b = run("implicit:marschner-lobb", 32, {"preview", "refine"}, 2);
@@ -150,6 +177,10 @@ TEST(LdimeshRefine, SameMeshForAnyThreadCount) {
     EXPECT_EQ(a.mesh.vertices[i].z, b.mesh.vertices[i].z);
   }
   EXPECT_EQ(a.stats["refine"], b.stats["refine"]);
+  L::PipelineResult c = run("implicit:marschner-lobb", 32, {"preview", "refine"}, 1, true);
+  L::PipelineResult d = run("implicit:marschner-lobb", 32, {"preview", "refine"}, 2, true);
+  EXPECT_EQ(c.mesh.faces, d.mesh.faces);
+  EXPECT_EQ(c.mesh.vertices.size(), d.mesh.vertices.size());
 }
 
 }  // namespace

@@ -147,6 +147,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     rp.levels = p.refine_levels;
     rp.tol = p.refine_tol;
     rp.grow = p.refine_grow;
+    rp.quad_templates = p.refine_quad_templates;
     rp.max_match_pixels = p.max_match_pixels;
     rp.trim = p.trim;
     rp.step = p.step;

@@ -31,6 +31,7 @@ struct PipelineParams {
   int refine_levels = 2;
   double refine_tol = 0.02;
   bool refine_grow = true;  // refine: grow cells across the patches' open edges
+  bool refine_quad_templates = false;  // refine: quad 2-refinement instead of triangle templates
   // combine: longest bridge / hole-filling edge in pixel spacings.
   double max_bridge_pixels = 5.0;
   // combine and quads: Laplacian smoothing iterations (projected onto the surface) of the sewing

@@ -10,6 +10,7 @@
 #include "ldimesh/preview.h"
 #include "ldimesh/refine_cells.h"
 #include "ldimesh/refine_growth.h"
+#include "ldimesh/refine_quads.h"
 #include "ldimesh/refine_samples.h"
 
 namespace hpv::ldi {
@@ -28,9 +29,14 @@ double cell_size(const Lattice& lat, const Cell& c) { return lat.pixel(c.axis) /
 SampleRequest center_request(const CellMesh& cm, const Lattice& lat, const Cell& c, double max_match) {
   SampleRequest r;
   r.axis = c.axis;
-  const auto &a = cm.vert[c.c[0]], &b = cm.vert[c.c[2]];
-  r.U = (a.U + b.U) / 2;
-  r.V = (a.V + b.V) / 2;
+  // The mean of the corners (the quad templates make cells that are not squares of the lattice).
+  r.U = r.V = 0;
+  for (int v : c.c) {
+    r.U += cm.vert[v].U;
+    r.V += cm.vert[v].V;
+  }
+  r.U /= 4;
+  r.V /= 4;
   r.from = c.c;
   r.count = 4;
   r.reach = cell_size(lat, c);
@@ -61,32 +67,77 @@ bool needs_split(const CellMesh& cm, const Cell& c, double tol) {
   return std::fabs(dot(cm.pos[x] - mid, cm.vert[x].normal)) > tol;
 }
 
-// Requests the midpoints of the marked leaves' edges that have none yet (one batch).
-void request_midpoints(CellMesh& cm, const std::vector<char>& marked, const SampleContext& ctx, RefineStats* st) {
+// Requests the midpoints of the given edges (of the given cells) that have none yet (one batch).
+void request_midpoints(CellMesh& cm, const std::vector<std::pair<int, int>>& edges, const std::vector<const Cell*>& of,
+                       const SampleContext& ctx, RefineStats* st) {
   std::vector<SampleRequest> req;
   std::vector<std::uint64_t> keys;
   std::unordered_map<std::uint64_t, char> asked;
-  for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
-    if (!marked[i]) continue;
-    const Cell& c = cm.leaves[i];
-    for (int k = 0; k < 4; ++k) {
-      const int a = c.c[k], b = c.c[(k + 1) % 4];
-      const std::uint64_t e = ukey(a, b);
-      if (cm.midpoint.count(e) || !asked.emplace(e, 1).second) continue;
-      SampleRequest r;
-      r.axis = c.axis;
-      r.U = (cm.vert[a].U + cm.vert[b].U) / 2;
-      r.V = (cm.vert[a].V + cm.vert[b].V) / 2;
-      r.from = {a, b, -1, -1};
-      r.count = 2;
-      r.reach = 0.5 * cell_size(ctx.lat, c);
-      r.max_cost = ctx.p.max_match_pixels * cell_size(ctx.lat, c);
-      req.push_back(r);
-      keys.push_back(e);
-    }
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    const auto [a, b] = edges[i];
+    const Cell& c = *of[i];
+    const std::uint64_t e = ukey(a, b);
+    if (cm.midpoint.count(e) || !asked.emplace(e, 1).second) continue;
+    SampleRequest r;
+    r.axis = c.axis;
+    r.U = (cm.vert[a].U + cm.vert[b].U) / 2;
+    r.V = (cm.vert[a].V + cm.vert[b].V) / 2;
+    r.from = {a, b, -1, -1};
+    r.count = 2;
+    r.reach = 0.5 * cell_size(ctx.lat, c);
+    r.max_cost = ctx.p.max_match_pixels * cell_size(ctx.lat, c);
+    req.push_back(r);
+    keys.push_back(e);
   }
   std::vector<int> v = refine::resolve_samples(cm, req, ctx, st);
   for (std::size_t k = 0; k < keys.size(); ++k) cm.midpoint.emplace(keys[k], v[k]);
+}
+
+// Marks the leaves of `fresh` that the criterion selects (below the level limit).
+std::size_t mark_by_criterion(const CellMesh& cm, const std::vector<std::size_t>& fresh, const SampleContext& ctx,
+                              std::vector<char>& marked) {
+  std::size_t n = 0;
+  for (std::size_t i : fresh) {
+    const Cell& c = cm.leaves[i];
+    marked[i] = c.level < ctx.p.levels && needs_split(cm, c, ctx.p.tol * ctx.lat.pixel(c.axis));
+    n += marked[i];
+  }
+  return n;
+}
+
+// Centres for those of `leaves` that have none (one batch).
+void ensure_centers(CellMesh& cm, const std::vector<std::size_t>& leaves, const SampleContext& ctx, RefineStats* st) {
+  std::vector<std::size_t> missing;
+  for (std::size_t i : leaves)
+    if (cm.leaves[i].center < 0) missing.push_back(i);
+  if (!missing.empty()) request_centers(cm, missing, ctx, st);
+}
+
+// One pass with the quad 2-refinement templates: criterion on the leaves without a centre
+// sample, active edge nodes, the transition cells around them, their samples, split.
+void refine_pass_quads(CellMesh& cm, std::vector<char>& edge_node, const SampleContext& ctx, RefineStats* st) {
+  std::vector<std::size_t> fresh;
+  for (std::size_t i = 0; i < cm.leaves.size(); ++i)
+    if (cm.leaves[i].level < ctx.p.levels && cm.leaves[i].center < 0) fresh.push_back(i);
+  request_centers(cm, fresh, ctx, st);
+  std::vector<char> marked(cm.leaves.size(), 0);
+  const std::size_t by_criterion = mark_by_criterion(cm, fresh, ctx, marked);
+  const std::vector<char> active = refine::active_nodes(cm, edge_node, marked);
+  const refine::Transition t = refine::transition_cells(cm, active);
+  ensure_centers(cm, t.leaves, ctx, st);
+  // Each edge's cell, for the size of its sample window.
+  std::vector<const Cell*> of;
+  {
+    std::unordered_map<int, const Cell*> at;  // active vertex -> a leaf around it
+    for (std::size_t i : t.leaves)
+      for (int v : cm.leaves[i].c)
+        if (active[v]) at.emplace(v, &cm.leaves[i]);
+    for (const auto& e : t.edges) of.push_back(at.at(e.first));
+  }
+  request_midpoints(cm, t.edges, of, ctx, st);
+  refine::split_transitions(cm, active, edge_node);
+  st->split_per_pass.push_back(t.leaves.size());
+  st->balance_per_pass.push_back(t.leaves.size() - by_criterion);
 }
 
 // One refinement pass: criterion on the leaves of level `pass`, the 1-level-difference pass,
@@ -98,19 +149,22 @@ void refine_pass(CellMesh& cm, int pass, const SampleContext& ctx, RefineStats* 
     if (cm.leaves[i].level == pass && cm.leaves[i].center < 0) fresh.push_back(i);
   request_centers(cm, fresh, ctx, st);
   std::vector<char> marked(cm.leaves.size(), 0);
-  std::size_t split = 0;
-  for (std::size_t i : fresh) {
-    const Cell& c = cm.leaves[i];
-    marked[i] = needs_split(cm, c, p.tol * ctx.lat.pixel(c.axis));
-    split += marked[i];
-  }
+  const std::size_t split = mark_by_criterion(cm, fresh, ctx, marked);
   const std::size_t forced = refine::balance(cm, p.levels, marked);
   // Leaves of earlier levels that the balance marks have their centres from their own pass.
-  std::vector<std::size_t> missing;
+  std::vector<std::size_t> split_leaves;
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
-    if (marked[i] && cm.leaves[i].center < 0) missing.push_back(i);
-  if (!missing.empty()) request_centers(cm, missing, ctx, st);
-  request_midpoints(cm, marked, ctx, st);
+    if (marked[i]) split_leaves.push_back(i);
+  ensure_centers(cm, split_leaves, ctx, st);
+  std::vector<std::pair<int, int>> edges;
+  std::vector<const Cell*> of;
+  for (std::size_t i : split_leaves)
+    for (int k = 0; k < 4; ++k) {
+      const Cell& c = cm.leaves[i];
+      edges.emplace_back(c.c[k], c.c[(k + 1) % 4]);
+      of.push_back(&c);
+    }
+  request_midpoints(cm, edges, of, ctx, st);
   refine::split_marked(cm, marked);
   st->split_per_pass.push_back(split + forced);
   st->balance_per_pass.push_back(forced);
@@ -126,13 +180,20 @@ Mesh refine_mesh(const Mesh& preview, const std::vector<int>& face_axes, const s
   RefineStats st;
   Lattice lat;
   lat.ldis = &ldis;
-  lat.scale = 1 << p.levels;
+  // Lattice units per pixel: the triangle templates halve square cells (one bit per level); the
+  // quad templates make cells whose corner means need up to three more bits per level.
+  lat.scale = p.quad_templates ? 1L << (3 * p.levels) : 1L << p.levels;
   for (std::size_t k = 0; k < ldis.size(); ++k) lat.of_axis[ldis[k].axis] = int(k);
   CellMesh cm = refine::cells_from_preview(preview, face_axes, lat, src);
   st.cells_in = cm.leaves.size();
   const SampleContext ctx{src, iso, lat, p};
   if (p.grow) st.cells_grown = refine::grow_boundaries(cm, ctx);
-  for (int pass = 0; pass < p.levels; ++pass) refine_pass(cm, pass, ctx, &st);
+  if (p.quad_templates) {
+    std::vector<char> edge_node = refine::chessboard_edge_nodes(cm, lat.scale);
+    for (int pass = 0; pass < p.levels; ++pass) refine_pass_quads(cm, edge_node, ctx, &st);
+  } else {
+    for (int pass = 0; pass < p.levels; ++pass) refine_pass(cm, pass, ctx, &st);
+  }
 
   refine::Emitted e = refine::emit_faces(cm, &st.faces_dropped_invalid);
   Mesh m;

@@ -4,8 +4,9 @@
 // requested in batches per pass; a 1-level-difference pass and six triangle templates (quadtree,
 // Fig. 5.8(a)-(b)) keep the mesh free of hanging vertices; cells grown across the open edges of
 // the patches (one ring of top-level cells, Fig. 5.9) refine toward boundaries and silhouettes.
-// Files: refine_cells.h (cells, balance, templates), refine_samples.h (extension-sample
-// batches), refine_growth.h (growth).
+// For quad output the 2-refinement quad templates replace the balance pass (Fig. 5.8(d)-(e)).
+// Files: refine_cells.h (cells, balance, triangle templates), refine_quads.h (quad
+// 2-refinement), refine_samples.h (extension-sample batches), refine_growth.h (growth).
 #pragma once
 #include <cstddef>
 #include <vector>
@@ -23,6 +24,9 @@ struct RefineParams {
   double trim = 0.5;   // the preview's trimming r, applied to the faces of grown cells
   double step = 0.5;   // ray step in pixel spacings (as build_ldi)
   bool grow = true;    // grow one ring of cells across the patches' open edges
+  // Quad output: the 2-refinement quad templates with chessboard edge nodes (refine_quads.h)
+  // instead of the 1-level-difference pass and the triangle templates.
+  bool quad_templates = false;
   int threads = 0;     // 0: all
 };
 

@@ -31,7 +31,7 @@ struct Cell {
 struct Lattice {
   const std::vector<Ldi>* ldis = nullptr;
   std::array<int, 3> of_axis{-1, -1, -1};  // index into ldis
-  int scale = 1;                            // lattice units per pixel
+  long scale = 1;                           // lattice units per pixel
   const Ldi& ldi(int axis) const { return (*ldis)[of_axis[axis]]; }
   double u(int axis, long U) const;  // world coordinate on the LDI's u / v axis
   double v(int axis, long V) const;

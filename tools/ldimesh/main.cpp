@@ -1,7 +1,7 @@
 // ldimesh: isosurface meshes from layered depth images, and Marching Cubes as the baseline
 // (thesis Sec. 5.2, README-ldimesh).
 //   ldimesh SOURCE -o mesh.ply [--iso V] [--res N] [--dirs x,y,z] [--trim R] [--stages preview]
-//           [--refine-levels L] [--refine-tol T] [--refine-no-grow]
+//           [--refine-levels L] [--refine-tol T] [--refine-no-grow] [--refine-templates tri|quad]
 //           [--quads] [--ascii] [--step S] [--method ldi|mc] [--mc-cells N] [--threads N]
 //           [--stats FILE.json] [-q] [reader options]
 //   ldimesh compare MESH --against SOURCE [--iso V] [--ref-cells N] [--threads N] [--stats FILE.json]
@@ -75,6 +75,10 @@ int run_mesh(int argc, char** argv) {
   app.add_option("--refine-tol", pp.refine_tol,
                  "refine: split a cell whose midpoint is farther than this many pixels from the surface (default 0.02)");
   bool no_grow = false;
+  std::string templates;
+  app.add_option("--refine-templates", templates,
+                 "refine: tri (quadtree, 1-level difference, triangle templates) or quad (2-refinement quad "
+                 "templates); default quad with --quads, else tri");
   app.add_flag("--refine-no-grow", no_grow, "refine: do not grow cells across the patches' open edges");
   app.add_option("--max-bridge", pp.max_bridge_pixels,
                  "combine: longest bridge and hole-filling edge in pixel spacings (default 5)");
@@ -98,6 +102,9 @@ int run_mesh(int argc, char** argv) {
   hpv::require(method == "ldi" || method == "mc", "--method", "must be ldi or mc (got '" + method + "')");
   pp.stages = L::parse_stages(stages);
   pp.refine_grow = !no_grow;
+  hpv::require(templates.empty() || templates == "tri" || templates == "quad", "--refine-templates",
+               "must be tri or quad (got '" + templates + "')");
+  pp.refine_quad_templates = templates.empty() ? quads : templates == "quad";
   pp.axes = L::parse_dirs(dirs);
   L::validate(pp);
   hpv::require(mc_cells >= 1 && mc_cells <= 4096, "--mc-cells", "must be in [1, 4096]");
@@ -138,6 +145,7 @@ int run_mesh(int argc, char** argv) {
     params["refine_levels"] = pp.refine_levels;
     params["refine_tol"] = pp.refine_tol;
     params["refine_grow"] = pp.refine_grow;
+    params["refine_templates"] = pp.refine_quad_templates ? "quad" : "tri";
     params["smooth"] = pp.smooth_iterations;
   }
   params["quads"] = quads;
