@@ -394,6 +394,9 @@ TEST(LdimeshStages, StageListsAreChecked) {
   EXPECT_NE(r.output.find("--refine-tol"), std::string::npos) << r.output;
   r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine --refine-levels 99 -o " + t.file("m.ply"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
+  r = run_tool("ldimesh", "implicit:sphere --res 16 --stages preview,refine --refine-templates hex -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--refine-templates"), std::string::npos) << r.output;
   EXPECT_FALSE(test::file_exists(t.file("m.ply")));
 }
 
