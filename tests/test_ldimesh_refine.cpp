@@ -94,7 +94,7 @@ TEST(LdimeshRefine, SphereStaysValidOnTheSurfaceAndGetsCloser) {
     const L::Topology tp = L::topology(pre.mesh), tr = L::topology(ref.mesh);
     EXPECT_EQ(tr.non_manifold_edges, tp.non_manifold_edges) << res;
     EXPECT_EQ(t_junctions(ref.mesh), 0u) << res;
-    L::Reference reference = L::make_reference(*src, 0.75, 96, 0);
+    L::Reference reference = L::make_reference(*src, 0.75, 67, 0);
     const L::ErrorStats bp = backward(pre.mesh, reference, 2), br = backward(ref.mesh, reference, 2);
     std::printf("sphere N=%d: preview %zu tri, bwd mean %.3g max %.3g; refined %zu tri, bwd mean %.3g max %.3g, "
                 "max | |v| - r | %.3g, non-manifold %zu -> %zu, split per pass %s\n",
@@ -119,8 +119,9 @@ TEST(LdimeshRefine, MarschnerLobbBackwardErrorDropsAndCombineStillWorks) {
     EXPECT_LT(max_vertex_offset(*m, *src, iso), 1e-9);
   }
   EXPECT_EQ(t_junctions(ref.mesh), 0u);
-  // A coarse reference (the bench uses 384 cells) keeps the test fast; the margins are wide.
-  L::Reference reference = L::make_reference(*src, iso, 96, 0);
+  // A coarse reference (67 cells, prime so that its lattice lines do not fall on the LDI rays;
+  // the bench uses 384) keeps the test fast; the margins are wide.
+  L::Reference reference = L::make_reference(*src, iso, 67, 0);
   L::Mesh mc = L::marching_cubes_matching(*src, iso, rc.mesh.triangle_count(), 0.05, 0, nullptr);
   const L::ErrorStats bp = backward(pre.mesh, reference, unit), br = backward(ref.mesh, reference, unit),
                       brc = backward(rc.mesh, reference, unit), bmc = backward(mc, reference, unit);
@@ -157,7 +158,7 @@ TEST(LdimeshRefine, QuadTemplatesGiveAConformingQuadMesh) {
   EXPECT_EQ(tq.boundary_edges, tt.boundary_edges);
   EXPECT_EQ(L::validate_mesh(comb.mesh), "");
   EXPECT_EQ(L::topology(comb.mesh).non_manifold_edges, 0u);
-  L::Reference reference = L::make_reference(*src, 0.75, 96, 0);
+  L::Reference reference = L::make_reference(*src, 0.75, 67, 0);
   const L::ErrorStats bp = backward(pre.mesh, reference, 2), bq = backward(quad.mesh, reference, 2);
   std::printf("sphere N=32 quad templates: %zu quads (preview %zu), boundary %zu, bwd mean %.3g -> %.3g, split per pass %s\n",
               quad.mesh.faces.size(), pre.mesh.faces.size(), tq.boundary_edges, bp.mean, bq.mean,
