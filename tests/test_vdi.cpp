@@ -442,40 +442,10 @@ TEST(VdiRender, CameraInsideTheVolume) {
 
 // ------------------------------------------------------------------ splatting
 
-// The march in double precision (march_vdi_ray<double>): the exact function both renderers
-// compute, up to rounding.
-Image march_reference(const Vdi& v, const Camera& cam, const RenderOptions& o) {
-  const std::vector<float> sigma = vdi_extinction(v);
-  VdiView<double> view;
-  view.offsets = v.offsets.data();
-  view.counts = v.counts.data();
-  view.segs = v.segments.data();
-  view.sigma = sigma.data();
-  view.gen = make_raygen<double>(v.camera);
-  const RayGen<double> rg = make_raygen<double>(cam);
-  const RayParams p = vdi_ray_params(v, o);
-  Image img(cam.width, cam.height);
-  for (int y = 0; y < cam.height; ++y)
-    for (int x = 0; x < cam.width; ++x) {
-      Vec3d ro, rd;
-      rg.ray(x, y, &ro, &rd);
-      VdiRayStats st;
-      const Vec4d c = march_vdi_ray<double>(view, ro, rd, p, &st);
-      float* px = img.pixel(x, y);
-      px[0] = float(c.x);
-      px[1] = float(c.y);
-      px[2] = float(c.z);
-      px[3] = float(c.w);
-    }
-  return img;
-}
-
 // The splat renderer computes the march's function by another route (per frustum instead of per
 // ray): the images must agree up to rounding, from the generating view, small and large
 // rotations, from behind and from below, for perspective and orthographic VDIs and new views, with
-// and without early termination. The reference is the march in double precision: the float march
-// itself is off by up to 7e-3 in a few pixels at 90 degrees (its DDA's crossing parameters), where
-// the float splat is within 1e-4 of the double march.
+// and without early termination. Both run their geometry in double (MarchReal, SplatReal).
 TEST(VdiSplat, MatchesTheMarch) {
   for (const Scene& s : bench_scenes(40)) {
     const Grid& g = grid_of(s.vol);
@@ -490,7 +460,7 @@ TEST(VdiSplat, MatchesTheMarch) {
         for (double ert : {0.99, 1.0}) {
           const RenderOptions o = cpu_options(ert);
           VdiRenderStats ss;
-          const Image march = march_reference(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
+          const Image march = render_vdi_cpu(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
           const ImageError e = compare_images(splat, march, true);
           EXPECT_LE(e.rmse, 1e-5) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
           EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
@@ -503,6 +473,21 @@ TEST(VdiSplat, MatchesTheMarch) {
       }
     }
   }
+}
+
+// Rotated by 90 degrees, new rays cross the generating pyramid's cells almost edge-on. The march
+// in float lost whole cells there (Marschner-Lobb 96^3 at 128^2: max 0.075 against the splat;
+// 512^3 at 512^2: 0.83); in double (MarchReal) it is within 5e-7 of the splat.
+TEST(VdiMarch, NinetyDegreeRotationMatchesTheSplat) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
+  const Grid& g = grid_of(vol);
+  const RenderOptions o = cpu_options(0.99);
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 128, 128), o,
+                                   vdi_options(1.0));
+  const Camera cam = orbit(g, 120, 20, 128, 128);
+  const ImageError e = compare_images(render_vdi_cpu(vdi, cam, o), render_vdi_splat_cpu(vdi, cam, o), true);
+  EXPECT_LE(e.rmse, 1e-6);
+  EXPECT_LE(e.max_abs, 1e-5);
 }
 
 // Bins list their supersegments in index order and every pixel sorts its fragments by a total

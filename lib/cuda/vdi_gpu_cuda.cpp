@@ -137,7 +137,7 @@ namespace {
 // A VDI in device memory, and the view of it the kernels take.
 struct DeviceVdi {
   gpu::DeviceBuffer off, cnt, segs, sigma;
-  VdiView<float> view;
+  VdiView<MarchReal> view;
 };
 
 DeviceVdi upload_vdi(const Vdi& v) {
@@ -157,7 +157,7 @@ DeviceVdi upload_vdi(const Vdi& v) {
   d.view.counts = d.cnt.as<std::uint32_t>();
   d.view.segs = d.segs.as<Supersegment>();
   d.view.sigma = d.sigma.as<float>();
-  d.view.gen = make_raygen<float>(v.camera);
+  d.view.gen = make_raygen<MarchReal>(v.camera);
   return d;
 }
 
@@ -184,7 +184,7 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   const DeviceVdi d = upload_vdi(v);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
   gpu::DeviceBuffer d_counters(gpu::kCounterBytes, "the counters");
-  const RayGen<float> rg = make_raygen<float>(cam);
+  const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
   const RayParams p = vdi_ray_params(v, o);
   st->seconds_setup = seconds_since(t0);
 

@@ -15,16 +15,16 @@ namespace {
 constexpr int kBlockX = 16, kBlockY = 8;
 
 __global__ void __launch_bounds__(kBlockX * kBlockY)
-    vdi_render_kernel(const VdiView<float> vdi, const RayGen<float> rg, const RayParams p, float4* __restrict__ out,
+    vdi_render_kernel(const VdiView<MarchReal> vdi, const RayGen<MarchReal> rg, const RayParams p, float4* __restrict__ out,
                       unsigned long long* __restrict__ counters) {
   const int2 px = thread_pixel();
   const int x = px.x, y = px.y;
   VdiRayStats st;
   if (x < rg.width && y < rg.height) {
-    Vec3f o, d;
+    Vec3<MarchReal> o, d;
     rg.ray(x, y, &o, &d);
-    const Vec4f c = march_vdi_ray<float>(vdi, o, d, p, &st);
-    out[std::size_t(y) * std::size_t(rg.width) + std::size_t(x)] = make_float4(c.x, c.y, c.z, c.w);
+    const Vec4<MarchReal> c = march_vdi_ray<MarchReal>(vdi, o, d, p, &st);
+    out[std::size_t(y) * std::size_t(rg.width) + std::size_t(x)] = make_float4(float(c.x), float(c.y), float(c.z), float(c.w));
   }
   add_counters(st.cells, st.composited, counters);
 }
@@ -35,7 +35,7 @@ dim3 grid_for(int width, int height) {
 
 }  // namespace
 
-VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
+VdiRenderResult vdi_render(const VdiView<MarchReal>& vdi, const RayGen<MarchReal>& rg, const RayParams& p, float* out_rgba,
                            void* counters) {
   VdiRenderResult r;
   // Loads the module first (lazy loading), so that the events time the kernel alone, as the

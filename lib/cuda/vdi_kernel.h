@@ -7,7 +7,7 @@
 // a per-pixel budget of slots, a device scan of the counts gives the offsets, the slots are
 // packed into list order, and only the rays whose lists outgrew the budget run again, writing
 // at their offsets (the same deterministic code, so the same supersegments). Rendering
-// (vdi_kernel.cu) runs march_vdi_ray<float> (lib/vdi/vdi_march.h) per pixel of the new camera, or
+// (vdi_kernel.cu) runs march_vdi_ray<MarchReal> (lib/vdi/vdi_march.h) per pixel of the new camera, or
 // splats the frustums (vdi_splat_kernel.cu).
 //
 // The TF table is copied into shared memory per block as in raycast_kernel.cu. Every CUDA call
@@ -76,7 +76,7 @@ VdiGenResult vdi_generate(const VolumeView<T, float>& view, const TFLutView& tf,
                           const VdiGenBuffers& buffers, const SegmentStorage& storage);
 
 // Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
-VdiRenderResult vdi_render(const VdiView<float>& vdi, const RayGen<float>& rg, const RayParams& p, float* out_rgba,
+VdiRenderResult vdi_render(const VdiView<MarchReal>& vdi, const RayGen<MarchReal>& rg, const RayParams& p, float* out_rgba,
                            void* counters);
 
 struct VdiSplatResult {
@@ -88,7 +88,7 @@ struct VdiSplatResult {
 // memory holding `pixels` lists and `nsegs` supersegments; the geometry runs in SplatReal
 // (double, see vdi_splat.h) from the generating camera `gen` and the new one `rg`; min_z as
 // frustum_footprint's.
-VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
+VdiSplatResult vdi_splat(const VdiView<MarchReal>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
                          const RayGen<double>& rg, const RayParams& p, double min_z, float* out_rgba);
 
 }  // namespace hpv::gpu

@@ -51,7 +51,7 @@ __global__ void seg_pixel_kernel(const std::uint64_t* __restrict__ offsets, cons
 
 using Real = SplatReal;
 
-__device__ Footprint<Real> seg_footprint(const VdiView<float>& vdi, const RayGen<Real>& gen,
+__device__ Footprint<Real> seg_footprint(const VdiView<MarchReal>& vdi, const RayGen<Real>& gen,
                                          const std::uint32_t* seg_pixel, std::uint32_t seg, const SplatView<Real>& nv,
                                          SegFrustum<Real>* fr) {
   const std::uint32_t pix = seg_pixel[seg];
@@ -64,7 +64,7 @@ __device__ Footprint<Real> seg_footprint(const VdiView<float>& vdi, const RayGen
 // kFill false: tiles per supersegment into n_tiles; true: the (tile, supersegment) pairs at
 // their scanned offsets.
 template <bool kFill>
-__global__ void bin_kernel(const VdiView<float> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
+__global__ void bin_kernel(const VdiView<MarchReal> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
                            std::size_t nsegs, const SplatView<Real> nv, int tiles_x, std::uint64_t* __restrict__ n_tiles,
                            const std::uint64_t* __restrict__ at, std::uint32_t* __restrict__ keys,
                            std::uint32_t* __restrict__ vals) {
@@ -98,7 +98,7 @@ __global__ void tile_range_kernel(const std::uint32_t* __restrict__ keys, std::s
 // true: fragments stored at frag_at, sorted, composited into out.
 template <bool kFill>
 __global__ void __launch_bounds__(kTileThreads)
-    splat_tile_kernel(const VdiView<float> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
+    splat_tile_kernel(const VdiView<MarchReal> vdi, const RayGen<Real> gen, const std::uint32_t* __restrict__ seg_pixel,
                       const RayGen<Real> rg, const SplatView<Real> nv, const RayParams p, int tiles_x,
                       const std::uint64_t* __restrict__ tile_begin,
                       const std::uint64_t* __restrict__ tile_end, const std::uint32_t* __restrict__ bin_segs,
@@ -192,7 +192,7 @@ int bits_for(std::size_t n) {
 
 }  // namespace
 
-VdiSplatResult vdi_splat(const VdiView<float>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
+VdiSplatResult vdi_splat(const VdiView<MarchReal>& vdi, std::size_t pixels, std::size_t nsegs, const RayGen<double>& gen,
                          const RayGen<double>& rg, const RayParams& p, double min_z, float* out_rgba) {
   if (nsegs >= (std::size_t(1) << 31) || pixels >= (std::size_t(1) << 32))
     throw Error("CUDA VDI splat: supports fewer than 2^31 supersegments (got " + std::to_string(nsegs) + ")");

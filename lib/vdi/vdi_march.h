@@ -42,6 +42,12 @@
 
 namespace hpv {
 
+// The precision of the march's geometry and compositing, in both drivers. Float lost whole
+// generating cells at large rotations: Marschner-Lobb 512^3 at 512^2, rotated 90 degrees, had
+// 23 pixels off by more than 0.1 (max 0.83, RMSE 3.0e-3) against the exact splat; double gives
+// max 7.8e-5, RMSE 1.3e-7 there. The VDI's data stay float.
+using MarchReal = double;
+
 // A VDI as the per-ray code sees it (host or device pointers).
 template <class R>
 struct VdiView {

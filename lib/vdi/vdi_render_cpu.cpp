@@ -43,14 +43,14 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   st->rays = std::uint64_t(cam.width) * std::uint64_t(cam.height);
 
   const auto t0 = Clock::now();
-  VdiView<float> view;
+  VdiView<MarchReal> view;
   view.offsets = v.offsets.data();
   view.counts = v.counts.data();
   view.segs = v.segments.data();
   const std::vector<float> sigma = vdi_extinction(v);
   view.sigma = sigma.data();
-  view.gen = make_raygen<float>(v.camera);
-  const RayGen<float> rg = make_raygen<float>(cam);
+  view.gen = make_raygen<MarchReal>(v.camera);
+  const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
   const RayParams p = vdi_ray_params(v, o);
   st->seconds_setup = vdi_seconds_since(t0);
 
@@ -61,14 +61,14 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
     VdiRayStats* rs = &tile_stats[std::size_t(r.index)];
     for (int y = r.y0; y < r.y1; ++y)
       for (int x = r.x0; x < r.x1; ++x) {
-        Vec3f ro, rd;
+        Vec3<MarchReal> ro, rd;
         rg.ray(x, y, &ro, &rd);
-        const Vec4f c = march_vdi_ray<float>(view, ro, rd, p, rs);
+        const Vec4<MarchReal> c = march_vdi_ray<MarchReal>(view, ro, rd, p, rs);
         float* px = img.pixel(x, y);
-        px[0] = c.x;
-        px[1] = c.y;
-        px[2] = c.z;
-        px[3] = c.w;
+        px[0] = float(c.x);
+        px[1] = float(c.y);
+        px[2] = float(c.z);
+        px[3] = float(c.w);
       }
   });
   st->seconds_render = vdi_seconds_since(t1);
