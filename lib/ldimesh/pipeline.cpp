@@ -168,7 +168,10 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     st["combine_quality"] = {{"quads_split", qs.quads_split}, {"flips", qs.flips}, {"splits", qs.splits},
                              {"merges", qs.merges},
                              {"smoothed_moves", qs.smoothed}, {"refused_moves", qs.refused},
-                             {"region_triangles", qs.region_triangles}};
+                             {"region_triangles", qs.region_triangles},
+                             {"seconds", {{"region", qs.seconds_region}, {"flips", qs.seconds_flips},
+                                          {"splits", qs.seconds_splits}, {"merges", qs.seconds_merges},
+                                          {"smooth", qs.seconds_smooth}, {"output", qs.seconds_output}}}};
   }
   if (std::find(p.stages.begin(), p.stages.end(), "quads") != p.stages.end()) {
     auto t3 = Clock::now();

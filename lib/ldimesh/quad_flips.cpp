@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <unordered_map>
 #include <vector>
 
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -24,13 +24,15 @@ class QuadMesh {
  public:
   QuadMesh(Mesh& m, const ScalarSource& src) : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0) {
     for (int f = 0; f < int(m.faces.size()); ++f) link(f);
-    for (const auto& [k, e] : edges_) {
+    edges_.for_each([&](std::uint64_t k, const EdgeFaces& e) {
       ++valence_[k >> 32];
       ++valence_[k & 0xffffffffu];
       if (e.n != 2) border_[k >> 32] = border_[k & 0xffffffffu] = 1;
-    }
+    });
     normals_.resize(m.vertices.size());
-    for (std::size_t v = 0; v < normals_.size(); ++v) normals_[v] = normalize(src.gradient(m.vertices[v]));
+    const long nv = long(normals_.size());
+#pragma omp parallel for schedule(static)
+    for (long v = 0; v < nv; ++v) normals_[v] = normalize(src.gradient(m.vertices[v]));
   }
 
   std::size_t irregular() const {
@@ -41,16 +43,17 @@ class QuadMesh {
 
   std::vector<std::uint64_t> edge_keys() const {
     std::vector<std::uint64_t> keys;
-    for (const auto& [k, e] : edges_) keys.push_back(k);
+    keys.reserve(edges_.size());
+    edges_.for_each([&](std::uint64_t k, const EdgeFaces&) { keys.push_back(k); });
     std::sort(keys.begin(), keys.end());
     return keys;
   }
 
   // Turns edge k if that improves the valences; returns whether it did.
   bool try_flip(std::uint64_t k) {
-    auto it = edges_.find(k);
-    if (it == edges_.end() || it->second.n != 2) return false;
-    int fa = it->second.f[0], fb = it->second.f[1];
+    const EdgeFaces* e = edges_.find(k);
+    if (!e || e->n != 2) return false;
+    int fa = e->f[0], fb = e->f[1];
     if (Mesh::is_triangle(m_.faces[fa]) || Mesh::is_triangle(m_.faces[fb])) return false;
     int u = int(k >> 32), v = int(k & 0xffffffffu);
     Face A = from_edge(m_.faces[fa], u, v), B = from_edge(m_.faces[fb], v, u);
@@ -82,7 +85,7 @@ class QuadMesh {
       int e = energy(dv);
       // Not at the cost of shape: the new middle edge at most 20% longer than the old one.
       double len = length(m_.vertices[h[s]] - m_.vertices[h[s + 3]]);
-      if (e < best_e && len <= 1.2 * length(m_.vertices[u] - m_.vertices[v]) && !edges_.count(ukey(h[s], h[s + 3]))) {
+      if (e < best_e && len <= 1.2 * length(m_.vertices[u] - m_.vertices[v]) && !edges_.contains(ukey(h[s], h[s + 3]))) {
         best = s;
         best_e = e;
       }
@@ -132,15 +135,15 @@ class QuadMesh {
   void unlink(int f) {
     const Face& q = m_.faces[f];
     for (int c = 0; c < corners(q); ++c) {
-      auto it = edges_.find(ukey(q[c], q[(c + 1) % corners(q)]));
-      EdgeFaces& e = it->second;
+      const std::uint64_t k = ukey(q[c], q[(c + 1) % corners(q)]);
+      EdgeFaces& e = *edges_.find(k);  // link() made it
       if (e.f[0] == f) {
         e.f[0] = e.f[1];
         e.f[1] = -1;
       } else if (e.f[1] == f) {
         e.f[1] = -1;
       }
-      if (--e.n == 0) edges_.erase(it);
+      if (--e.n == 0) edges_.erase(k);
     }
   }
 
@@ -148,7 +151,7 @@ class QuadMesh {
   std::vector<int> valence_;
   std::vector<char> border_;
   std::vector<Vec3d> normals_;
-  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+  FlatMap<EdgeFaces> edges_;
 };
 
 }  // namespace

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cstdint>
 #include <queue>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -62,9 +62,9 @@ class Work {
   // The face across corner c's edge of face id, or -1 (border, non-manifold).
   int across(int id, int c) const {
     const Face& f = mesh.faces[id];
-    const EdgeFaces& e = edges_.at(ukey(f[c], f[(c + 1) % corners(f)]));
-    if (e.n != 2) return -1;
-    return e.f[0] == id ? e.f[1] : e.f[0];
+    const EdgeFaces* e = edges_.find(ukey(f[c], f[(c + 1) % corners(f)]));  // add() made it
+    if (e->n != 2) return -1;
+    return e->f[0] == id ? e->f[1] : e->f[0];
   }
   Vec3d centroid(int id) const {
     const Face& f = mesh.faces[id];
@@ -86,7 +86,7 @@ class Work {
  private:
   const ScalarSource& src_;
   double iso_;
-  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+  FlatMap<EdgeFaces> edges_;
 };
 
 // A path of faces and the edges it crosses (crossed[i] between faces[i] and faces[i + 1]; two
@@ -99,8 +99,8 @@ struct Path {
 // Dijkstra over faces from triangle s through quads to the nearest other triangle; returns the
 // path s ... t (empty if none within max_path).
 Path shortest_path(const Work& w, int s, double max_path) {
-  std::unordered_map<int, double> dist;
-  std::unordered_map<int, std::pair<int, std::uint64_t>> from;
+  FlatMap<double> dist;  // keyed by face index
+  FlatMap<std::pair<int, std::uint64_t>> from;
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> pq;
   dist[s] = 0;
@@ -129,8 +129,8 @@ Path shortest_path(const Work& w, int s, double max_path) {
       if (g < 0 || !w.alive[g]) continue;
       double nd = d + length(w.centroid(g) - w.centroid(f));
       if (nd > max_path) continue;
-      auto it = dist.find(g);
-      if (it != dist.end() && it->second <= nd) continue;
+      const double* known = dist.find(g);
+      if (known && *known <= nd) continue;
       dist[g] = nd;
       from[g] = {f, ukey(ff[c], ff[(c + 1) % corners(ff)])};
       pq.emplace(nd, g);

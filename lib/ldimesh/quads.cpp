@@ -3,8 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <unordered_map>
 #include <vector>
+
+#include "ldimesh/flat_map.h"
 
 namespace hpv::ldi {
 
@@ -42,16 +43,25 @@ Mesh pair_triangles(const Mesh& m, QuadStats* st) {
   std::vector<int> tris;
   for (int f = 0; f < int(m.faces.size()); ++f)
     if (Mesh::is_triangle(m.faces[f])) tris.push_back(f);
-  std::unordered_map<std::uint64_t, std::vector<std::pair<int, int>>> by_edge;  // edge -> (face, corner)
+  // Per edge: its first two triangles and how many use it.
+  struct Users {
+    int f[2] = {-1, -1};
+    int n = 0;
+  };
+  FlatMap<Users> by_edge(3 * tris.size() / 2);
   for (int f : tris)
-    for (int e = 0; e < 3; ++e) by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])].push_back({f, e});
+    for (int e = 0; e < 3; ++e) {
+      Users& u = by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])];
+      if (u.n < 2) u.f[u.n] = f;
+      ++u.n;
+    }
   struct Cand { double quality; int f1, f2; std::array<int, 4> q; };
   std::vector<Cand> cands;
   for (int f : tris)
     for (int e = 0; e < 3; ++e) {
-      const auto& users = by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])];
-      if (users.size() != 2) continue;
-      int g = users[0].first == f ? users[1].first : users[0].first;
+      const Users& users = *by_edge.find(ukey(m.faces[f][e], m.faces[f][(e + 1) % 3]));
+      if (users.n != 2) continue;
+      int g = users.f[0] == f ? users.f[1] : users.f[0];
       if (g <= f) continue;  // each pair once
       Cand c{0, f, g, {}};
       if (merged_quad(m, m.faces[f], m.faces[g], e, c.q, c.quality)) cands.push_back(c);

@@ -3,15 +3,16 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <deque>
 #include <queue>
-#include <unordered_map>
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -96,11 +97,10 @@ struct EdgeUse {
     if (t[0] == from) t[0] = to; else if (t[1] == from) t[1] = to;
   }
 };
-using EdgeMap = std::unordered_map<std::uint64_t, EdgeUse>;
+using EdgeMap = FlatMap<EdgeUse>;
 
 EdgeMap region_edges(const Region& r) {
-  EdgeMap em;
-  em.reserve(r.tris.size() * 2);
+  EdgeMap em(r.tris.size() * 2);
   for (int t = 0; t < int(r.tris.size()); ++t)
     for (int c = 0; c < 3; ++c) {
       EdgeUse& e = em[ukey(r.tris[t][c], r.tris[t][(c + 1) % 3])];
@@ -130,9 +130,9 @@ int third_corner(const Tri& x, int u, int v) {
 // Edge (a, b) of triangles (a, b, c) and (b, a, d) becomes (c, d) if that is shorter: triangles
 // (a, d, c) and (d, b, c).
 bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c_out, int* d_out) {
-  auto it = em.find(k);
-  if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0) return false;
-  int t1 = it->second.t[0], t2 = it->second.t[1];
+  const EdgeUse* e = em.find(k);
+  if (!e || e->faces != 2 || e->t[1] < 0) return false;
+  int t1 = e->t[0], t2 = e->t[1];
   int a = int(k >> 32), b = int(k & 0xffffffffu);
   int c = third_corner(r.tris[t1], a, b);
   if (c < 0) {
@@ -140,13 +140,13 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
     c = third_corner(r.tris[t1], a, b);
   }
   int d = third_corner(r.tris[t2], b, a);
-  if (c < 0 || d < 0 || c == d || em.count(ukey(c, d))) return false;
+  if (c < 0 || d < 0 || c == d || em.contains(ukey(c, d))) return false;
   if (!(length(g.V[c] - g.V[d]) < length(g.V[a] - g.V[b]))) return false;
   Tri n1{a, d, c}, n2{d, b, c};
   if (g.agree(n1) < kMinAgreement || g.agree(n2) < kMinAgreement) return false;
   r.tris[t1] = n1;
   r.tris[t2] = n2;
-  em.erase(it);
+  em.erase(k);
   EdgeUse cd;
   cd.t[0] = t1;
   cd.t[1] = t2;
@@ -163,9 +163,10 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
 // (a worklist, so later rounds touch only where something changed).
 std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t max_flips) {
   std::deque<std::uint64_t> work;
-  for (const auto& [k, e] : em)
+  em.for_each([&](std::uint64_t k, const EdgeUse& e) {
     if (e.faces == 2 && e.t[1] >= 0) work.push_back(k);
-  std::sort(work.begin(), work.end());  // the map's order is not part of the result
+  });
+  std::sort(work.begin(), work.end());  // the table's order is not part of the result
   std::size_t flips = 0;
   while (!work.empty() && flips < max_flips) {
     std::uint64_t k = work.front();
@@ -205,7 +206,8 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
   };
   {
     std::vector<std::uint64_t> keys;
-    for (const auto& [k, e] : em) keys.push_back(k);
+    keys.reserve(em.size());
+    em.for_each([&](std::uint64_t k, const EdgeUse&) { keys.push_back(k); });
     std::sort(keys.begin(), keys.end());
     for (std::uint64_t k : keys) consider(k);
   }
@@ -213,11 +215,11 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
   while (!heap.empty() && splits < max_splits) {
     auto [u, k] = heap.top();
     heap.pop();
-    auto it = em.find(k);
-    if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0 || urgency(k) != u) continue;
+    const EdgeUse* e = em.find(k);
+    if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) continue;
     int a = int(k >> 32), b = int(k & 0xffffffffu);
     const double l = length(g.V[a] - g.V[b]);
-    int t1 = it->second.t[0], t2 = it->second.t[1];
+    int t1 = e->t[0], t2 = e->t[1];
     int c = third_corner(r.tris[t1], a, b);
     if (c < 0) {
       std::swap(t1, t2);
@@ -248,7 +250,7 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     r.tris.push_back(n3);
     r.tris.push_back(n4);
     r.in_region.push_back(1);
-    em.erase(it);
+    em.erase(k);
     auto set = [&](int u, int v, int x, int y) {
       EdgeUse e;
       e.t[0] = x;
@@ -336,6 +338,14 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
   return merges;
 }
 
+// Seconds since t, and t reset to now.
+double lap(std::chrono::steady_clock::time_point& t) {
+  const auto now = std::chrono::steady_clock::now();
+  const double s = std::chrono::duration<double>(now - t).count();
+  t = now;
+  return s;
+}
+
 // Laplacian smoothing of the region's interior vertices, projected onto the surface.
 SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSource& src, double iso,
                                  const SewQualityParams& p) {
@@ -361,6 +371,7 @@ SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSourc
 Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const SewQualityParams& p,
                     SewQualityStats* st) {
   SewQualityStats s;
+  auto t_part = std::chrono::steady_clock::now();
   std::vector<Vec3d> V = m.vertices, N(V.size());
   const long nv = long(V.size());
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
@@ -371,17 +382,24 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
   s.quads_split = r.quads_split;
   Geometry g{V, N};
   EdgeMap em = region_edges(r);
+  s.seconds_region = lap(t_part);
   const std::size_t max_flips = 8 * r.tris.size() + 1024;  // a bound only; flips shorten edges
   s.flips = flip_edges(r, em, g, max_flips);
+  s.seconds_flips += lap(t_part);
   if (p.split_pixels > 0) {
     s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024);
+    s.seconds_splits = lap(t_part);
     s.flips += flip_edges(r, em, g, max_flips);
+    s.seconds_flips += lap(t_part);
   }
   s.merges = merge_triples(r, em, g, p.merge_tol * p.spacing);
+  s.seconds_merges = lap(t_part);
   if (s.merges) s.flips += flip_edges(r, em, g, max_flips);
+  s.seconds_flips += lap(t_part);
   SurfaceSmoothStats sm = smooth_region(r, g, src, iso, p);
   s.smoothed = sm.moved;
   s.refused = sm.refused;
+  s.seconds_smooth = lap(t_part);
   Mesh out;
   out.vertices = std::move(V);
   out.faces = std::move(r.quads);
@@ -392,6 +410,7 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
     }
   remove_degenerate_faces(out);
   compact(out);
+  s.seconds_output = lap(t_part);
   if (st) *st = s;
   return out;
 }

@@ -34,6 +34,10 @@ struct SewQualityStats {
   std::size_t region_triangles = 0, quads_split = 0, flips = 0, splits = 0, merges = 0;
   std::size_t smoothed = 0;   // vertex moves accepted over all iterations
   std::size_t refused = 0;    // moves refused (a face would flip, or no surface point nearby)
+  // Wall seconds of the parts: normals and region split, flips (all rounds), splits, merges,
+  // smoothing, output assembly.
+  double seconds_region = 0, seconds_flips = 0, seconds_splits = 0, seconds_merges = 0, seconds_smooth = 0,
+         seconds_output = 0;
 };
 
 // `m`: quads and fill triangles from combine_patches. Quads away from the fill stay as they are.

@@ -6,9 +6,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <unordered_map>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/mesh.h"
 
 namespace hpv::ldi {
@@ -52,11 +52,12 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
   // Interior: every edge at the vertex has two faces (not on a hole or the surface's border).
   std::vector<char> movable(candidate.begin(), candidate.end());
   movable.resize(nv, 0);
-  std::unordered_map<std::uint64_t, int> uses;
+  FlatMap<int> uses(2 * faces.size());
   for (const Face& f : faces)
     for (int c = 0; c < corners(f); ++c) ++uses[ukey(f[c], f[(c + 1) % corners(f)])];
-  for (const auto& [k, n] : uses)
+  uses.for_each([&](std::uint64_t k, int n) {
     if (n != 2) movable[k >> 32] = movable[k & 0xffffffffu] = 0;
+  });
   std::vector<int> verts, local(nv, -1);
   for (int v = 0; v < int(nv); ++v)
     if (movable[v]) {
@@ -86,11 +87,11 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
       Vec3d avg{0, 0, 0};
       for (int u : nbr[i]) avg = avg + V[u];
       avg = avg * (1.0 / double(nbr[i].size()));
-      Vec3d q;
-      ok[i] = snap_to_surface(src, iso, x + (avg - x) * p.lambda, p.spacing, &q);
+      Vec3d q, grad;
+      ok[i] = snap_to_surface(src, iso, x + (avg - x) * p.lambda, p.spacing, &q, &grad);
       if (ok[i]) {
         prop[i] = q;
-        prop_n[i] = normalize(src.gradient(q));
+        prop_n[i] = normalize(grad);
       }
     }
     for (long i = 0; i < nm; ++i) {
