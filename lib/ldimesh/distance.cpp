@@ -141,8 +141,8 @@ double TriangleIndex::distance(const Vec3d& p) const {
 
 Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) {
   for (int it = 0; it < 50; ++it) {
-    double f = src.value(p) - iso;
-    Vec3d g = src.gradient(p);
+    Vec3d g;
+    double f = src.value_and_gradient(p, &g) - iso;
     double g2 = dot(g, g);
     if (!(g2 > 0)) break;
     Vec3d step = g * (f / g2);
@@ -154,25 +154,30 @@ Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) {
 
 namespace {
 
-// Converged: the linearized distance |f| / |grad f| to the surface is below `tol`.
-bool on_surface(const ScalarSource& src, double iso, const Vec3d& p, double tol) {
-  double f = src.value(p) - iso;
-  double g = length(src.gradient(p));
+// Converged: the linearized distance |f| / |grad f| to the surface is below `tol`; *grad
+// receives the gradient at p.
+bool on_surface(const ScalarSource& src, double iso, const Vec3d& p, double tol, Vec3d* grad) {
+  double f = src.value_and_gradient(p, grad) - iso;
+  double g = length(*grad);
   return std::isfinite(f) && (f == 0 || (g > 0 && std::fabs(f) / g <= tol));
 }
 
 }  // namespace
 
-bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q) {
+bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q,
+                     Vec3d* grad_q) {
   const double tol = 1e-9 * max_move;
-  Vec3d n = project_to_surface(src, iso, p);
-  if (length(n - p) <= max_move && on_surface(src, iso, n, tol)) {
+  Vec3d n = project_to_surface(src, iso, p), grad_n;
+  if (length(n - p) <= max_move && on_surface(src, iso, n, tol, &grad_n)) {
     *q = n;
+    if (grad_q) *grad_q = grad_n;
     return true;
   }
   Vec3d g = src.gradient(p);
   if (!(length(g) > 0)) return false;
-  return snap_along(src, iso, p, normalize(g), max_move, q);
+  if (!snap_along(src, iso, p, normalize(g), max_move, q)) return false;
+  if (grad_q) *grad_q = src.gradient(*q);
+  return true;
 }
 
 bool snap_along(const ScalarSource& src, double iso, const Vec3d& p, const Vec3d& dir, double max_move, Vec3d* q) {
@@ -189,6 +194,9 @@ bool snap_along(const ScalarSource& src, double iso, const Vec3d& p, const Vec3d
       if ((src.value(p + dir * b) - iso > 0) == pos) continue;
       for (int it = 0; it < 60; ++it) {  // a on p's side, b beyond the crossing
         double m = 0.5 * (a + b);
+        // a and b adjacent: further halvings cannot change 0.5 * (a + b), so stopping here
+        // gives the same point as the full 60 rounds.
+        if (m == a || m == b) break;
         if ((src.value(p + dir * m) - iso > 0) == pos) a = m; else b = m;
       }
       *q = p + dir * (0.5 * (a + b));

@@ -42,8 +42,10 @@ Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p);
 
 // Moves p onto f = iso, at most max_move away: Newton steps (project_to_surface), and where they
 // do not converge within max_move, bisection on the gradient line through p over
-// [-max_move, max_move]. False (q untouched) if neither finds the surface.
-bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q);
+// [-max_move, max_move]. False (q untouched) if neither finds the surface. grad_q, if given,
+// receives src.gradient(*q) (the Newton path has it already).
+bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q,
+                     Vec3d* grad_q = nullptr);
 
 // The crossing of f = iso on the line p + t dir (dir a unit vector) nearest to p with
 // |t| <= max_move: scanned outward in steps of max_move / 8, then bisected. False if none.

@@ -26,7 +26,8 @@ double refine_crossing(const ScalarSource& src, Vec3d p, int axis, double a, dou
   double t = 0.5 * (a + b);
   for (int it = 0; it < 60 && b - a > 1e-15 * (1 + std::fabs(a)); ++it) {
     p[axis] = t;
-    double f = src.value(p) - iso;
+    Vec3d grad;
+    double f = src.value_and_gradient(p, &grad) - iso;
     if (f == 0) return t;
     if ((f < 0) == (fa < 0)) {
       a = t;
@@ -34,7 +35,7 @@ double refine_crossing(const ScalarSource& src, Vec3d p, int axis, double a, dou
     } else {
       b = t;
     }
-    double g = src.gradient(p)[axis];
+    double g = grad[axis];
     double tn = g != 0 ? t - f / g : 0.5 * (a + b);
     if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
     // Newton converges quadratically; stop once its step is negligible.

@@ -16,6 +16,10 @@ double Box::size() const {
 }
 double ScalarSource::min_value() const { return -std::numeric_limits<double>::infinity(); }
 double ScalarSource::max_value() const { return std::numeric_limits<double>::infinity(); }
+double ScalarSource::value_and_gradient(const Vec3d& p, Vec3d* g) const {
+  *g = gradient(p);
+  return value(p);
+}
 double ScalarSource::lipschitz(int) const { return std::numeric_limits<double>::infinity(); }
 
 namespace {
@@ -29,6 +33,11 @@ class Sphere : public ScalarSource {
  public:
   double value(const Vec3d& p) const override { return length(p); }
   Vec3d gradient(const Vec3d& p) const override { return normalize(p); }
+  double value_and_gradient(const Vec3d& p, Vec3d* g) const override {
+    double l = length(p);  // as in normalize
+    *g = l > 0 ? p * (1 / l) : p;
+    return l;
+  }
   Box domain() const override { return cube(1); }
   bool analytic() const override { return true; }
   double default_iso() const override { return 0.75; }
@@ -54,6 +63,20 @@ class MarschnerLobb : public ScalarSource {
                 std::sin(kPi * r / 2) * (kPi / 2);
     if (r < 1e-300) return {0, 0, dz};
     return {dr * p.x / r, dr * p.y / r, dz};
+  }
+  // value() and gradient() with their common sines and cosines evaluated once; every expression
+  // is written as there, so the results are identical (test LdimeshSource.FusedValueAndGradient).
+  double value_and_gradient(const Vec3d& p, Vec3d* g) const override {
+    double r = std::sqrt(p.x * p.x + p.y * p.y);
+    double cos_r = std::cos(kPi * r / 2), sin_r = std::sin(kPi * r / 2);
+    double phase = 2 * kPi * kF * cos_r;
+    double rho_r = std::cos(phase), sin_phase = std::sin(phase);
+    double sin_z = std::sin(kPi * p.z / 2), cos_z = std::cos(kPi * p.z / 2);
+    double c = 1 / (2 * (1 + kA));
+    double dz = -c * (kPi / 2) * cos_z;
+    double dr = c * kA * sin_phase * 2 * kPi * kF * sin_r * (kPi / 2);
+    *g = r < 1e-300 ? Vec3d{0, 0, dz} : Vec3d{dr * p.x / r, dr * p.y / r, dz};
+    return (1 - sin_z + kA * (1 + rho_r)) / (2 * (1 + kA));
   }
   Box domain() const override { return cube(1); }
   bool analytic() const override { return true; }

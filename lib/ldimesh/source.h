@@ -23,6 +23,10 @@ class ScalarSource {
   virtual ~ScalarSource() = default;
   virtual double value(const Vec3d& p) const = 0;
   virtual Vec3d gradient(const Vec3d& p) const = 0;
+  // value(p), with gradient(p) stored in *g: bit for bit the same numbers. The Newton steps of
+  // the crossing search and the projections need both at every point, and sources whose two
+  // share terms (Marschner-Lobb: the radius and its trigonometry) compute those once.
+  virtual double value_and_gradient(const Vec3d& p, Vec3d* g) const;
   // Meshes live in this box (world coordinates).
   virtual Box domain() const = 0;
   // True for implicit functions: the surface is exact, so distances project by Newton steps.
