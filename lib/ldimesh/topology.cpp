@@ -1,7 +1,7 @@
 #include "ldimesh/topology.h"
 
 #include <algorithm>
-#include <numeric>
+#include <cstdint>
 #include <utility>
 #include <vector>
 
@@ -14,38 +14,64 @@ int find_root(std::vector<int>& parent, int x) {
   return x;
 }
 
+// Face uses of each undirected edge, counted without sorting all edges: the edges are grouped
+// by their smaller vertex (a counting sort), and each vertex's few larger partners are sorted.
+void count_edges(const Mesh& m, Topology& t) {
+  const std::size_t nv = m.vertices.size();
+  std::vector<std::uint32_t> start(nv + 1, 0);
+  for (const auto& f : m.faces) {
+    const int n = corners(f);
+    for (int c = 0; c < n; ++c) ++start[std::size_t(std::min(f[c], f[(c + 1) % n])) + 1];
+  }
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<int> partner(start[nv]);
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (const auto& f : m.faces) {
+    const int n = corners(f);
+    for (int c = 0; c < n; ++c) {
+      const int a = f[c], b = f[(c + 1) % n];
+      partner[fill[std::min(a, b)]++] = std::max(a, b);
+    }
+  }
+  for (std::size_t v = 0; v < nv; ++v) {
+    auto lo = partner.begin() + start[v], hi = partner.begin() + start[v + 1];
+    std::sort(lo, hi);
+    for (auto i = lo; i != hi;) {
+      auto j = i;
+      while (j != hi && *j == *i) ++j;
+      ++t.edges;
+      if (j - i == 1) ++t.boundary_edges;
+      if (j - i >= 3) ++t.non_manifold_edges;
+      i = j;
+    }
+  }
+}
+
+// Used vertices and connected components (union-find over the face edges; parent -1: a vertex
+// no face uses).
+void count_components(const Mesh& m, Topology& t) {
+  std::vector<int> parent(m.vertices.size(), -1);
+  for (const auto& f : m.faces)
+    for (int c = 0; c < corners(f); ++c)
+      if (parent[f[c]] < 0) parent[f[c]] = f[c];
+  for (const auto& f : m.faces) {
+    const int n = corners(f);
+    for (int c = 0; c < n; ++c) parent[find_root(parent, f[c])] = find_root(parent, f[(c + 1) % n]);
+  }
+  for (std::size_t v = 0; v < parent.size(); ++v) {
+    if (parent[v] < 0) continue;
+    ++t.vertices;
+    if (find_root(parent, int(v)) == int(v)) ++t.components;
+  }
+}
+
 }  // namespace
 
 Topology topology(const Mesh& m) {
   Topology t;
   t.faces = m.faces.size();
-  std::vector<std::pair<int, int>> edges;
-  std::vector<int> parent(m.vertices.size());
-  std::iota(parent.begin(), parent.end(), 0);
-  std::vector<char> used(m.vertices.size(), 0);
-  for (const auto& f : m.faces) {
-    int n = Mesh::is_triangle(f) ? 3 : 4;
-    for (int c = 0; c < n; ++c) {
-      int a = f[c], b = f[(c + 1) % n];
-      edges.emplace_back(std::min(a, b), std::max(a, b));
-      used[a] = 1;
-      parent[find_root(parent, a)] = find_root(parent, b);
-    }
-  }
-  std::sort(edges.begin(), edges.end());
-  for (std::size_t i = 0; i < edges.size();) {
-    std::size_t j = i;
-    while (j < edges.size() && edges[j] == edges[i]) ++j;
-    ++t.edges;
-    if (j - i == 1) ++t.boundary_edges;
-    if (j - i >= 3) ++t.non_manifold_edges;
-    i = j;
-  }
-  for (std::size_t v = 0; v < used.size(); ++v) {
-    if (!used[v]) continue;
-    ++t.vertices;
-    if (find_root(parent, int(v)) == int(v)) ++t.components;
-  }
+  count_edges(m, t);
+  count_components(m, t);
   t.euler = long(t.vertices) - long(t.edges) + long(t.faces);
   return t;
 }
