@@ -66,43 +66,18 @@ struct VertexEdges {
   }
 };
 
-}  // namespace
-
-Mesh triangulate(const Mesh& m) {
-  Mesh out;
-  out.vertices = m.vertices;
-  out.faces.reserve(m.triangle_count());
-  const VertexEdges edges(m);
-  for (const auto& f : m.faces) {
-    if (Mesh::is_triangle(f)) {
-      out.faces.push_back(f);
-      continue;
-    }
-    // A quad with a straight angle (a triangle whose edge got a new vertex) has the old edge as
-    // a diagonal, which the neighbour across it also uses: split along the other one.
-    const bool diag02_exists = edges.has(f[0], f[2]), diag13_exists = edges.has(f[1], f[3]);
-    if (diag02_exists != diag13_exists) {
-      if (diag13_exists) {
-        out.faces.push_back({f[0], f[1], f[2], -1});
-        out.faces.push_back({f[0], f[2], f[3], -1});
-      } else {
-        out.faces.push_back({f[0], f[1], f[3], -1});
-        out.faces.push_back({f[1], f[2], f[3], -1});
-      }
-      continue;
-    }
-    append_quad_split(m, f, out.faces);
-  }
-  remove_degenerate_faces(out);
-  return out;
+// The two triangles of quad f split along diagonal 0-2 (use02) or 1-3.
+std::array<std::array<int, 4>, 2> split_quad(const std::array<int, 4>& f, bool use02) {
+  if (use02) return {{{f[0], f[1], f[2], -1}, {f[0], f[2], f[3], -1}}};
+  return {{{f[0], f[1], f[3], -1}, {f[1], f[2], f[3], -1}}};
 }
 
-void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out) {
+// The shorter diagonal of quad f is 0-2, unless it leaves a sliver where the other does not: a
+// quad with a (nearly) straight angle, e.g. a triangle whose edge got a new vertex, would be
+// split along the old edge, which the neighbour across it also uses (a non-manifold edge).
+bool split_along_02(const Mesh& m, const std::array<int, 4>& f) {
   const auto& v = m.vertices;
   double d02 = length(v[f[2]] - v[f[0]]), d13 = length(v[f[3]] - v[f[1]]);
-  // The shorter diagonal, unless it leaves a sliver where the other does not: a quad with a
-  // (nearly) straight angle, e.g. a triangle whose edge got a new vertex, would be split along
-  // the old edge, which the neighbour across it also uses (a non-manifold edge).
   auto quality = [&](int a, int b, int c) {  // 4 sqrt(3) area / sum of squared edges, 0..1
     double l2 = dot(v[b] - v[a], v[b] - v[a]) + dot(v[c] - v[b], v[c] - v[b]) + dot(v[a] - v[c], v[a] - v[c]);
     return l2 > 0 ? 2 * std::sqrt(3.0) * length(cross(v[b] - v[a], v[c] - v[a])) / l2 : 0.0;
@@ -112,13 +87,44 @@ void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<s
   bool use02 = d02 <= d13;
   if (use02 && q02 < 0.1 * q13) use02 = false;
   if (!use02 && q13 < 0.1 * q02) use02 = true;
-  if (use02) {
-    out.push_back({f[0], f[1], f[2], -1});
-    out.push_back({f[0], f[2], f[3], -1});
-  } else {
-    out.push_back({f[0], f[1], f[3], -1});
-    out.push_back({f[1], f[2], f[3], -1});
+  return use02;
+}
+
+}  // namespace
+
+Mesh triangulate(const Mesh& m) {
+  Mesh out;
+  out.vertices = m.vertices;
+  const VertexEdges edges(m);
+  // Face f's triangles start at first[f]: each face is split independently, in parallel, and the
+  // output keeps the face order.
+  std::vector<std::size_t> first(m.faces.size() + 1, 0);
+  for (std::size_t f = 0; f < m.faces.size(); ++f) first[f + 1] = first[f] + (Mesh::is_triangle(m.faces[f]) ? 1 : 2);
+  out.faces.resize(first.back());
+  const long nf = long(m.faces.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nf; ++i) {
+    const auto& f = m.faces[i];
+    if (Mesh::is_triangle(f)) {
+      out.faces[first[i]] = f;
+      continue;
+    }
+    // A quad with a straight angle (a triangle whose edge got a new vertex) has the old edge as
+    // a diagonal, which the neighbour across it also uses: split along the other one.
+    const bool diag02_exists = edges.has(f[0], f[2]), diag13_exists = edges.has(f[1], f[3]);
+    const bool use02 = diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f);
+    const auto t = split_quad(f, use02);
+    out.faces[first[i]] = t[0];
+    out.faces[first[i] + 1] = t[1];
   }
+  remove_degenerate_faces(out);
+  return out;
+}
+
+void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out) {
+  const auto t = split_quad(f, split_along_02(m, f));
+  out.push_back(t[0]);
+  out.push_back(t[1]);
 }
 
 void compact(Mesh& m) {
@@ -137,9 +143,14 @@ void compact(Mesh& m) {
 }
 
 void remove_degenerate_faces(Mesh& m) {
+  // The tests are independent (decided in parallel); the kept faces keep their order.
+  std::vector<char> bad(m.faces.size());
+  const long nf = long(m.faces.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nf; ++i) bad[i] = is_degenerate(m, m.faces[i]);
   std::size_t w = 0;
   for (std::size_t i = 0; i < m.faces.size(); ++i)
-    if (!is_degenerate(m, m.faces[i])) m.faces[w++] = m.faces[i];
+    if (!bad[i]) m.faces[w++] = m.faces[i];
   m.faces.resize(w);
 }
 

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "core/error.h"
 #include "io/atomic_file.h"
@@ -12,6 +13,8 @@
 namespace hpv::ldi {
 
 namespace {
+
+constexpr std::size_t kWriteBlock = std::size_t(1) << 20;
 
 void write_ply(const Mesh& m, std::ostream& os, const MeshWriteOptions& o) {
   os << "ply\nformat " << (o.ascii ? "ascii" : "binary_little_endian") << " 1.0\n";
@@ -28,17 +31,33 @@ void write_ply(const Mesh& m, std::ostream& os, const MeshWriteOptions& o) {
     }
     return;
   }
-  // x86-64 and aarch64 Linux are little-endian, the PLY byte order we declare.
+  // x86-64 and aarch64 Linux are little-endian, the PLY byte order we declare. The records go
+  // out in blocks of about 1 MiB: millions of small stream writes cost more than the bytes.
+  std::vector<char> buf;
+  buf.reserve(kWriteBlock + 64);
+  auto flush_if_full = [&](bool force) {
+    if (buf.size() >= kWriteBlock || (force && !buf.empty())) {
+      os.write(buf.data(), std::streamsize(buf.size()));
+      buf.clear();
+    }
+  };
+  auto put = [&](const void* p, std::size_t n) {
+    const char* c = static_cast<const char*>(p);
+    buf.insert(buf.end(), c, c + n);
+  };
   for (const auto& v : m.vertices) {
-    double xyz[3] = {v.x, v.y, v.z};
-    os.write(reinterpret_cast<const char*>(xyz), sizeof xyz);
+    const double xyz[3] = {v.x, v.y, v.z};
+    put(xyz, sizeof xyz);
+    flush_if_full(false);
   }
   for (const auto& f : m.faces) {
-    unsigned char n = static_cast<unsigned char>(corners(f));
-    os.write(reinterpret_cast<const char*>(&n), 1);
-    std::int32_t idx[4] = {f[0], f[1], f[2], f[3]};
-    os.write(reinterpret_cast<const char*>(idx), 4 * n);
+    const unsigned char n = static_cast<unsigned char>(corners(f));
+    put(&n, 1);
+    const std::int32_t idx[4] = {f[0], f[1], f[2], f[3]};
+    put(idx, 4 * std::size_t(n));
+    flush_if_full(false);
   }
+  flush_if_full(true);
 }
 
 void write_obj(const Mesh& m, std::ostream& os, const MeshWriteOptions& o) {

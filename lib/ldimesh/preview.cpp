@@ -89,6 +89,9 @@ Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewS
   Mesh m;
   std::vector<int> axes;
   std::vector<int> base;
+  std::size_t samples = 0;
+  for (const Ldi& l : ldis) samples += l.samples.size();
+  m.vertices.reserve(samples);
   for (const Ldi& l : ldis) {
     axes.push_back(l.axis);
     base.push_back(int(m.vertices.size()));
@@ -100,13 +103,20 @@ Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewS
       }
   }
   std::size_t untrimmed = 0;
+  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
   for (std::size_t d = 0; d < ldis.size(); ++d) {
     std::vector<std::array<int, 4>> quads;
-    ldi_quads(ldis[d], base[d], p.max_match_pixels, p.threads > 0 ? p.threads : omp_get_max_threads(), quads);
+    ldi_quads(ldis[d], base[d], p.max_match_pixels, threads, quads);
     untrimmed += quads.size();
-    for (const auto& q : quads)
-      if (quad_passes_trim(m, q, ldis[d].axis, axes, p.trim) && !is_degenerate(m, q)) {
-        m.faces.push_back(q);
+    // Each quad's test is independent: decided in parallel, kept in order.
+    std::vector<char> keep(quads.size());
+    const long nq = long(quads.size());
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (long q = 0; q < nq; ++q)
+      keep[q] = quad_passes_trim(m, quads[q], ldis[d].axis, axes, p.trim) && !is_degenerate(m, quads[q]);
+    for (long q = 0; q < nq; ++q)
+      if (keep[q]) {
+        m.faces.push_back(quads[q]);
         axes_of.push_back(ldis[d].axis);
       }
   }

@@ -5,6 +5,8 @@
 //           [--stats FILE.json] [-q] [reader options]
 //   ldimesh compare MESH --against SOURCE [--iso V] [--ref-cells N] [--threads N] [--stats FILE.json]
 // SOURCE is implicit:NAME or any volume load_volume reads.
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -88,6 +90,8 @@ int run_mesh(int argc, char** argv) {
 
   const auto t_start = Clock::now();
   check_threads(app, pp.threads);
+  // The mesh helpers without a thread parameter (the output's triangulation) use OpenMP's default.
+  if (pp.threads > 0) omp_set_num_threads(pp.threads);
   hpv::require(method == "ldi" || method == "mc", "--method", "must be ldi or mc (got '" + method + "')");
   pp.stages = L::parse_stages(stages);
   pp.axes = L::parse_dirs(dirs);
