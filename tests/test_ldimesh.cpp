@@ -8,10 +8,12 @@
 #include <limits>
 #include <random>
 #include <set>
+#include <unordered_map>
 
 #include "core/error.h"
 #include "ldimesh/combine.h"
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/marching_cubes.h"
 #include "ldimesh/mesh_io.h"
@@ -541,6 +543,77 @@ TEST(LdimeshTopology, CountsOfSimpleMeshes) {
   t = L::topology(fin);
   EXPECT_EQ(t.non_manifold_edges, 1u);
   EXPECT_EQ(t.components, 1u);
+}
+
+TEST(LdimeshTopology, UnusedVerticesAndSeparateComponents) {
+  L::Mesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {9, 9, 9}, {5, 0, 0}, {6, 0, 0}, {5, 1, 0}};
+  m.faces = {{0, 1, 2, -1}, {4, 5, 6, -1}};  // vertex 3 is unused
+  L::Topology t = L::topology(m);
+  EXPECT_EQ(t.vertices, 6u);
+  EXPECT_EQ(t.edges, 6u);
+  EXPECT_EQ(t.boundary_edges, 6u);
+  EXPECT_EQ(t.components, 2u);
+  EXPECT_EQ(t.euler, 2);
+}
+
+// Random inserts, lookups and erases (with growth and long probe runs) against
+// std::unordered_map.
+TEST(LdimeshFlatMap, AgreesWithUnorderedMap) {
+  std::mt19937_64 rng(7);
+  L::FlatMap<int> table;  // starts small: grows several times
+  std::unordered_map<std::uint64_t, int> ref;
+  for (int op = 0; op < 200000; ++op) {
+    // Few distinct vertices: many collisions and erased-then-reinserted keys.
+    const int a = int(rng() % 300), b = int(rng() % 300);
+    const std::uint64_t k = L::ukey(a, b);
+    switch (rng() % 4) {
+      case 0:
+      case 1:
+        table[k] += op;
+        ref[k] += op;
+        break;
+      case 2:
+        EXPECT_EQ(table.erase(k), ref.erase(k) == 1);
+        break;
+      default: {
+        const int* v = table.find(k);
+        auto it = ref.find(k);
+        ASSERT_EQ(v != nullptr, it != ref.end());
+        if (v) EXPECT_EQ(*v, it->second);
+      }
+    }
+    ASSERT_EQ(table.size(), ref.size());
+  }
+  std::size_t seen = 0;
+  table.for_each([&](std::uint64_t k, int v) {
+    ++seen;
+    auto it = ref.find(k);
+    ASSERT_NE(it, ref.end());
+    EXPECT_EQ(v, it->second);
+  });
+  EXPECT_EQ(seen, ref.size());
+}
+
+// The fused evaluation is an optimization only: bit for bit value() and gradient().
+TEST(LdimeshSource, FusedValueAndGradient) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  for (const std::string name : {"sphere", "marschner-lobb", "slices", "barth"}) {
+    auto src = L::make_source("implicit:" + name);
+    for (int i = 0; i < 20000; ++i) {
+      Vec3d p(u(rng), u(rng), u(rng));
+      if (i == 0) p = Vec3d(0, 0, 0.25);  // the axis of Marschner-Lobb, the sphere's centre below
+      if (i == 1) p = Vec3d(0, 0, 0);
+      Vec3d g;
+      const double f = src->value_and_gradient(p, &g);
+      const Vec3d g_ref = src->gradient(p);
+      ASSERT_EQ(f, src->value(p)) << name << " " << i;
+      ASSERT_EQ(g.x, g_ref.x) << name << " " << i;
+      ASSERT_EQ(g.y, g_ref.y) << name << " " << i;
+      ASSERT_EQ(g.z, g_ref.z) << name << " " << i;
+    }
+  }
 }
 
 TEST(LdimeshIo, RoundTripsPlyAndObj) {
