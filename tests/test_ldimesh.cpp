@@ -580,7 +580,9 @@ TEST(LdimeshFlatMap, AgreesWithUnorderedMap) {
         const int* v = table.find(k);
         auto it = ref.find(k);
         ASSERT_EQ(v != nullptr, it != ref.end());
-        if (v) EXPECT_EQ(*v, it->second);
+        if (v) {
+          EXPECT_EQ(*v, it->second);
+        }
       }
     }
     ASSERT_EQ(table.size(), ref.size());
@@ -614,6 +616,33 @@ TEST(LdimeshSource, FusedValueAndGradient) {
       ASSERT_EQ(g.z, g_ref.z) << name << " " << i;
     }
   }
+}
+
+// The bound that lets rays skip their march must hold on the whole line.
+TEST(LdimeshSource, LineRangeBoundsTheValuesOnTheLine) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (const std::string name : {"sphere", "marschner-lobb", "slices", "barth"}) {
+    auto src = L::make_source("implicit:" + name);
+    const L::Box b = src->domain();
+    for (int line = 0; line < 300; ++line) {
+      const int axis = line % 3;
+      Vec3d p(u(rng), u(rng), u(rng));
+      const auto [lo, hi] = src->line_range(p, axis);
+      for (int k = 0; k <= 400; ++k) {
+        p[axis] = b.lo[axis] + (b.hi[axis] - b.lo[axis]) * k / 400;
+        const double f = src->value(p);
+        ASSERT_GE(f, lo) << name << " line " << line;
+        ASSERT_LE(f, hi) << name << " line " << line;
+      }
+    }
+  }
+  // Marschner-Lobb: x and y rows far from z = 0 are excluded at iso 0.5, the z rays never.
+  auto ml = L::make_source("implicit:marschner-lobb");
+  const auto far_row = ml->line_range({0, 0.3, 0.5}, 0);
+  EXPECT_FALSE(0.5 >= far_row.first && 0.5 <= far_row.second);
+  const auto near_row = ml->line_range({0, 0.3, 0.1}, 1);
+  EXPECT_TRUE(0.5 >= near_row.first && 0.5 <= near_row.second);
 }
 
 TEST(LdimeshIo, RoundTripsPlyAndObj) {

@@ -52,6 +52,9 @@ void march_ray(const ScalarSource& src, double iso, const Ldi& ldi, int i, int j
   const double lo = ldi.box.lo[a], hi = ldi.box.hi[a];
   const double inv_l = 1 / src.lipschitz(a);  // 0 without a bound
   Vec3d p = ldi.position(i, j, lo);
+  // A line that cannot reach iso has no sign change: the march would find nothing.
+  const auto [f_lo, f_hi] = src.line_range(p, a);
+  if (!(iso >= f_lo && iso <= f_hi)) return;
   double t0 = lo, f0 = src.value(p) - iso;
   while (t0 < hi) {
     // Within |f0| / L of t0 the field cannot reach iso; the 0.99 absorbs rounding.

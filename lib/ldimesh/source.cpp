@@ -21,6 +21,9 @@ double ScalarSource::value_and_gradient(const Vec3d& p, Vec3d* g) const {
   return value(p);
 }
 double ScalarSource::lipschitz(int) const { return std::numeric_limits<double>::infinity(); }
+std::pair<double, double> ScalarSource::line_range(const Vec3d&, int) const {
+  return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+}
 
 namespace {
 
@@ -86,6 +89,14 @@ class MarschnerLobb : public ScalarSource {
   double lipschitz(int axis) const override {
     double c = 1 / (2 * (1 + kA));
     return axis == 2 ? c * kPi / 2 : c * kA * 2 * kPi * kF * kPi / 2;
+  }
+  // Along x or y only the radial term varies, and alpha (1 + rho_r) lies in [0, 2 alpha]: most
+  // rows of x and y rays (|z| > 0.16 at iso 0.5) never reach the surface. The margin covers the
+  // rounding of value(). Along z no bound is given (those rays are cheap: the z slope is small).
+  std::pair<double, double> line_range(const Vec3d& p, int axis) const override {
+    if (axis == 2) return ScalarSource::line_range(p, axis);
+    const double base = 1 - std::sin(kPi * p.z / 2), scale = 2 * (1 + kA), margin = 1e-9;
+    return {base / scale - margin, (base + 2 * kA) / scale + margin};
   }
 };
 

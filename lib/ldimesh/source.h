@@ -4,6 +4,7 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/vec.h"
@@ -42,6 +43,10 @@ class ScalarSource {
   // An upper bound of |df/dx_axis| over the domain, or +inf if none is known. Rays take steps
   // of |f - iso| / bound where that is longer than their fixed step: no crossing can lie within.
   virtual double lipschitz(int axis) const;
+  // Bounds {lo, hi} of the value on the line through p along `axis` inside the domain
+  // (p[axis] is ignored): a ray whose line cannot reach iso has no crossing and is not marched.
+  // Default: {-inf, +inf} (no bound known).
+  virtual std::pair<double, double> line_range(const Vec3d& p, int axis) const;
 };
 
 // The names implicit:NAME accepts.
