@@ -180,6 +180,27 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
   return flips;
 }
 
+// The new surface point of a split of edge k, with its normal: the crossing nearest to the
+// midpoint along the mean of the end normals (across a crest the gradient at the chord's
+// midpoint points sideways, onto a flank; the mean normal toward the crest). A pure function of
+// the ends, which no split moves. ok = false where the surface is out of reach.
+struct SplitPoint {
+  Vec3d q, n;
+  bool ok = false;
+};
+
+SplitPoint split_point(const Geometry& g, const ScalarSource& src, double iso, std::uint64_t k) {
+  const int a = int(k >> 32), b = int(k & 0xffffffffu);
+  const double l = length(g.V[a] - g.V[b]);
+  const Vec3d dir = g.N[a] + g.N[b];
+  SplitPoint sp;
+  if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &sp.q))
+    return sp;
+  sp.n = normalize(src.gradient(sp.q));
+  sp.ok = true;
+  return sp;
+}
+
 // Splits region edges longer than max_len, or longer than min_len and deviating more than
 // max_dev from the surface, most urgent first, at their midpoint projected onto the surface (a
 // new sample of the exact source): the fill triangles span gaps of several pixels without
@@ -187,9 +208,24 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
 // r = 1 leaves no patch) their error grows with the square of their size.
 // Only edges between two region triangles are split (no hanging vertex on a quad).
 std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSource& src, double iso,
-                             double max_len, double min_len, double max_dev, std::size_t max_splits) {
+                             double max_len, double min_len, double max_dev, std::size_t max_splits,
+                             int threads) {
   using Item = std::pair<double, std::uint64_t>;
   std::priority_queue<Item> heap;
+  // The splits run one at a time, most urgent first, but their surface points depend on the
+  // edges' ends only. Points are found for all edges queued since the last time (`pending`)
+  // when an edge without its point is taken, in parallel where there are enough: the initial
+  // edges at once, then each generation of halves. Same splits for any thread count.
+  FlatMap<SplitPoint> points;
+  std::vector<std::uint64_t> pending;
+  auto find_pending_points = [&] {
+    std::vector<SplitPoint> found(pending.size());
+    const long n = long(pending.size());
+#pragma omp parallel for schedule(dynamic, 8) num_threads(threads) if (n >= 512)
+    for (long i = 0; i < n; ++i) found[i] = split_point(g, src, iso, pending[i]);
+    for (std::size_t i = 0; i < pending.size(); ++i) points[pending[i]] = found[i];
+    pending.clear();
+  };
   // Urgency > 1: too long, or (longer than min_len) too far from the surface, the chord's
   // deviation estimated from the end normals as for a circular arc (l * angle / 8).
   auto urgency = [&](std::uint64_t k) {
@@ -202,7 +238,10 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
   auto consider = [&](std::uint64_t k) {
     const EdgeUse& e = em[k];
     double u = urgency(k);
-    if (e.faces == 2 && e.t[1] >= 0 && u > 1) heap.emplace(u, k);
+    if (e.faces == 2 && e.t[1] >= 0 && u > 1) {
+      heap.emplace(u, k);
+      pending.push_back(k);
+    }
   };
   {
     std::vector<std::uint64_t> keys;
@@ -213,12 +252,14 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
   }
   std::size_t splits = 0;
   while (!heap.empty() && splits < max_splits) {
+    if (!points.contains(heap.top().second)) find_pending_points();
     auto [u, k] = heap.top();
     heap.pop();
+    const SplitPoint sp = *points.find(k);
+    points.erase(k);
     const EdgeUse* e = em.find(k);
     if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) continue;
     int a = int(k >> 32), b = int(k & 0xffffffffu);
-    const double l = length(g.V[a] - g.V[b]);
     int t1 = e->t[0], t2 = e->t[1];
     int c = third_corner(r.tris[t1], a, b);
     if (c < 0) {
@@ -226,16 +267,10 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
       c = third_corner(r.tris[t1], a, b);
     }
     int d = third_corner(r.tris[t2], b, a);
-    if (c < 0 || d < 0) continue;
-    Vec3d q;
-    // Along the mean of the end normals: across a crest the gradient at the chord's midpoint
-    // points sideways (onto a flank), the mean normal toward the crest.
-    Vec3d dir = g.N[a] + g.N[b];
-    if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &q))
-      continue;
+    if (c < 0 || d < 0 || !sp.ok) continue;
     const int m = int(g.V.size());
-    g.V.push_back(q);
-    g.N.push_back(normalize(src.gradient(q)));
+    g.V.push_back(sp.q);
+    g.N.push_back(sp.n);
     const Tri n1{a, m, c}, n3{m, b, c}, n2{b, m, d}, n4{m, a, d};
     // A split adds a point of the surface, so only a fold is refused (at sharp features the
     // corners' normals differ too much for kMinAgreement).
@@ -387,7 +422,7 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
   s.flips = flip_edges(r, em, g, max_flips);
   s.seconds_flips += lap(t_part);
   if (p.split_pixels > 0) {
-    s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024);
+    s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024, threads);
     s.seconds_splits = lap(t_part);
     s.flips += flip_edges(r, em, g, max_flips);
     s.seconds_flips += lap(t_part);

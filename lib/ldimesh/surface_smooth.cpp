@@ -64,16 +64,26 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
       local[v] = int(verts.size());
       verts.push_back(v);
     }
-  // Per movable vertex: incident faces and edge neighbours (each twice in a closed fan).
-  std::vector<std::vector<int>> inc(verts.size()), nbr(verts.size());
-  for (int f = 0; f < int(faces.size()); ++f) {
-    const int n = corners(faces[f]);
-    for (int c = 0; c < n; ++c) {
-      int l = local[faces[f][c]];
-      if (l < 0) continue;
-      inc[l].push_back(f);
-      nbr[l].push_back(faces[f][(c + 1) % n]);
-      nbr[l].push_back(faces[f][(c + n - 1) % n]);
+  // Per movable vertex l: incident faces inc[start[l] .. start[l+1]) in face order, and edge
+  // neighbours nbr[2 start[l] .. 2 start[l+1]) (each twice in a closed fan), as flat rows.
+  std::vector<std::uint32_t> start(verts.size() + 1, 0);
+  for (const Face& f : faces)
+    for (int c = 0; c < corners(f); ++c)
+      if (local[f[c]] >= 0) ++start[local[f[c]] + 1];
+  for (std::size_t l = 0; l < verts.size(); ++l) start[l + 1] += start[l];
+  std::vector<int> inc(start.back()), nbr(2 * std::size_t(start.back()));
+  {
+    std::vector<std::uint32_t> fill(start);
+    for (int f = 0; f < int(faces.size()); ++f) {
+      const int n = corners(faces[f]);
+      for (int c = 0; c < n; ++c) {
+        const int l = local[faces[f][c]];
+        if (l < 0) continue;
+        const std::uint32_t k = fill[l]++;
+        inc[k] = f;
+        nbr[2 * std::size_t(k)] = faces[f][(c + 1) % n];
+        nbr[2 * std::size_t(k) + 1] = faces[f][(c + n - 1) % n];
+      }
     }
   }
   const long nm = long(verts.size());
@@ -85,8 +95,8 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
     for (long i = 0; i < nm; ++i) {
       const Vec3d& x = V[verts[i]];
       Vec3d avg{0, 0, 0};
-      for (int u : nbr[i]) avg = avg + V[u];
-      avg = avg * (1.0 / double(nbr[i].size()));
+      for (std::size_t k = 2 * std::size_t(start[i]); k < 2 * std::size_t(start[i + 1]); ++k) avg = avg + V[nbr[k]];
+      avg = avg * (1.0 / double(2 * (start[i + 1] - start[i])));
       Vec3d q, grad;
       ok[i] = snap_to_surface(src, iso, x + (avg - x) * p.lambda, p.spacing, &q, &grad);
       if (ok[i]) {
@@ -97,11 +107,12 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
     for (long i = 0; i < nm; ++i) {
       const int v = verts[i];
       bool accept = ok[i];
-      for (int f : inc[i]) {
-        if (!accept) break;
-        double before = face_score(faces[f], v, V[v], N[v], V, N);
-        double after = face_score(faces[f], v, prop[i], prop_n[i], V, N);
-        accept = after >= std::min(before, kMinAgreement);
+      for (std::uint32_t k = start[i]; k < start[i + 1] && accept; ++k) {
+        const Face& f = faces[inc[k]];
+        // after >= min(before, kMinAgreement): the score before the move matters only when the
+        // one after is below kMinAgreement.
+        const double after = face_score(f, v, prop[i], prop_n[i], V, N);
+        accept = after >= kMinAgreement || after >= face_score(f, v, V[v], N[v], V, N);
       }
       if (accept) {
         V[v] = prop[i];
