@@ -303,9 +303,16 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   CombineStats s;
   Mesh m;
   m.vertices = quads.vertices;
+  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
+  // The r = 1 trim of each quad is independent: decided in parallel, kept in order.
+  std::vector<char> pass(quads.faces.size());
+  const long nq = long(quads.faces.size());
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (long f = 0; f < nq; ++f) pass[f] = quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0);
   std::vector<std::array<int, 4>> kept;
-  for (std::size_t f = 0; f < quads.faces.size(); ++f)
-    if (quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0)) kept.push_back(quads.faces[f]);
+  kept.reserve(quads.faces.size());
+  for (long f = 0; f < nq; ++f)
+    if (pass[f]) kept.push_back(quads.faces[f]);
   s.quads_trimmed = quads.faces.size() - kept.size();
   std::size_t before = kept.size();
   const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
@@ -318,7 +325,7 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   s.bridges = bridge_loops(L, m.vertices, max_len);
   std::vector<Vec3d> normals(m.vertices.size());
   const long nv = long(m.vertices.size());
-#pragma omp parallel for schedule(static) num_threads(p.threads > 0 ? p.threads : omp_get_max_threads())
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;

@@ -130,6 +130,7 @@ void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<s
 void compact(Mesh& m) {
   std::vector<int> map(m.vertices.size(), -1);
   std::vector<Vec3d> kept;
+  kept.reserve(m.vertices.size());  // at most all of them: no regrowth copies
   for (auto& f : m.faces)
     for (int c = 0; c < corners(f); ++c) {
       int& slot = map[f[c]];
