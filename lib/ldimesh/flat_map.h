@@ -25,6 +25,9 @@ class FlatMap {
   }
   const T* find(std::uint64_t k) const { return const_cast<FlatMap*>(this)->find(k); }
   bool contains(std::uint64_t k) const { return find(k) != nullptr; }
+  // A hint that k will be looked up soon: loops over many keys in sorted order would otherwise
+  // wait for one cache miss per lookup (the hash scatters neighbouring keys).
+  void prefetch(std::uint64_t k) const { __builtin_prefetch(&slots_[hash(k)]); }
 
   // The value of k, inserted as T{} if absent. The reference lives until the next insertion.
   T& operator[](std::uint64_t k) {

@@ -13,6 +13,9 @@ namespace {
 
 using Face = std::array<int, 4>;
 
+// Lookups this many keys ahead are announced to the cache.
+constexpr std::size_t kPrefetchAhead = 16;
+
 Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
 
 struct EdgeFaces {
@@ -41,13 +44,31 @@ class QuadMesh {
     return n;
   }
 
-  std::vector<std::uint64_t> edge_keys() const {
-    std::vector<std::uint64_t> keys;
-    keys.reserve(edges_.size());
-    edges_.for_each([&](std::uint64_t k, const EdgeFaces&) { keys.push_back(k); });
-    std::sort(keys.begin(), keys.end());
-    return keys;
+  // The keys of all edges now, sorted. After the first call, the keys of the last call merged
+  // with the edges made since, less those gone: the same list without sorting all edges again.
+  const std::vector<std::uint64_t>& edge_keys() {
+    if (!listed_) {
+      keys_.reserve(edges_.size());
+      edges_.for_each([&](std::uint64_t k, const EdgeFaces&) { keys_.push_back(k); });
+      std::sort(keys_.begin(), keys_.end());
+      listed_ = true;
+    } else {
+      std::sort(created_.begin(), created_.end());
+      std::vector<std::uint64_t> merged(keys_.size() + created_.size());
+      merged.erase(std::merge(keys_.begin(), keys_.end(), created_.begin(), created_.end(), merged.begin()),
+                   merged.end());
+      merged.erase(std::unique(merged.begin(), merged.end()), merged.end());
+      keys_.clear();
+      for (std::size_t i = 0; i < merged.size(); ++i) {
+        if (i + kPrefetchAhead < merged.size()) edges_.prefetch(merged[i + kPrefetchAhead]);
+        if (edges_.contains(merged[i])) keys_.push_back(merged[i]);
+      }
+    }
+    created_.clear();
+    return keys_;
   }
+
+  void prefetch(std::uint64_t k) const { edges_.prefetch(k); }
 
   // Turns edge k if that improves the valences; returns whether it did.
   bool try_flip(std::uint64_t k) {
@@ -127,7 +148,10 @@ class QuadMesh {
   void link(int f) {
     const Face& q = m_.faces[f];
     for (int c = 0; c < corners(q); ++c) {
-      EdgeFaces& e = edges_[ukey(q[c], q[(c + 1) % corners(q)])];
+      const std::uint64_t k = ukey(q[c], q[(c + 1) % corners(q)]);
+      EdgeFaces& e = edges_[k];
+      // New (unlink erases edges whose count drops to 0); before the first list all are new.
+      if (e.n == 0 && listed_) created_.push_back(k);
       if (e.n < 2) e.f[e.n] = f;
       ++e.n;
     }
@@ -152,6 +176,8 @@ class QuadMesh {
   std::vector<char> border_;
   std::vector<Vec3d> normals_;
   FlatMap<EdgeFaces> edges_;
+  std::vector<std::uint64_t> keys_, created_;  // edge_keys(): the last list, edges made since
+  bool listed_ = false;
 };
 
 }  // namespace
@@ -162,7 +188,11 @@ void flip_quads_for_valence(Mesh& m, const ScalarSource& src, int passes, QuadFl
   s.irregular_before = q.irregular();
   for (int pass = 0; pass < passes; ++pass) {
     std::size_t done = 0;
-    for (std::uint64_t k : q.edge_keys()) done += q.try_flip(k);
+    const std::vector<std::uint64_t>& keys = q.edge_keys();
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      if (i + kPrefetchAhead < keys.size()) q.prefetch(keys[i + kPrefetchAhead]);
+      done += q.try_flip(keys[i]);
+    }
     s.flips += done;
     if (done == 0) break;
   }

@@ -1,5 +1,7 @@
 #include "ldimesh/quad_paths.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <queue>
@@ -292,11 +294,15 @@ SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const
     for (int c = 0; c < corners(f); ++c) touch |= candidate[f[c]] != 0;
     if (touch) faces.push_back(f);
   }
-  std::vector<Vec3d> N(out.vertices.size());
-  for (std::size_t v = 0; v < N.size(); ++v)
-    if (candidate[v]) N[v] = normalize(src.gradient(out.vertices[v]));
+  // Normals at the candidates and every corner of their faces, each once, in parallel.
+  std::vector<char> need(candidate);
   for (const Face& f : faces)
-    for (int c = 0; c < corners(f); ++c) N[f[c]] = normalize(src.gradient(out.vertices[f[c]]));
+    for (int c = 0; c < corners(f); ++c) need[f[c]] = 1;
+  std::vector<Vec3d> N(out.vertices.size());
+  const long nv = long(N.size());
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(p.threads > 0 ? p.threads : omp_get_max_threads())
+  for (long v = 0; v < nv; ++v)
+    if (need[v]) N[v] = normalize(src.gradient(out.vertices[v]));
   SurfaceSmoothParams sp;
   sp.iterations = p.smooth_iterations;
   sp.spacing = p.spacing;

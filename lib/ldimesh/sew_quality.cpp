@@ -168,7 +168,9 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
   });
   std::sort(work.begin(), work.end());  // the table's order is not part of the result
   std::size_t flips = 0;
+  constexpr std::size_t kPrefetchAhead = 16;  // lookups announced to the cache this far ahead
   while (!work.empty() && flips < max_flips) {
+    if (work.size() > kPrefetchAhead) em.prefetch(work[kPrefetchAhead]);
     std::uint64_t k = work.front();
     work.pop_front();
     int a = int(k >> 32), b = int(k & 0xffffffffu);
