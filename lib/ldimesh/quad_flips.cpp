@@ -25,7 +25,9 @@ struct EdgeFaces {
 
 class QuadMesh {
  public:
-  QuadMesh(Mesh& m, const ScalarSource& src) : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0) {
+  // About two edges per quad: the edge table is sized once, not regrown.
+  QuadMesh(Mesh& m, const ScalarSource& src)
+      : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0), edges_(2 * m.faces.size()) {
     for (int f = 0; f < int(m.faces.size()); ++f) link(f);
     edges_.for_each([&](std::uint64_t k, const EdgeFaces& e) {
       ++valence_[k >> 32];

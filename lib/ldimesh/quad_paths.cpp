@@ -29,7 +29,8 @@ struct EdgeFaces {
 // The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
 class Work {
  public:
-  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso) {
+  // A quad mesh has about two edges per face: the edge table is sized once, not regrown.
+  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso), edges_(2 * m.faces.size()) {
     mesh.vertices = m.vertices;
     for (const Face& f : m.faces) add(f);
   }
