@@ -48,15 +48,18 @@ bool quad_too_coarse(const Face& q, const std::vector<Vec3d>& V, const std::vect
 }
 
 // The region's seeds are the fill triangles and the quads too coarse for the surface.
-Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings, double max_dev) {
+Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings, double max_dev, int threads) {
   Region r;
   const std::size_t nv = m.vertices.size();
   std::vector<char> mark(nv, 0), split(m.faces.size(), 0);
+  // The seed test of each face is independent (in parallel); marking follows in face order.
+  const long nf = long(m.faces.size());
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (long f = 0; f < nf; ++f)
+    split[f] = Mesh::is_triangle(m.faces[f]) || quad_too_coarse(m.faces[f], m.vertices, N, max_dev);
   for (std::size_t f = 0; f < m.faces.size(); ++f)
-    if (Mesh::is_triangle(m.faces[f]) || quad_too_coarse(m.faces[f], m.vertices, N, max_dev)) {
-      split[f] = 1;
+    if (split[f])
       for (int c = 0; c < corners(m.faces[f]); ++c) mark[m.faces[f][c]] = 1;
-    }
   for (int ring = 0; ring < rings; ++ring) {
     std::vector<std::size_t> grow;
     for (std::size_t f = 0; f < m.faces.size(); ++f) {
@@ -415,7 +418,7 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long v = 0; v < nv; ++v) N[v] = normalize(src.gradient(V[v]));
   const double max_dev = p.max_deviation_pixels * p.spacing;
-  Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL);
+  Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL, threads);
   s.quads_split = r.quads_split;
   Geometry g{V, N};
   EdgeMap em = region_edges(r);
