@@ -33,7 +33,7 @@ class FlatMap {
   T& operator[](std::uint64_t k) {
     std::size_t i = slot_of(k);
     if (slots_[i].key == k) return slots_[i].value;
-    if (2 * (size_ + 1) > slots_.size()) {
+    if (4 * (size_ + 1) > 3 * slots_.size()) {  // at most 3/4 full
       rehash(2 * slots_.size());
       i = slot_of(k);
     }
@@ -77,7 +77,7 @@ class FlatMap {
 
   static std::size_t capacity_for(std::size_t n) {
     std::size_t c = 16;
-    while (c < 2 * n) c *= 2;
+    while (3 * c < 4 * n) c *= 2;
     return c;
   }
   // Fibonacci hashing: the top bits of key * 2^64 / phi spread consecutive vertex indices.
