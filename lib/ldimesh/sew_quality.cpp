@@ -260,7 +260,9 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     if (!points.contains(heap.top().second)) find_pending_points();
     auto [u, k] = heap.top();
     heap.pop();
-    const SplitPoint sp = *points.find(k);
+    // Every queued key went to `pending` once, so its point is there; found directly otherwise.
+    const SplitPoint* known = points.find(k);
+    const SplitPoint sp = known ? *known : split_point(g, src, iso, k);
     points.erase(k);
     const EdgeUse* e = em.find(k);
     if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) continue;
