@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <unordered_map>
 #include <vector>
 
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -12,6 +12,9 @@ namespace hpv::ldi {
 namespace {
 
 using Face = std::array<int, 4>;
+
+// Lookups this many keys ahead are announced to the cache.
+constexpr std::size_t kPrefetchAhead = 16;
 
 Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
 
@@ -22,15 +25,19 @@ struct EdgeFaces {
 
 class QuadMesh {
  public:
-  QuadMesh(Mesh& m, const ScalarSource& src) : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0) {
+  // About two edges per quad: the edge table is sized once, not regrown.
+  QuadMesh(Mesh& m, const ScalarSource& src)
+      : m_(m), valence_(m.vertices.size(), 0), border_(m.vertices.size(), 0), edges_(2 * m.faces.size()) {
     for (int f = 0; f < int(m.faces.size()); ++f) link(f);
-    for (const auto& [k, e] : edges_) {
+    edges_.for_each([&](std::uint64_t k, const EdgeFaces& e) {
       ++valence_[k >> 32];
       ++valence_[k & 0xffffffffu];
       if (e.n != 2) border_[k >> 32] = border_[k & 0xffffffffu] = 1;
-    }
+    });
     normals_.resize(m.vertices.size());
-    for (std::size_t v = 0; v < normals_.size(); ++v) normals_[v] = normalize(src.gradient(m.vertices[v]));
+    const long nv = long(normals_.size());
+#pragma omp parallel for schedule(static)
+    for (long v = 0; v < nv; ++v) normals_[v] = normalize(src.gradient(m.vertices[v]));
   }
 
   std::size_t irregular() const {
@@ -39,18 +46,37 @@ class QuadMesh {
     return n;
   }
 
-  std::vector<std::uint64_t> edge_keys() const {
-    std::vector<std::uint64_t> keys;
-    for (const auto& [k, e] : edges_) keys.push_back(k);
-    std::sort(keys.begin(), keys.end());
-    return keys;
+  // The keys of all edges now, sorted. After the first call, the keys of the last call merged
+  // with the edges made since, less those gone: the same list without sorting all edges again.
+  const std::vector<std::uint64_t>& edge_keys() {
+    if (!listed_) {
+      keys_.reserve(edges_.size());
+      edges_.for_each([&](std::uint64_t k, const EdgeFaces&) { keys_.push_back(k); });
+      std::sort(keys_.begin(), keys_.end());
+      listed_ = true;
+    } else {
+      std::sort(created_.begin(), created_.end());
+      std::vector<std::uint64_t> merged(keys_.size() + created_.size());
+      merged.erase(std::merge(keys_.begin(), keys_.end(), created_.begin(), created_.end(), merged.begin()),
+                   merged.end());
+      merged.erase(std::unique(merged.begin(), merged.end()), merged.end());
+      keys_.clear();
+      for (std::size_t i = 0; i < merged.size(); ++i) {
+        if (i + kPrefetchAhead < merged.size()) edges_.prefetch(merged[i + kPrefetchAhead]);
+        if (edges_.contains(merged[i])) keys_.push_back(merged[i]);
+      }
+    }
+    created_.clear();
+    return keys_;
   }
+
+  void prefetch(std::uint64_t k) const { edges_.prefetch(k); }
 
   // Turns edge k if that improves the valences; returns whether it did.
   bool try_flip(std::uint64_t k) {
-    auto it = edges_.find(k);
-    if (it == edges_.end() || it->second.n != 2) return false;
-    int fa = it->second.f[0], fb = it->second.f[1];
+    const EdgeFaces* e = edges_.find(k);
+    if (!e || e->n != 2) return false;
+    int fa = e->f[0], fb = e->f[1];
     if (Mesh::is_triangle(m_.faces[fa]) || Mesh::is_triangle(m_.faces[fb])) return false;
     int u = int(k >> 32), v = int(k & 0xffffffffu);
     Face A = from_edge(m_.faces[fa], u, v), B = from_edge(m_.faces[fb], v, u);
@@ -82,7 +108,7 @@ class QuadMesh {
       int e = energy(dv);
       // Not at the cost of shape: the new middle edge at most 20% longer than the old one.
       double len = length(m_.vertices[h[s]] - m_.vertices[h[s + 3]]);
-      if (e < best_e && len <= 1.2 * length(m_.vertices[u] - m_.vertices[v]) && !edges_.count(ukey(h[s], h[s + 3]))) {
+      if (e < best_e && len <= 1.2 * length(m_.vertices[u] - m_.vertices[v]) && !edges_.contains(ukey(h[s], h[s + 3]))) {
         best = s;
         best_e = e;
       }
@@ -124,7 +150,10 @@ class QuadMesh {
   void link(int f) {
     const Face& q = m_.faces[f];
     for (int c = 0; c < corners(q); ++c) {
-      EdgeFaces& e = edges_[ukey(q[c], q[(c + 1) % corners(q)])];
+      const std::uint64_t k = ukey(q[c], q[(c + 1) % corners(q)]);
+      EdgeFaces& e = edges_[k];
+      // New (unlink erases edges whose count drops to 0); before the first list all are new.
+      if (e.n == 0 && listed_) created_.push_back(k);
       if (e.n < 2) e.f[e.n] = f;
       ++e.n;
     }
@@ -132,15 +161,15 @@ class QuadMesh {
   void unlink(int f) {
     const Face& q = m_.faces[f];
     for (int c = 0; c < corners(q); ++c) {
-      auto it = edges_.find(ukey(q[c], q[(c + 1) % corners(q)]));
-      EdgeFaces& e = it->second;
+      const std::uint64_t k = ukey(q[c], q[(c + 1) % corners(q)]);
+      EdgeFaces& e = *edges_.find(k);  // link() made it
       if (e.f[0] == f) {
         e.f[0] = e.f[1];
         e.f[1] = -1;
       } else if (e.f[1] == f) {
         e.f[1] = -1;
       }
-      if (--e.n == 0) edges_.erase(it);
+      if (--e.n == 0) edges_.erase(k);
     }
   }
 
@@ -148,7 +177,9 @@ class QuadMesh {
   std::vector<int> valence_;
   std::vector<char> border_;
   std::vector<Vec3d> normals_;
-  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+  FlatMap<EdgeFaces> edges_;
+  std::vector<std::uint64_t> keys_, created_;  // edge_keys(): the last list, edges made since
+  bool listed_ = false;
 };
 
 }  // namespace
@@ -159,7 +190,11 @@ void flip_quads_for_valence(Mesh& m, const ScalarSource& src, int passes, QuadFl
   s.irregular_before = q.irregular();
   for (int pass = 0; pass < passes; ++pass) {
     std::size_t done = 0;
-    for (std::uint64_t k : q.edge_keys()) done += q.try_flip(k);
+    const std::vector<std::uint64_t>& keys = q.edge_keys();
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      if (i + kPrefetchAhead < keys.size()) q.prefetch(keys[i + kPrefetchAhead]);
+      done += q.try_flip(keys[i]);
+    }
     s.flips += done;
     if (done == 0) break;
   }

@@ -1,13 +1,15 @@
 #include "ldimesh/quad_paths.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <queue>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -27,7 +29,8 @@ struct EdgeFaces {
 // The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
 class Work {
  public:
-  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso) {
+  // A quad mesh has about two edges per face: the edge table is sized once, not regrown.
+  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso), edges_(2 * m.faces.size()) {
     mesh.vertices = m.vertices;
     for (const Face& f : m.faces) add(f);
   }
@@ -62,9 +65,9 @@ class Work {
   // The face across corner c's edge of face id, or -1 (border, non-manifold).
   int across(int id, int c) const {
     const Face& f = mesh.faces[id];
-    const EdgeFaces& e = edges_.at(ukey(f[c], f[(c + 1) % corners(f)]));
-    if (e.n != 2) return -1;
-    return e.f[0] == id ? e.f[1] : e.f[0];
+    const EdgeFaces* e = edges_.find(ukey(f[c], f[(c + 1) % corners(f)]));  // add() made it
+    if (e->n != 2) return -1;
+    return e->f[0] == id ? e->f[1] : e->f[0];
   }
   Vec3d centroid(int id) const {
     const Face& f = mesh.faces[id];
@@ -86,7 +89,7 @@ class Work {
  private:
   const ScalarSource& src_;
   double iso_;
-  std::unordered_map<std::uint64_t, EdgeFaces> edges_;
+  FlatMap<EdgeFaces> edges_;
 };
 
 // A path of faces and the edges it crosses (crossed[i] between faces[i] and faces[i + 1]; two
@@ -99,8 +102,8 @@ struct Path {
 // Dijkstra over faces from triangle s through quads to the nearest other triangle; returns the
 // path s ... t (empty if none within max_path).
 Path shortest_path(const Work& w, int s, double max_path) {
-  std::unordered_map<int, double> dist;
-  std::unordered_map<int, std::pair<int, std::uint64_t>> from;
+  FlatMap<double> dist;  // keyed by face index
+  FlatMap<std::pair<int, std::uint64_t>> from;
   using Item = std::pair<double, int>;
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> pq;
   dist[s] = 0;
@@ -129,8 +132,8 @@ Path shortest_path(const Work& w, int s, double max_path) {
       if (g < 0 || !w.alive[g]) continue;
       double nd = d + length(w.centroid(g) - w.centroid(f));
       if (nd > max_path) continue;
-      auto it = dist.find(g);
-      if (it != dist.end() && it->second <= nd) continue;
+      const double* known = dist.find(g);
+      if (known && *known <= nd) continue;
       dist[g] = nd;
       from[g] = {f, ukey(ff[c], ff[(c + 1) % corners(ff)])};
       pq.emplace(nd, g);
@@ -292,11 +295,15 @@ SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const
     for (int c = 0; c < corners(f); ++c) touch |= candidate[f[c]] != 0;
     if (touch) faces.push_back(f);
   }
-  std::vector<Vec3d> N(out.vertices.size());
-  for (std::size_t v = 0; v < N.size(); ++v)
-    if (candidate[v]) N[v] = normalize(src.gradient(out.vertices[v]));
+  // Normals at the candidates and every corner of their faces, each once, in parallel.
+  std::vector<char> need(candidate);
   for (const Face& f : faces)
-    for (int c = 0; c < corners(f); ++c) N[f[c]] = normalize(src.gradient(out.vertices[f[c]]));
+    for (int c = 0; c < corners(f); ++c) need[f[c]] = 1;
+  std::vector<Vec3d> N(out.vertices.size());
+  const long nv = long(N.size());
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(p.threads > 0 ? p.threads : omp_get_max_threads())
+  for (long v = 0; v < nv; ++v)
+    if (need[v]) N[v] = normalize(src.gradient(out.vertices[v]));
   SurfaceSmoothParams sp;
   sp.iterations = p.smooth_iterations;
   sp.spacing = p.spacing;

@@ -3,15 +3,16 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <deque>
 #include <queue>
-#include <unordered_map>
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -47,15 +48,18 @@ bool quad_too_coarse(const Face& q, const std::vector<Vec3d>& V, const std::vect
 }
 
 // The region's seeds are the fill triangles and the quads too coarse for the surface.
-Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings, double max_dev) {
+Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings, double max_dev, int threads) {
   Region r;
   const std::size_t nv = m.vertices.size();
   std::vector<char> mark(nv, 0), split(m.faces.size(), 0);
+  // The seed test of each face is independent (in parallel); marking follows in face order.
+  const long nf = long(m.faces.size());
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (long f = 0; f < nf; ++f)
+    split[f] = Mesh::is_triangle(m.faces[f]) || quad_too_coarse(m.faces[f], m.vertices, N, max_dev);
   for (std::size_t f = 0; f < m.faces.size(); ++f)
-    if (Mesh::is_triangle(m.faces[f]) || quad_too_coarse(m.faces[f], m.vertices, N, max_dev)) {
-      split[f] = 1;
+    if (split[f])
       for (int c = 0; c < corners(m.faces[f]); ++c) mark[m.faces[f][c]] = 1;
-    }
   for (int ring = 0; ring < rings; ++ring) {
     std::vector<std::size_t> grow;
     for (std::size_t f = 0; f < m.faces.size(); ++f) {
@@ -96,11 +100,10 @@ struct EdgeUse {
     if (t[0] == from) t[0] = to; else if (t[1] == from) t[1] = to;
   }
 };
-using EdgeMap = std::unordered_map<std::uint64_t, EdgeUse>;
+using EdgeMap = FlatMap<EdgeUse>;
 
 EdgeMap region_edges(const Region& r) {
-  EdgeMap em;
-  em.reserve(r.tris.size() * 2);
+  EdgeMap em(r.tris.size() * 2);
   for (int t = 0; t < int(r.tris.size()); ++t)
     for (int c = 0; c < 3; ++c) {
       EdgeUse& e = em[ukey(r.tris[t][c], r.tris[t][(c + 1) % 3])];
@@ -130,9 +133,9 @@ int third_corner(const Tri& x, int u, int v) {
 // Edge (a, b) of triangles (a, b, c) and (b, a, d) becomes (c, d) if that is shorter: triangles
 // (a, d, c) and (d, b, c).
 bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c_out, int* d_out) {
-  auto it = em.find(k);
-  if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0) return false;
-  int t1 = it->second.t[0], t2 = it->second.t[1];
+  const EdgeUse* e = em.find(k);
+  if (!e || e->faces != 2 || e->t[1] < 0) return false;
+  int t1 = e->t[0], t2 = e->t[1];
   int a = int(k >> 32), b = int(k & 0xffffffffu);
   int c = third_corner(r.tris[t1], a, b);
   if (c < 0) {
@@ -140,13 +143,13 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
     c = third_corner(r.tris[t1], a, b);
   }
   int d = third_corner(r.tris[t2], b, a);
-  if (c < 0 || d < 0 || c == d || em.count(ukey(c, d))) return false;
+  if (c < 0 || d < 0 || c == d || em.contains(ukey(c, d))) return false;
   if (!(length(g.V[c] - g.V[d]) < length(g.V[a] - g.V[b]))) return false;
   Tri n1{a, d, c}, n2{d, b, c};
   if (g.agree(n1) < kMinAgreement || g.agree(n2) < kMinAgreement) return false;
   r.tris[t1] = n1;
   r.tris[t2] = n2;
-  em.erase(it);
+  em.erase(k);
   EdgeUse cd;
   cd.t[0] = t1;
   cd.t[1] = t2;
@@ -163,11 +166,14 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
 // (a worklist, so later rounds touch only where something changed).
 std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t max_flips) {
   std::deque<std::uint64_t> work;
-  for (const auto& [k, e] : em)
+  em.for_each([&](std::uint64_t k, const EdgeUse& e) {
     if (e.faces == 2 && e.t[1] >= 0) work.push_back(k);
-  std::sort(work.begin(), work.end());  // the map's order is not part of the result
+  });
+  std::sort(work.begin(), work.end());  // the table's order is not part of the result
   std::size_t flips = 0;
+  constexpr std::size_t kPrefetchAhead = 16;  // lookups announced to the cache this far ahead
   while (!work.empty() && flips < max_flips) {
+    if (work.size() > kPrefetchAhead) em.prefetch(work[kPrefetchAhead]);
     std::uint64_t k = work.front();
     work.pop_front();
     int a = int(k >> 32), b = int(k & 0xffffffffu);
@@ -179,6 +185,27 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
   return flips;
 }
 
+// The new surface point of a split of edge k, with its normal: the crossing nearest to the
+// midpoint along the mean of the end normals (across a crest the gradient at the chord's
+// midpoint points sideways, onto a flank; the mean normal toward the crest). A pure function of
+// the ends, which no split moves. ok = false where the surface is out of reach.
+struct SplitPoint {
+  Vec3d q, n;
+  bool ok = false;
+};
+
+SplitPoint split_point(const Geometry& g, const ScalarSource& src, double iso, std::uint64_t k) {
+  const int a = int(k >> 32), b = int(k & 0xffffffffu);
+  const double l = length(g.V[a] - g.V[b]);
+  const Vec3d dir = g.N[a] + g.N[b];
+  SplitPoint sp;
+  if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &sp.q))
+    return sp;
+  sp.n = normalize(src.gradient(sp.q));
+  sp.ok = true;
+  return sp;
+}
+
 // Splits region edges longer than max_len, or longer than min_len and deviating more than
 // max_dev from the surface, most urgent first, at their midpoint projected onto the surface (a
 // new sample of the exact source): the fill triangles span gaps of several pixels without
@@ -186,9 +213,24 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
 // r = 1 leaves no patch) their error grows with the square of their size.
 // Only edges between two region triangles are split (no hanging vertex on a quad).
 std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSource& src, double iso,
-                             double max_len, double min_len, double max_dev, std::size_t max_splits) {
+                             double max_len, double min_len, double max_dev, std::size_t max_splits,
+                             int threads) {
   using Item = std::pair<double, std::uint64_t>;
   std::priority_queue<Item> heap;
+  // The splits run one at a time, most urgent first, but their surface points depend on the
+  // edges' ends only. Points are found for all edges queued since the last time (`pending`)
+  // when an edge without its point is taken, in parallel where there are enough: the initial
+  // edges at once, then each generation of halves. Same splits for any thread count.
+  FlatMap<SplitPoint> points;
+  std::vector<std::uint64_t> pending;
+  auto find_pending_points = [&] {
+    std::vector<SplitPoint> found(pending.size());
+    const long n = long(pending.size());
+#pragma omp parallel for schedule(dynamic, 8) num_threads(threads) if (n >= 512)
+    for (long i = 0; i < n; ++i) found[i] = split_point(g, src, iso, pending[i]);
+    for (std::size_t i = 0; i < pending.size(); ++i) points[pending[i]] = found[i];
+    pending.clear();
+  };
   // Urgency > 1: too long, or (longer than min_len) too far from the surface, the chord's
   // deviation estimated from the end normals as for a circular arc (l * angle / 8).
   auto urgency = [&](std::uint64_t k) {
@@ -201,39 +243,41 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
   auto consider = [&](std::uint64_t k) {
     const EdgeUse& e = em[k];
     double u = urgency(k);
-    if (e.faces == 2 && e.t[1] >= 0 && u > 1) heap.emplace(u, k);
+    if (e.faces == 2 && e.t[1] >= 0 && u > 1) {
+      heap.emplace(u, k);
+      pending.push_back(k);
+    }
   };
   {
     std::vector<std::uint64_t> keys;
-    for (const auto& [k, e] : em) keys.push_back(k);
+    keys.reserve(em.size());
+    em.for_each([&](std::uint64_t k, const EdgeUse&) { keys.push_back(k); });
     std::sort(keys.begin(), keys.end());
     for (std::uint64_t k : keys) consider(k);
   }
   std::size_t splits = 0;
   while (!heap.empty() && splits < max_splits) {
+    if (!points.contains(heap.top().second)) find_pending_points();
     auto [u, k] = heap.top();
     heap.pop();
-    auto it = em.find(k);
-    if (it == em.end() || it->second.faces != 2 || it->second.t[1] < 0 || urgency(k) != u) continue;
+    // Every queued key went to `pending` once, so its point is there; found directly otherwise.
+    const SplitPoint* known = points.find(k);
+    const SplitPoint sp = known ? *known : split_point(g, src, iso, k);
+    points.erase(k);
+    const EdgeUse* e = em.find(k);
+    if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) continue;
     int a = int(k >> 32), b = int(k & 0xffffffffu);
-    const double l = length(g.V[a] - g.V[b]);
-    int t1 = it->second.t[0], t2 = it->second.t[1];
+    int t1 = e->t[0], t2 = e->t[1];
     int c = third_corner(r.tris[t1], a, b);
     if (c < 0) {
       std::swap(t1, t2);
       c = third_corner(r.tris[t1], a, b);
     }
     int d = third_corner(r.tris[t2], b, a);
-    if (c < 0 || d < 0) continue;
-    Vec3d q;
-    // Along the mean of the end normals: across a crest the gradient at the chord's midpoint
-    // points sideways (onto a flank), the mean normal toward the crest.
-    Vec3d dir = g.N[a] + g.N[b];
-    if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &q))
-      continue;
+    if (c < 0 || d < 0 || !sp.ok) continue;
     const int m = int(g.V.size());
-    g.V.push_back(q);
-    g.N.push_back(normalize(src.gradient(q)));
+    g.V.push_back(sp.q);
+    g.N.push_back(sp.n);
     const Tri n1{a, m, c}, n3{m, b, c}, n2{b, m, d}, n4{m, a, d};
     // A split adds a point of the surface, so only a fold is refused (at sharp features the
     // corners' normals differ too much for kMinAgreement).
@@ -248,7 +292,7 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     r.tris.push_back(n3);
     r.tris.push_back(n4);
     r.in_region.push_back(1);
-    em.erase(it);
+    em.erase(k);
     auto set = [&](int u, int v, int x, int y) {
       EdgeUse e;
       e.t[0] = x;
@@ -336,6 +380,14 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
   return merges;
 }
 
+// Seconds since t, and t reset to now.
+double lap(std::chrono::steady_clock::time_point& t) {
+  const auto now = std::chrono::steady_clock::now();
+  const double s = std::chrono::duration<double>(now - t).count();
+  t = now;
+  return s;
+}
+
 // Laplacian smoothing of the region's interior vertices, projected onto the surface.
 SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSource& src, double iso,
                                  const SewQualityParams& p) {
@@ -361,27 +413,35 @@ SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSourc
 Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const SewQualityParams& p,
                     SewQualityStats* st) {
   SewQualityStats s;
+  auto t_part = std::chrono::steady_clock::now();
   std::vector<Vec3d> V = m.vertices, N(V.size());
   const long nv = long(V.size());
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long v = 0; v < nv; ++v) N[v] = normalize(src.gradient(V[v]));
   const double max_dev = p.max_deviation_pixels * p.spacing;
-  Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL);
+  Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL, threads);
   s.quads_split = r.quads_split;
   Geometry g{V, N};
   EdgeMap em = region_edges(r);
+  s.seconds_region = lap(t_part);
   const std::size_t max_flips = 8 * r.tris.size() + 1024;  // a bound only; flips shorten edges
   s.flips = flip_edges(r, em, g, max_flips);
+  s.seconds_flips += lap(t_part);
   if (p.split_pixels > 0) {
-    s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024);
+    s.splits = split_long_edges(r, em, g, src, iso, p.split_pixels * p.spacing, p.min_split_pixels * p.spacing, max_dev, 4 * r.tris.size() + 1024, threads);
+    s.seconds_splits = lap(t_part);
     s.flips += flip_edges(r, em, g, max_flips);
+    s.seconds_flips += lap(t_part);
   }
   s.merges = merge_triples(r, em, g, p.merge_tol * p.spacing);
+  s.seconds_merges = lap(t_part);
   if (s.merges) s.flips += flip_edges(r, em, g, max_flips);
+  s.seconds_flips += lap(t_part);
   SurfaceSmoothStats sm = smooth_region(r, g, src, iso, p);
   s.smoothed = sm.moved;
   s.refused = sm.refused;
+  s.seconds_smooth = lap(t_part);
   Mesh out;
   out.vertices = std::move(V);
   out.faces = std::move(r.quads);
@@ -392,6 +452,7 @@ Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const Se
     }
   remove_degenerate_faces(out);
   compact(out);
+  s.seconds_output = lap(t_part);
   if (st) *st = s;
   return out;
 }

@@ -4,6 +4,7 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/vec.h"
@@ -23,6 +24,10 @@ class ScalarSource {
   virtual ~ScalarSource() = default;
   virtual double value(const Vec3d& p) const = 0;
   virtual Vec3d gradient(const Vec3d& p) const = 0;
+  // value(p), with gradient(p) stored in *g: bit for bit the same numbers. The Newton steps of
+  // the crossing search and the projections need both at every point, and sources whose two
+  // share terms (Marschner-Lobb: the radius and its trigonometry) compute those once.
+  virtual double value_and_gradient(const Vec3d& p, Vec3d* g) const;
   // Meshes live in this box (world coordinates).
   virtual Box domain() const = 0;
   // True for implicit functions: the surface is exact, so distances project by Newton steps.
@@ -38,6 +43,10 @@ class ScalarSource {
   // An upper bound of |df/dx_axis| over the domain, or +inf if none is known. Rays take steps
   // of |f - iso| / bound where that is longer than their fixed step: no crossing can lie within.
   virtual double lipschitz(int axis) const;
+  // Bounds {lo, hi} of the value on the line through p along `axis` inside the domain
+  // (p[axis] is ignored): a ray whose line cannot reach iso has no crossing and is not marched.
+  // Default: {-inf, +inf} (no bound known).
+  virtual std::pair<double, double> line_range(const Vec3d& p, int axis) const;
 };
 
 // The names implicit:NAME accepts.
