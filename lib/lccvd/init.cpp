@@ -117,8 +117,10 @@ void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
         touches = balls_may_touch<D>(g.site[next + take], r[take], g.site[next + t], r[t]);
       if (touches) break;
     }
-    for (std::size_t t = 0; t < take; ++t) {
-      const std::size_t s = next + t;
+    // The prefix's point sets are disjoint: each site takes its own in parallel.
+#pragma omp parallel for schedule(dynamic, 1) if (threads > 1 && take > 1)
+    for (std::ptrdiff_t t = 0; t < std::ptrdiff_t(take); ++t) {
+      const std::size_t s = next + std::size_t(t);
       for (std::uint32_t k : near[t]) g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
       points.remove_all(near[t]);
     }

@@ -7,14 +7,17 @@
 //
 // The points are copied in tree order (a leaf's points are contiguous), so a query reads
 // memory in order instead of chasing indices; the build splits subtrees in parallel (OpenMP
-// tasks) and numbers the nodes in preorder from the subtree sizes alone, so the tree is the
-// same for any thread count. Queries are const and may run concurrently; removals may not.
+// tasks; the top levels by libstdc++'s parallel selection) and numbers the nodes in preorder
+// from the subtree sizes alone. Every split is by a total order, so each node holds the same
+// points for any thread count (only their order inside a leaf may differ), and a query returns
+// the same points. Queries are const and may run concurrently with each other.
 #pragma once
 #include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <map>
 #include <numeric>
+#include <parallel/algorithm>
 #include <queue>
 #include <vector>
 
@@ -26,8 +29,10 @@ class KdTree {
   // pts: n points of D floats (copied).
   KdTree(const float* pts, std::size_t n, int leaf_size = 16) : n_(n), leaf_size_(std::max(1, leaf_size)) {
     items_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      for (int a = 0; a < D; ++a) items_[i].x[a] = pts[i * D + a];
+    const std::ptrdiff_t N = std::ptrdiff_t(n);
+#pragma omp parallel for schedule(static) if (n > kParallelBuild)
+    for (std::ptrdiff_t i = 0; i < N; ++i) {
+      for (int a = 0; a < D; ++a) items_[i].x[a] = pts[std::size_t(i) * D + a];
       items_[i].id = std::uint32_t(i);
     }
     alive_.assign(n, 1);
@@ -35,10 +40,18 @@ class KdTree {
     leaf_of_.assign(n, 0);
     if (n == 0) return;
     nodes_.resize(node_count(n));
+    // The top levels split with a parallel selection (outside any parallel region: nested
+    // regions would run on one thread); below, each subtree is an OpenMP task.
+    std::vector<Subtree> below;
+    build_top(Subtree{0, 0, std::uint32_t(n), -1}, &below);
 #pragma omp parallel
 #pragma omp single
-    build(0, 0, std::uint32_t(n), -1);
-    for (std::size_t s = 0; s < n; ++s) pos_of_[items_[s].id] = std::uint32_t(s);
+    for (const Subtree& t : below) {
+#pragma omp task firstprivate(t)
+      build(t.id, t.b, t.e, t.parent);
+    }
+#pragma omp parallel for schedule(static) if (n > kParallelBuild)
+    for (std::ptrdiff_t s = 0; s < N; ++s) pos_of_[items_[s].id] = std::uint32_t(s);
   }
 
   std::size_t alive_count() const { return n_ == 0 ? 0 : nodes_[0].alive; }
@@ -52,7 +65,9 @@ class KdTree {
   }
 
   // Removes the points `ids` (alive, distinct): one walk up per leaf they touch, not per point
-  // (a site's points are few leaves).
+  // (a site's points are few leaves). Calls for disjoint id sets may run concurrently (no query
+  // at the same time): the counts are decremented atomically, and integer sums do not depend
+  // on the order.
   void remove_all(const std::vector<std::uint32_t>& ids) {
     std::vector<int> leaves;
     leaves.reserve(ids.size());
@@ -67,7 +82,7 @@ class KdTree {
       std::size_t e = b;
       while (e < leaves.size() && leaves[e] == leaves[b]) ++e;
       const std::uint32_t c = std::uint32_t(e - b);
-      for (int nd = leaves[b]; nd >= 0; nd = nodes_[nd].parent) nodes_[nd].alive -= c;
+      for (int nd = leaves[b]; nd >= 0; nd = nodes_[nd].parent) __atomic_fetch_sub(&nodes_[nd].alive, c, __ATOMIC_RELAXED);
       b = e;
     }
   }
@@ -153,39 +168,76 @@ class KdTree {
     return d2;
   }
 
-  // Builds node `id` over items_[b, e); children are id + 1 and id + 1 + (nodes of the left).
-  void build(int id, std::uint32_t b, std::uint32_t e, int parent) {
+  struct Subtree {
+    int id;
+    std::uint32_t b, e;
+    int parent;
+  };
+
+  // The split order of a node: its axis, ties by the point index (a total order, so every
+  // selection puts the same points on each side).
+  struct AxisLess {
+    int axis;
+    bool operator()(const Item& x, const Item& y) const {
+      return x.x[axis] < y.x[axis] || (x.x[axis] == y.x[axis] && x.id < y.id);
+    }
+  };
+
+  // Node t's box and counts; false for a leaf (its points then name it), else *axis (the
+  // widest) and the children's ids: id + 1 and id + 1 + (nodes of the left half).
+  bool make_node(const Subtree& t, int* axis) {
     Node nd;
-    nd.begin = b;
-    nd.end = e;
-    nd.alive = e - b;
-    nd.parent = parent;
+    nd.begin = t.b;
+    nd.end = t.e;
+    nd.alive = t.e - t.b;
+    nd.parent = t.parent;
     for (int a = 0; a < D; ++a) { nd.lo[a] = std::numeric_limits<float>::max(); nd.hi[a] = -nd.lo[a]; }
-    for (std::uint32_t s = b; s < e; ++s)
+    for (std::uint32_t s = t.b; s < t.e; ++s)
       for (int a = 0; a < D; ++a) {
         nd.lo[a] = std::min(nd.lo[a], items_[s].x[a]);
         nd.hi[a] = std::max(nd.hi[a], items_[s].x[a]);
       }
-    if (e - b <= std::uint32_t(leaf_size_)) {
-      for (std::uint32_t s = b; s < e; ++s) leaf_of_[s] = id;
-      nodes_[id] = nd;
+    if (t.e - t.b <= std::uint32_t(leaf_size_)) {
+      for (std::uint32_t s = t.b; s < t.e; ++s) leaf_of_[s] = t.id;
+      nodes_[t.id] = nd;
+      return false;
+    }
+    *axis = 0;
+    for (int a = 1; a < D; ++a)
+      if (nd.hi[a] - nd.lo[a] > nd.hi[*axis] - nd.lo[*axis]) *axis = a;
+    nd.left = t.id + 1;
+    nd.right = t.id + 1 + int(count_memo_or_leaf((t.e - t.b) / 2));
+    nodes_[t.id] = nd;
+    return true;
+  }
+
+  // The levels above kParallelSelect points, one after the other, each split by a parallel
+  // selection; the subtrees below go to *below.
+  void build_top(const Subtree& t, std::vector<Subtree>* below) {
+    if (t.e - t.b <= kParallelSelect) {
+      below->push_back(t);
       return;
     }
     int axis = 0;
-    for (int a = 1; a < D; ++a)
-      if (nd.hi[a] - nd.lo[a] > nd.hi[axis] - nd.lo[axis]) axis = a;
+    if (!make_node(t, &axis)) return;
+    const std::uint32_t mid = t.b + (t.e - t.b) / 2;
+    __gnu_parallel::nth_element(items_.begin() + t.b, items_.begin() + mid, items_.begin() + t.e, AxisLess{axis});
+    build_top(Subtree{nodes_[t.id].left, t.b, mid, t.id}, below);
+    build_top(Subtree{nodes_[t.id].right, mid, t.e, t.id}, below);
+  }
+
+  // Builds the subtree of node `id` over items_[b, e), its halves as tasks while large.
+  void build(int id, std::uint32_t b, std::uint32_t e, int parent) {
+    int axis = 0;
+    if (!make_node(Subtree{id, b, e, parent}, &axis)) return;
     const std::uint32_t mid = b + (e - b) / 2;
-    std::nth_element(items_.begin() + b, items_.begin() + mid, items_.begin() + e, [axis](const Item& x, const Item& y) {
-      return x.x[axis] < y.x[axis] || (x.x[axis] == y.x[axis] && x.id < y.id);
-    });
-    nd.left = id + 1;
-    nd.right = id + 1 + int(count_memo_or_leaf(mid - b));
-    nodes_[id] = nd;
+    std::nth_element(items_.begin() + b, items_.begin() + mid, items_.begin() + e, AxisLess{axis});
+    const int left = nodes_[id].left, right = nodes_[id].right;
     const bool spawn = e - b > kParallelBuild;
 #pragma omp task if (spawn)
-    build(nd.left, b, mid, id);
+    build(left, b, mid, id);
 #pragma omp task if (spawn)
-    build(nd.right, mid, e, id);
+    build(right, mid, e, id);
 #pragma omp taskwait
   }
 
@@ -194,7 +246,8 @@ class KdTree {
     return m <= std::size_t(leaf_size_) ? 1 : count_memo_.at(m);
   }
 
-  static constexpr std::uint32_t kParallelBuild = 1u << 16;  // smaller subtrees: no task
+  static constexpr std::uint32_t kParallelBuild = 1u << 16;   // smaller subtrees: no task
+  static constexpr std::uint32_t kParallelSelect = 1u << 22;  // larger nodes: parallel selection
 
   std::size_t n_;
   int leaf_size_;
