@@ -2,8 +2,10 @@
 // alive points with removals, ties by index (duplicate points), k above the alive count; and
 // the parallel rounds of the first phase (take_nearest_points) against the one-thread result.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <random>
 #include <vector>
 
@@ -24,8 +26,9 @@ std::vector<std::uint32_t> brute_nearest(const std::vector<float>& pts, const st
     for (int a = 0; a < D; ++a) d2 += (double(pts[i * D + a]) - q[a]) * (double(pts[i * D + a]) - q[a]);
     all.push_back({d2, i});
   }
-  std::sort(all.begin(), all.end());
-  all.resize(std::min(k, all.size()));
+  const std::size_t m = std::min(k, all.size());
+  std::partial_sort(all.begin(), all.begin() + std::ptrdiff_t(m), all.end());
+  all.resize(m);
   std::vector<std::uint32_t> ids;
   for (const auto& c : all) ids.push_back(c.second);
   return ids;
@@ -73,6 +76,34 @@ void check_against_brute_force(std::uint32_t seed) {
 
 TEST(LccvdKdTree, NearestAliveMatchesBruteForce2D) { check_against_brute_force<2>(5); }
 TEST(LccvdKdTree, NearestAliveMatchesBruteForce3D) { check_against_brute_force<3>(6); }
+
+// Above 4M points the top levels split by libstdc++'s parallel selection (kParallelSelect):
+// queries must still return the brute-force answer, for one thread and for several.
+TEST(LccvdKdTree, LargeTreeWithParallelSelectionMatchesBruteForce) {
+  const std::size_t n = (std::size_t(1) << 22) + 12345;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<float> pts(n * 2);
+  for (auto& x : pts) x = u(rng);
+  const std::vector<bool> alive(n, true);
+  std::vector<std::array<double, 2>> queries;
+  std::vector<std::vector<std::uint32_t>> want;
+  for (int k = 0; k < 3; ++k) {
+    queries.push_back({u(rng), u(rng)});
+    want.push_back(brute_nearest<2>(pts, alive, queries.back().data(), 300));
+  }
+  const int threads = omp_get_max_threads();
+  for (int t : {1, std::max(2, threads)}) {
+    omp_set_num_threads(t);
+    KdTree<2> tree(pts.data(), n);
+    std::vector<std::uint32_t> got;
+    for (std::size_t k = 0; k < queries.size(); ++k) {
+      tree.nearest(queries[k].data(), 300, &got);
+      EXPECT_EQ(got, want[k]) << t << " threads";
+    }
+  }
+  omp_set_num_threads(threads);
+}
 
 // The first phase of (A) takes the nearest points of several sites per round in parallel; with
 // 1, 3 and 8 threads (rounds of different sizes) it must give the sequential loop's diagram.
