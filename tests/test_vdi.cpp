@@ -475,6 +475,21 @@ TEST(VdiSplat, MatchesTheMarch) {
   }
 }
 
+// Images wider than the CPU splat's 16-bit columns: splat is a clear error, auto marches.
+TEST(VdiSplat, TooWideForTheCpuSplatIsRefusedAndAutoMarches) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=24");
+  const Grid& g = grid_of(vol);
+  const RenderOptions o = cpu_options();
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 16, 16), o,
+                                   vdi_options(1.0));
+  const Camera wide = orbit(g, 40, 20, kMaxCpuSplatWidth + 1, 1);
+  EXPECT_THROW(render_vdi_splat_cpu(vdi, wide, o), InputError);
+  VdiRenderStats st;
+  const Image img = render_vdi(vdi, wide, o, &st, VdiMethod::Auto);
+  EXPECT_EQ(st.method, "march");
+  EXPECT_EQ(img.width, kMaxCpuSplatWidth + 1);
+}
+
 // Rotated by 90 degrees, new rays cross the generating pyramid's cells almost edge-on. The march
 // in float lost whole cells there (Marschner-Lobb 96^3 at 128^2: max 0.075 against the splat;
 // 512^3 at 512^2: 0.83); in double (MarchReal) it is within 5e-7 of the splat.

@@ -117,6 +117,8 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
 // Frustum splatting (vdi_splat.h): supersegments binned to o.tile x o.tile tiles of the new
 // view, fragments generated, sorted and composited per tile.
 Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
+// The CPU splat keeps footprint columns in 16 bits: wider images are refused (and auto marches).
+constexpr int kMaxCpuSplatWidth = 32767;
 Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRenderStats* stats = nullptr);
 
 // The auto method's cost estimate from samples (vdi_method.cpp): generating cells crossed by a

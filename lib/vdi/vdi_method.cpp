@@ -157,7 +157,7 @@ Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRen
     // On the GPU the march wins everywhere measured (H100, Marschner-Lobb 512^3 at 512^2, gamma
     // 1.5: 0.54 / 0.78 ms at 45 / 90 degrees against 8.6 / 12.3 ms for the CUDA splat), so auto
     // takes it there; the estimate (CPU weights) is still recorded.
-    method = gpu ? VdiMethod::March : est.pick();
+    method = gpu || cam.width > kMaxCpuSplatWidth ? VdiMethod::March : est.pick();
     choose = vdi_seconds_since(t0);
   }
   Image img;

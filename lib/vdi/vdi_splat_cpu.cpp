@@ -59,11 +59,11 @@ struct SplatScene {
   int tile, tiles_x, tiles_y;
 };
 
-// A footprint's pixel columns [x0, x1] in one row (x0 > x1: none). 16 bits: widths up to 32767.
+// A footprint's pixel columns [x0, x1] in one row (x0 > x1: none). 16 bits: widths up to
+// kMaxCpuSplatWidth (vdi.h).
 struct ColRange {
   std::int16_t x0, x1;
 };
-constexpr int kMaxSplatWidth = 32767;
 
 // A run with its footprint's column range in each of its rows: binning computes them once per
 // run, and the tile pass reads them instead of recomputing the footprint and the row's
@@ -283,7 +283,8 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   require(v.segments.size() < std::numeric_limits<std::uint32_t>::max() &&
               v.pixels() < std::numeric_limits<std::uint32_t>::max(),
           "--vdi-method splat", "supports up to 2^32 - 1 supersegments and generating pixels");
-  require(cam.width <= kMaxSplatWidth, "--vdi-method splat", "supports images up to 32767 pixels wide");
+  require(cam.width <= kMaxCpuSplatWidth, "--vdi-method splat",
+          "supports images up to " + std::to_string(kMaxCpuSplatWidth) + " pixels wide on the CPU");
   VdiRenderStats local;
   VdiRenderStats* st = stats ? stats : &local;
   *st = VdiRenderStats();
