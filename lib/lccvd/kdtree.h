@@ -122,7 +122,12 @@ class KdTree {
           }
           if (d2 <= worst) cand.push_back({d2, items_[s].id});  // ties kept: the sort decides
         }
-        if (cand.size() >= 2 * k) cut();
+        if (cand.size() >= 2 * k) {
+          cut();
+        } else if (worst == std::numeric_limits<double>::infinity() && cand.size() >= k) {
+          // The first k candidates bound the k-th distance already: prune from here on.
+          worst = std::max_element(cand.begin(), cand.end())->first;
+        }
         continue;
       }
       for (int c : {node.left, node.right})
