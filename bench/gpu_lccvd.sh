@@ -15,7 +15,8 @@
 #                                                                        -> tests.log
 #      SANITIZE=1: also one GPU test under compute-sanitizer memcheck   -> sanitizer.log
 #   3. Table 3.2 on the GPU: 2-D strict CCVD (L = 0), constant and rho densities, sites S x
-#      points per site M, smallest first (CASES overrides, e.g. CASES="constant:1024:1024");
+#      points per site M, smallest first (CASES overrides, e.g. CASES="constant:1024:1024", or
+#      "constant:4096:4096:grid" for Balzer et al.'s grid points on a torus, see run_case);
 #      per case lccvd --device cuda --stats (solve time, iterations, peak device memory, peak
 #      RSS) and lccvd metrics (alpha, delta_c, q); plus the CPU (all cores) on the smallest case.
 #      Each case is capped by EXCHANGE_LIMIT seconds of exchange (--time-limit; stop_reason
@@ -52,12 +53,18 @@ if [ "${SANITIZE:-0}" = 1 ]; then
   [ "${PIPESTATUS[0]}" = 0 ] || tests_rc=1
 fi
 
-# case NAME DENSITY S M DEVICE
+# case NAME DENSITY S M DEVICE [SETUP]; SETUP: random (default: uniform random points, thesis
+# init), grid (Balzer et al.'s setup for constant density: points on a regular grid, periodic
+# domain, thesis init) or balzer (the same with --init balzer)
 run_case() {
-  local name=$1 density=$2 S=$3 M=$4 dev=$5
-  local n=$((S * M)) pts="synthetic:balzer-$2?n=$((S * M))&seed=1"
-  echo "== $name: $density, $S sites x $M points ($n points), --device $dev"
-  timeout "$CASE_TIMEOUT" "$RUN" lccvd "$pts" -o "$WORK/$name.h5" -m "$M" --device "$dev" -q \
+  local name=$1 density=$2 S=$3 M=$4 dev=$5 setup=${6:-random}
+  local n=$((S * M)) pts="synthetic:balzer-$2?n=$((S * M))&seed=1" init=thesis
+  case "$setup" in
+    grid) pts="$pts&grid=1&periodic=1" ;;
+    balzer) pts="$pts&grid=1&periodic=1"; init=balzer ;;
+  esac
+  echo "== $name: $density, $S sites x $M points ($n points), setup $setup, --device $dev"
+  timeout "$CASE_TIMEOUT" "$RUN" lccvd "$pts" -o "$WORK/$name.h5" -m "$M" --device "$dev" -q --init "$init" \
     --time-limit "$EXCHANGE_LIMIT" --stats "$WORK/$name.stats.json" || { echo "FAILED or timed out ($?): $name"; return 1; }
   timeout "$CASE_TIMEOUT" "$RUN" lccvd metrics "$WORK/$name.h5" --points "$pts" --json "$WORK/$name.metrics.json" ||
     echo "metrics FAILED or timed out ($?): $name"
@@ -96,9 +103,9 @@ cases_rc=0
 echo 0 > "$WORK/cases_rc"
 {
   for c in $CASES; do
-    IFS=: read -r density S M <<<"$c"
-    name="gpu_${density}_${S}x${M}"
-    run_case "$name" "$density" "$S" "$M" "$DEVICE" || cases_rc=1
+    IFS=: read -r density S M setup <<<"$c"
+    name="gpu_${density}_${S}x${M}${setup:+_$setup}"
+    run_case "$name" "$density" "$S" "$M" "$DEVICE" "${setup:-random}" || cases_rc=1
     done_cases+=("$name")
     summarize "${done_cases[@]}"
     if [ "$c" = "constant:1024:1024" ]; then

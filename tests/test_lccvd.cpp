@@ -10,6 +10,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "lccvd/groups.h"
 #include "lccvd/lccvd.h"
 #include "lccvd/metrics.h"
 #include "lccvd/particles.h"
@@ -360,6 +361,78 @@ TEST(LccvdReaders, RealParticleFiles) {
     }
   r = run_tool("lccvd", halo + " -o " + dir.file("halo.h5") + " -m 64 -l 0.2 --relax -q");
   EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+// The pair sweep of a group (candidate_pairs) against all n(n-1)/2 pairs, on plain and periodic
+// axes: it must find exactly the pairs the criterion admits, also across the box's seam.
+TEST(LccvdGroups, PairSweepMatchesAllPairsOnPlainAndPeriodicAxes) {
+  for (int periodic = 0; periodic < 3; ++periodic) {  // none, x only, both axes
+    Diagram<2> g;
+    g.geo.dim = 2;
+    for (int a = 0; a < 2; ++a) {
+      g.geo.lo[a] = -1;
+      g.geo.len[a] = 2;
+      g.geo.periodic[a] = periodic == 2 || (periodic == 1 && a == 0);
+    }
+    g.geo.any_periodic = periodic > 0;
+    const std::uint32_t S = 200;
+    g.resize(S);
+    std::mt19937 rng(7 + periodic);
+    std::uniform_real_distribution<double> pos(-1, 1), rad(0.01, 0.12);
+    std::vector<std::uint32_t> sites;
+    for (std::uint32_t s = 0; s < S; ++s) {
+      // Sites on both sides of the seam at x = +-1, so that pairs across it exist.
+      g.site[s] = {s % 2 ? pos(rng) : (s % 4 ? 0.95 : -0.95) + 0.04 * pos(rng), pos(rng)};
+      g.radius[s] = rad(rng);
+      sites.push_back(s);
+    }
+    const auto near = [&](std::uint32_t i, std::uint32_t j) {
+      double d2 = 0;
+      for (int a = 0; a < 2; ++a) {
+        const double d = g.geo.delta(a, g.site[i][a], g.site[j][a]);
+        d2 += d * d;
+      }
+      return std::sqrt(d2) < g.radius[i] + g.radius[j];
+    };
+    std::vector<SitePair> brute;
+    for (std::uint32_t a = 0; a < S; ++a)
+      for (std::uint32_t b = a + 1; b < S; ++b)
+        if (near(a, b)) brute.push_back({a, b});
+    std::uint64_t pruned = 0, calls = 0;
+    const auto swept = candidate_pairs(
+        g, sites, [&](std::uint32_t i, std::uint32_t j) { return ++calls, near(i, j); }, &pruned);
+    EXPECT_EQ(swept, brute) << "periodic axes " << periodic;
+    EXPECT_EQ(pruned, std::uint64_t(S) * (S - 1) / 2 - brute.size());
+    EXPECT_LT(calls, std::uint64_t(S) * (S - 1) / 4) << "the sweep should skip most pairs";
+    if (periodic > 0) {
+      bool across = false;
+      for (const auto& [a, b] : brute) across |= std::abs(g.site[a][0] - g.site[b][0]) > 1;
+      EXPECT_TRUE(across) << "the case must have pairs across the seam";
+    }
+  }
+}
+
+// --device host-slots runs the GPU path's algorithm on the host and says so in its statistics;
+// its capacities obey the interval like every device's.
+TEST(LccvdCli, HostSlotsDeviceRunsTheGpuAlgorithm) {
+  TempDir dir;
+  const std::string out = dir.file("s.h5");
+  auto r = run_tool("lccvd", "'synthetic:balzer-constant?n=16384&periodic=1' -o " + out +
+                                 " -m 64 -l 0.1 -q --device host-slots --stats " + dir.file("st.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(dir.file("st.json"));
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["device"].get<std::string>(), "host-slots");
+  const auto& sec = j["frame_stats"][0]["seconds"];
+  EXPECT_GT(sec["exchange_plan"].get<double>(), 0.0);
+  EXPECT_LE(sec["exchange_plan"].get<double>() + sec["exchange_store"].get<double>(), sec["exchange"].get<double>());
+  const SitesFile sf = read_sites(out);
+  ASSERT_EQ(sf.sites, 256u);
+  ASSERT_EQ(sf.capacity.size(), 1u);
+  for (std::uint32_t c : sf.capacity[0]) {  // floor(64 * 0.9) and ceil(64 * 1.1): capacity_for
+    EXPECT_GE(c, 57u);
+    EXPECT_LE(c, 71u);
+  }
 }
 
 }  // namespace

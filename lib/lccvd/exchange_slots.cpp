@@ -9,6 +9,7 @@
 #include "lccvd/exchange_loop.h"
 #include "lccvd/groups.h"
 
+
 namespace hpv::lccvd {
 
 std::uint64_t slot_array_bytes(std::size_t sites, std::uint32_t cap, int dim) {
@@ -219,6 +220,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
   std::vector<GroupSteps> steps;
   std::vector<TaskResult> results;
   while (loop.more(S)) {
+    const auto t_plan = std::chrono::steady_clock::now();
     const auto groups = site_groups(g, p.group_size, int(st->iterations));
     std::vector<std::vector<Task>> per_group(groups.size());
     std::vector<GroupStats> gs(groups.size());
@@ -239,6 +241,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
 #pragma omp parallel for schedule(dynamic, 4)
     for (std::ptrdiff_t k = 0; k < G; ++k)
       std::copy(per_group[k].begin(), per_group[k].end(), tasks.begin() + std::ptrdiff_t(steps[k].first) * kWarpLanes);
+    st->seconds_plan += seconds_since(t_plan);
     const auto t_run = std::chrono::steady_clock::now();
     store.run(tasks, steps, &results);
     st->seconds_store += seconds_since(t_run);

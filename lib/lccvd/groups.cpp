@@ -40,6 +40,9 @@ struct SiteTree {
   };
   std::vector<Node> nodes;
   std::vector<int> leaf_of_site;
+  // The site positions wrapped into periodic boxes, once: the selection compares them many
+  // times, and wrapping costs a division and a floor.
+  std::vector<std::array<double, D>> at;
 
   // Nodes of a subtree of m sites: preorder numbering from the sizes alone lets the halves be
   // built in parallel with the ids of the sequential recursion.
@@ -49,14 +52,13 @@ struct SiteTree {
   }
 
   // Node `id` over ids[b, e); its children are id + 1 and id + 1 + (nodes of the left half).
-  void build(const Diagram<D>& g, std::vector<std::uint32_t>& ids, int id, std::size_t b, std::size_t e,
-             int group_size) {
+  void build(std::vector<std::uint32_t>& ids, int id, std::size_t b, std::size_t e, int group_size) {
     std::array<double, D> lo, hi;
     lo.fill(std::numeric_limits<double>::max());
     hi.fill(-std::numeric_limits<double>::max());
     for (std::size_t k = b; k < e; ++k)
       for (int a = 0; a < D; ++a) {
-        const double x = g.geo.wrap(a, g.site[ids[k]][a]);
+        const double x = at[ids[k]][a];
         lo[a] = std::min(lo[a], x);
         hi[a] = std::max(hi[a], x);
       }
@@ -69,7 +71,7 @@ struct SiteTree {
     for (int a = 1; a < D; ++a)
       if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
     const std::size_t mid = b + (e - b) / 2;
-    auto key = [&](std::uint32_t s) { return g.geo.wrap(axis, g.site[s][axis]); };
+    auto key = [&](std::uint32_t s) { return at[s][axis]; };
     std::nth_element(ids.begin() + b, ids.begin() + mid, ids.begin() + e, [&](std::uint32_t x, std::uint32_t y) {
       const double kx = key(x), ky = key(y);
       return kx < ky || (kx == ky && x < y);
@@ -81,11 +83,11 @@ struct SiteTree {
     nd.right = id + 1 + int(node_count(mid - b, group_size));
     const int l = nd.left, r = nd.right;
     const bool spawn = e - b > 4096;  // smaller subtrees: not worth a task
-    // shared: a task would otherwise copy the referenced diagram (firstprivate references).
-#pragma omp task if (spawn) shared(g, ids)
-    build(g, ids, l, b, mid, group_size);
-#pragma omp task if (spawn) shared(g, ids)
-    build(g, ids, r, mid, e, group_size);
+    // shared: a task would otherwise copy the referenced ids (firstprivate references).
+#pragma omp task if (spawn) shared(ids)
+    build(ids, l, b, mid, group_size);
+#pragma omp task if (spawn) shared(ids)
+    build(ids, r, mid, e, group_size);
 #pragma omp taskwait
   }
 
@@ -105,11 +107,14 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
   tree.leaf_of_site.assign(S, 0);
   std::vector<std::uint32_t> ids(S);
   std::iota(ids.begin(), ids.end(), 0u);
+  tree.at.resize(S);
+  for (std::size_t s = 0; s < S; ++s)
+    for (int a = 0; a < D; ++a) tree.at[s][a] = g.geo.wrap(a, g.site[s][a]);
   if (S > 0) {
     tree.nodes.resize(SiteTree<D>::node_count(S, group_size));
 #pragma omp parallel if (S > 4096)
 #pragma omp single
-    tree.build(g, ids, 0, 0, S, group_size);
+    tree.build(ids, 0, 0, S, group_size);
   }
   const auto dir = direction<D>(it % displacement_cycle(D));
   std::vector<int> leaf(S);

@@ -28,35 +28,53 @@ using SitePair = std::pair<std::uint32_t, std::uint32_t>;
 // The pairs (a, b), a < b, of a group's sites (local indices into `sites`) that may(i, j)
 // admits, in lexicographic order (the order the swap network colours them in); *pruned
 // counts the others. may must be false whenever the sites are 2 * max(r_i, r_j) or farther
-// apart (the bounding-sphere criterion is: exchange_rule.h): then, unless every axis is
-// periodic, a sweep along a non-periodic axis visits only the pairs within that reach instead
-// of all n(n-1)/2, with the same result.
+// apart (the bounding-sphere criterion is: exchange_rule.h): then a sweep along one axis visits
+// only the pairs within that reach instead of all n(n-1)/2, with the same result (on a periodic
+// axis round the circle, while the reach stays below half the box).
 template <int D, class May>
 std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std::uint32_t>& sites, May may,
                                       std::uint64_t* pruned) {
   const std::uint32_t n = std::uint32_t(sites.size());
   std::vector<SitePair> pairs;
+  double rmax = 0;
+  for (std::uint32_t s : sites) rmax = std::max(rmax, g.radius[s]);
+  // Reach of site a with any partner, with a margin far above rounding (the criterion's own
+  // margin is 1e-12).
+  const auto reach = [&](std::uint32_t a) { return 2 * std::max(g.radius[sites[a]], rmax) * (1 + 1e-9); };
+  // The sweep axis: a non-periodic one if any; else a periodic one on which the group's reach
+  // stays below half the box, so that of the two ways round the circle at most one is in reach
+  // and a forward walk visits each pair at most once.
   int axis = -1;
   for (int a = 0; a < D && axis < 0; ++a)
     if (!g.geo.periodic[a]) axis = a;
+  const double worst = 2 * rmax * (1 + 1e-9);
+  for (int a = 0; a < D && axis < 0; ++a)
+    if (worst < 0.5 * g.geo.len[a]) axis = a;
   if (axis < 0 || n < 16) {
     for (std::uint32_t a = 0; a < n; ++a)
       for (std::uint32_t b = a + 1; b < n; ++b)
         if (may(sites[a], sites[b])) pairs.push_back({a, b});
   } else {
+    const bool circle = g.geo.periodic[axis];
+    const double len = g.geo.len[axis];
+    std::vector<double> xs(n);
+    for (std::uint32_t a = 0; a < n; ++a) xs[a] = g.geo.wrap(axis, g.site[sites[a]][axis]);
     std::vector<std::uint32_t> by_x(n);
     for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
-    const auto x = [&](std::uint32_t a) { return g.site[sites[a]][axis]; };
-    std::sort(by_x.begin(), by_x.end(), [&](std::uint32_t p, std::uint32_t q) { return x(p) < x(q) || (x(p) == x(q) && p < q); });
-    double rmax = 0;
-    for (std::uint32_t s : sites) rmax = std::max(rmax, g.radius[s]);
+    std::sort(by_x.begin(), by_x.end(),
+              [&](std::uint32_t p, std::uint32_t q) { return xs[p] < xs[q] || (xs[p] == xs[q] && p < q); });
+    // Forward gap along the axis from a to b: on a periodic axis the way round the circle.
+    const auto gap = [&](std::uint32_t a, std::uint32_t b) {
+      const double d = xs[b] - xs[a];
+      return circle && d < 0 ? d + len : d;
+    };
     for (std::uint32_t u = 0; u < n; ++u) {
       const std::uint32_t a = by_x[u];
-      // Reach of a with any partner, with a margin far above rounding (the criterion's own
-      // margin is 1e-12).
-      const double reach = 2 * std::max(g.radius[sites[a]], rmax) * (1 + 1e-9);
-      for (std::uint32_t w = u + 1; w < n && x(by_x[w]) - x(a) < reach; ++w) {
-        const std::uint32_t b = by_x[w];
+      const double r = reach(a);
+      const std::uint32_t last = circle ? u + n : n;  // positions past n wrap round
+      for (std::uint32_t w = u + 1; w < last; ++w) {
+        const std::uint32_t b = by_x[w % n];
+        if (!(gap(a, b) < r)) break;
         const SitePair pr = a < b ? SitePair{a, b} : SitePair{b, a};
         if (may(sites[pr.first], sites[pr.second])) pairs.push_back(pr);
       }

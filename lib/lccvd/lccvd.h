@@ -78,6 +78,9 @@ struct StepStats {
   // kCuda, kHostSlots: the part of seconds_exchange spent in the store (kernels and transfers);
   // the rest is the host's groups, pruning, swap network and bookkeeping.
   double seconds_store = 0;
+  // kCuda, kHostSlots: the part of seconds_exchange spent planning the iterations on the host
+  // (groups, pruning, swap network, packing the task items).
+  double seconds_plan = 0;
   // kCuda, kHostSlots: the steps of the slowest group, summed over the iterations (the kernel's
   // lockstep length: its time is about this many steps of one pair exchange each).
   std::uint64_t lockstep_steps = 0;

@@ -1,6 +1,6 @@
 // lccvd: loose capacity-constrained Voronoi reduction of particle data (thesis Sec. 3.2; README "lccvd").
 //   lccvd PARTICLES -o sites.h5 --points-per-site M [--looseness L] [--mode lccvd|kmeans] [--init thesis|balzer] [--relax]
-//         [--steps A:B] [--seed S] [--device auto|cpu|cuda] [--assignment] [--threads N]
+//         [--steps A:B] [--seed S] [--device auto|cpu|cuda|host-slots] [--assignment] [--threads N]
 //         [--stats FILE.json] [-q]
 //   lccvd metrics sites.h5 --points PARTICLES [--steps A:B] [--random-seed S] [--json FILE]
 // Writes an "hpvkit.sites/1" artifact in H5MD layout (lib/lccvd/sites_io.h).
@@ -64,7 +64,9 @@ int run_reduce(int argc, char** argv) {
   app.add_option("--max-iterations", p.max_iterations, "exchange iterations per frame at most (default 100000)");
   app.add_option("--time-limit", p.time_limit, "exchange seconds per frame at most (default: none)");
   app.add_option("--tolerance", p.tolerance, "stop when a displacement cycle lowers the energy by less (relative; default 0)");
-  app.add_option("--device", device, "auto (default), cpu or cuda");
+  app.add_option("--device", device,
+                 "auto (default), cpu, cuda, or host-slots (the CUDA path's algorithm on the host, one item after "
+                 "another: to check or profile the GPU path without a GPU; slow)");
   app.add_flag("--assignment", assignment, "also store the site of every point ([T,N])");
   app.add_option("--threads", p.threads, "CPU threads (default: all)");
   app.add_option("--stats", stats_path, "write timings, convergence and peak memory as JSON");
@@ -80,8 +82,8 @@ int run_reduce(int argc, char** argv) {
   if (mode == "kmeans") p.mode = Mode::kKmeans;
   else if (mode != "lccvd") throw InputError("--mode: expected lccvd or kmeans (got '" + mode + "')");
   if (app.count("--threads") && p.threads < 1) throw InputError("--threads: must be in [1, 4096]");
-  if (device != "auto" && device != "cpu" && device != "cuda")
-    throw InputError("--device: expected auto, cpu or cuda (got '" + device + "')");
+  if (device != "auto" && device != "cpu" && device != "cuda" && device != "host-slots")
+    throw InputError("--device: expected auto, cpu, cuda or host-slots (got '" + device + "')");
   validate_params(p);
   const std::string ext = hpv::path_extension(output);
   if (ext != ".h5" && ext != ".hdf5" && ext != ".h5md")
@@ -94,9 +96,10 @@ int run_reduce(int argc, char** argv) {
   const std::size_t N = parts.count(0), T = parts.frames.size();
   const Capacity cap = capacity_for(N, p);
   std::string gpu_info;
-  const bool gpu_ok = device != "cpu" && cuda_usable(parts.dim, cap, p.group_size, &gpu_info);
+  const bool host_slots = device == "host-slots";
+  const bool gpu_ok = device != "cpu" && !host_slots && cuda_usable(parts.dim, cap, p.group_size, &gpu_info);
   if (device == "cuda" && !gpu_ok) throw InputError("--device cuda: " + gpu_info);
-  p.device = gpu_ok ? Device::kCuda : Device::kCpu;  // auto: the GPU when it is usable
+  p.device = host_slots ? Device::kHostSlots : gpu_ok ? Device::kCuda : Device::kCpu;  // auto: the GPU when usable
   Solver solver(parts, p);
   if (!quiet && N < p.points_per_site)
     std::fprintf(stderr, "lccvd: warning: %zu points < M = %u: one site holds every point\n", N, p.points_per_site);
@@ -149,7 +152,7 @@ int run_reduce(int argc, char** argv) {
     j["cmin"] = cap.cmin;
     j["cmax"] = cap.cmax;
     j["threads"] = p.threads > 0 ? p.threads : omp_get_max_threads();
-    j["device"] = gpu_ok ? "cuda" : "cpu";
+    j["device"] = host_slots ? "host-slots" : gpu_ok ? "cuda" : "cpu";
     if (gpu_ok) j["gpu"] = gpu_info;
     std::uint64_t device_bytes = 0;
     for (const auto& f : frames) device_bytes = std::max<std::uint64_t>(device_bytes, f["device_bytes"].get<std::uint64_t>());
