@@ -10,11 +10,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 
 #include "lccvd/lccvd.h"
 #include "lccvd/metrics.h"
 #include "lccvd/particles.h"
+#include "lccvd/slot_arrays.h"
 #include "render/render.h"
 #include "support/run_tool.h"
 
@@ -75,6 +77,88 @@ void expect_same_distribution(const Particles& pts, const Case& c, const StepRes
   EXPECT_NEAR(q, q_cpu, kQualityTol) << c.spec;
   EXPECT_NEAR(other.stats.energy / cpu.stats.energy, 1.0, kEnergyTol)
       << c.spec << ": energy " << other.stats.energy << " against the CPU's " << cpu.stats.energy;
+}
+
+// The serial part of a pair exchange takes the candidates largest first from heaps (any order
+// in) or from arrays sorted ascending (what the kernel does for up to 32 a side): both must make
+// the same swaps and moves and leave the same slots, sums and taken candidates, bit for bit.
+TEST(LccvdSlots, SortedCandidatesGiveTheHeapsResult) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> unit(0, 1);
+  for (int trial = 0; trial < 200; ++trial) {
+    const std::uint32_t cmin = trial % 2 ? 24 : 32, cmax = trial % 2 ? 40 : 32, n = 32;
+    std::vector<Slot<2>> slots(2 * cmax);
+    std::vector<std::uint32_t> count = {n, n}, version = {0, 0};
+    std::vector<double> sum(4, 0), site(4), radius(2, 0), energy(2, 0);
+    // Two overlapping clouds, points on a coarse grid so that equal projections (ties) occur.
+    const double off = 0.2 + 0.6 * unit(rng);
+    for (std::uint32_t s = 0; s < 2; ++s)
+      for (std::uint32_t k = 0; k < n; ++k) {
+        Slot<2>& x = slots[s * cmax + k];
+        x.x[0] = float(std::floor((unit(rng) + s * off) * 16) / 16);
+        x.x[1] = float(std::floor(unit(rng) * 16) / 16);
+        x.id = s * n + k;
+      }
+    SlotArrays<2> v;
+    v.slots = slots.data();
+    v.count = count.data();
+    v.version = version.data();
+    v.sum = sum.data();
+    v.site = site.data();
+    v.radius = radius.data();
+    v.energy = energy.data();
+    v.cap = cmax;
+    v.cmin = cmin;
+    v.cmax = cmax;
+    v.geo.dim = 2;
+    refresh_slot_site(v, 0);
+    refresh_slot_site(v, 1);
+    const PairFrame<2> f = pair_frame(v, 0, 1);
+    std::vector<SlotCandidate> ci(cmax), cj(cmax);
+    const std::uint32_t hi = collect_slot_candidates(v, 0, f.u, 1.0, -1e300, ci.data());
+    const std::uint32_t hj = collect_slot_candidates(v, 1, f.u, -1.0, -1e300, cj.data());
+    // Run on copies: heaps on shuffled candidates, and ascending arrays.
+    const auto run = [&](bool sorted, std::vector<Slot<2>>* out_slots, std::vector<double>* out_sum,
+                         std::vector<SlotCandidate>* out_ci, std::vector<SlotCandidate>* out_cj) {
+      *out_slots = slots;
+      *out_sum = sum;
+      std::vector<std::uint32_t> cnt = count;
+      SlotArrays<2> w = v;
+      w.slots = out_slots->data();
+      w.sum = out_sum->data();
+      w.count = cnt.data();
+      *out_ci = ci;
+      *out_cj = cj;
+      const auto asc = [](const SlotCandidate& a, const SlotCandidate& b) { return before(b, a); };
+      if (sorted) {
+        std::sort(out_ci->begin(), out_ci->begin() + hi, asc);
+        std::sort(out_cj->begin(), out_cj->begin() + hj, asc);
+      } else {
+        std::shuffle(out_ci->begin(), out_ci->begin() + hi, rng);
+        std::shuffle(out_cj->begin(), out_cj->begin() + hj, rng);
+      }
+      return pair_swaps_and_moves(w, 0, 1, f, n, n, out_ci->data(), hi, out_cj->data(), hj, sorted);
+    };
+    std::vector<Slot<2>> s_heap, s_sorted;
+    std::vector<double> m_heap, m_sorted;
+    std::vector<SlotCandidate> i_heap, j_heap, i_sorted, j_sorted;
+    const PairMoves<2> a = run(false, &s_heap, &m_heap, &i_heap, &j_heap);
+    const PairMoves<2> b = run(true, &s_sorted, &m_sorted, &i_sorted, &j_sorted);
+    ASSERT_EQ(a.changed, b.changed) << "trial " << trial;
+    EXPECT_EQ(a.mi, b.mi);
+    EXPECT_EQ(a.mj, b.mj);
+    EXPECT_EQ(a.in_i, b.in_i);
+    EXPECT_EQ(a.in_j, b.in_j);
+    EXPECT_EQ(m_heap, m_sorted) << "trial " << trial;
+    for (std::size_t k = 0; k < slots.size(); ++k) {
+      EXPECT_EQ(s_heap[k].id, s_sorted[k].id) << "trial " << trial << " slot " << k;
+      EXPECT_EQ(s_heap[k].x[0], s_sorted[k].x[0]);
+      EXPECT_EQ(s_heap[k].x[1], s_sorted[k].x[1]);
+    }
+    if (trial == 0) {
+      EXPECT_GT(a.changed, 0u) << "the clouds overlap: some points must change site";
+    }
+  }
 }
 
 TEST(LccvdSlots, HostSlotsMatchCpuInDistribution) {

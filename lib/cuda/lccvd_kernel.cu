@@ -1,7 +1,10 @@
 // Kernels and device storage of the lccvd slot arrays (lccvd_kernel.h).
 #include <algorithm>
+#include <cstdlib>
 #include <string>
 #include <vector>
+
+#include <math_constants.h>
 
 #include "cuda/cuda_check.cuh"
 #include "cuda/lccvd_kernel.h"
@@ -77,14 +80,17 @@ __global__ void refresh_kernel(SlotArrays<D> v, std::uint32_t sites) {
   if (s < sites) refresh_warp(v, s, int(threadIdx.x % kWarpLanes));  // whole warps: uniform s
 }
 
-// collect_slot_candidates across the warp: ballots keep the slot order.
+// collect_slot_candidates across a team of T warps (this one is number q): the warps take
+// chunks of 32 * kLaneBatch slots in turn and append each ballot's candidates at a shared
+// counter. The order differs from the host twin's slot order; pair_swaps_and_moves does not
+// depend on it (slot_arrays.h).
 template <int D>
-__device__ std::uint32_t warp_collect(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t n, const double* u,
-                                      double sign, double threshold, SlotCandidate* out, int lane) {
-  std::uint32_t m = 0;
+__device__ void team_collect(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t n, const double* u, double sign,
+                             double threshold, SlotCandidate* out, unsigned* counter, int q, int T, int lane) {
   const unsigned below = (1u << lane) - 1u;
   constexpr int B = lccvd::kLaneBatch;  // chunks tested before their ballots: loads in flight
-  for (std::uint32_t base = 0; base < n; base += B * kWarpLanes) {
+  const std::uint32_t chunk = B * kWarpLanes;
+  for (std::uint32_t base = std::uint32_t(q) * chunk; base < n; base += std::uint32_t(T) * chunk) {
     double p[B];
     bool take[B];
 #pragma unroll
@@ -96,11 +102,13 @@ __device__ std::uint32_t warp_collect(const SlotArrays<D>& v, std::uint32_t s, s
 #pragma unroll
     for (int b = 0; b < B; ++b) {
       const unsigned mask = __ballot_sync(kFull, take[b]);
-      if (take[b]) out[m + __popc(mask & below)] = SlotCandidate{p[b], base + std::uint32_t(b * kWarpLanes + lane)};
-      m += __popc(mask);
+      if (mask == 0) continue;  // warp-uniform
+      unsigned at = 0;
+      if (lane == 0) at = atomicAdd(counter, unsigned(__popc(mask)));
+      at = __shfl_sync(kFull, at, 0);
+      if (take[b]) out[at + __popc(mask & below)] = SlotCandidate{p[b], base + std::uint32_t(b * kWarpLanes + lane)};
     }
   }
-  return m;
 }
 
 // close_gaps across the warp: each chunk of 32 slots is read before any of it is written, and
@@ -126,75 +134,162 @@ __device__ void warp_close_gaps(const SlotArrays<D>& v, std::uint32_t s, std::ui
   if (lane == 0) v.count[s] = w;
 }
 
-// exchange_slot_pair (slot_arrays.h) with the scans, the candidate collection and the gap
-// closing across the warp; lane 0 runs the serial part (heaps, swaps, moves) and the finish.
-// Every lane computes the same frame, scope and counts, so the control flow is uniform.
-template <int D>
-__device__ std::uint32_t exchange_pair_warp(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j,
-                                            SlotCandidate* ci, SlotCandidate* cj, int lane) {
-  const lccvd::PairFrame<D> f = lccvd::pair_frame(v, i, j);
-  if (!(f.dist > 0)) return 0;
-  double P, Q, ri2, rj2;
-  lccvd::lane_scan_site(v, i, f.u, 1.0, lane, &P, &ri2);
-  lccvd::lane_scan_site(v, j, f.u, -1.0, lane, &Q, &rj2);
-  P = warp_max(P);
-  Q = warp_max(Q);
-  ri2 = warp_max(ri2);
-  rj2 = warp_max(rj2);
-  const std::uint32_t ni = v.count[i], nj = v.count[j];
-  __syncwarp();  // every lane has read the counts and radii before lane 0 writes them
-  if (lane == 0) {
-    v.radius[i] = hsqrt(ri2);
-    v.radius[j] = hsqrt(rj2);
+// Sorts c[0, n), n <= 32, ascending by projection (ties: higher slot first, the reverse of
+// `before`) across the warp: a bitonic network on one candidate per lane, the lanes past n
+// padded below every candidate (projections of candidates are finite). Then the serial part
+// takes the candidates from the arrays' ends instead of running heaps on them (slot_arrays.h:
+// the same result), which is most of its work when only a few points are near the boundary.
+__device__ void warp_sort_ascending(SlotCandidate* c, std::uint32_t n, int lane) {
+  SlotCandidate x = std::uint32_t(lane) < n ? c[lane] : SlotCandidate{-CUDART_INF, 0xffffffffu};
+  for (int size = 2; size <= kWarpLanes; size <<= 1)
+    for (int stride = size / 2; stride > 0; stride >>= 1) {
+      const SlotCandidate y{__shfl_xor_sync(kFull, x.p, stride), __shfl_xor_sync(kFull, x.slot, stride)};
+      const bool keep_min = ((lane & stride) == 0) == ((lane & size) == 0);
+      const bool y_below = lccvd::before(x, y);  // y sorts before x in ascending order
+      if (keep_min == y_below) x = y;
+    }
+  const int pad = kWarpLanes - int(n);
+  if (lane >= pad) c[lane - pad] = x;
+}
+
+// Switches of the exchange kernel, for the benchmark's same-run baseline only (every variant
+// gives the same result): HPV_LCCVD_KERNEL=warp (one warp per running item, as the thesis's
+// one lane per item but with the lanes sharing its loops) and/or =heaps (no warp sort).
+struct KernelVariant {
+  bool teams = true, sort = true;
+};
+
+KernelVariant kernel_variant() {
+  KernelVariant kv;
+  if (const char* e = std::getenv("HPV_LCCVD_KERNEL")) {
+    const std::string s(e);
+    kv.teams = s.find("warp") == std::string::npos;
+    kv.sort = s.find("heaps") == std::string::npos;
   }
-  const lccvd::ExchangeScope scope = lccvd::exchange_scope(P, Q, f.dist, ni, nj, v.cmin, v.cmax);
-  if (!scope.any) return 0;
-  const std::uint32_t hi = warp_collect(v, i, ni, f.u, 1.0, scope.thr_i, ci, lane);
-  const std::uint32_t hj = warp_collect(v, j, nj, f.u, -1.0, scope.thr_j, cj, lane);
-  __syncwarp();  // the candidates are in memory
-  lccvd::PairMoves<D> m;
-  if (lane == 0) m = lccvd::pair_swaps_and_moves(v, i, j, f, ni, nj, ci, hi, cj, hj);
-  const std::uint32_t changed = __shfl_sync(kFull, m.changed, 0);
-  const std::uint32_t mi = __shfl_sync(kFull, m.mi, 0), mj = __shfl_sync(kFull, m.mj, 0);
-  if (changed == 0) return 0;
-  __syncwarp();  // lane 0's moves are visible to the compaction
-  if (mi) warp_close_gaps(v, i, ni, lane);
-  if (mj) warp_close_gaps(v, j, nj, lane);
-  __syncwarp();
-  if (lane == 0) lccvd::finish_pair(v, i, j, m);
-  return changed;
+  return kv;
 }
 
-template <int D>
-__device__ TaskResult run_task_warp(const SlotArrays<D>& v, const Task& t, SlotCandidate* ci, SlotCandidate* cj,
-                                    int lane) {
-  TaskResult r;
-  r.status = lccvd::task_precheck(v, t);
-  if (r.status != lccvd::kTaskChanged) return r;
-  r.changed = exchange_pair_warp(v, t.i, t.j, ci, cj, lane);
-  __syncwarp();
-  r.status = r.changed ? lccvd::kTaskChanged : lccvd::kTaskUnchanged;
-  r.vi = v.version[t.i];
-  r.vj = v.version[t.j];
-  return r;
+// The n-th (0-based) set bit of m.
+__device__ int nth_set_bit(unsigned m, int n) {
+  for (int r = 0; r < n; ++r) m &= m - 1;
+  return __ffs(int(m)) - 1;
 }
 
-// One block per group, one warp per item of a step: the items of a step touch disjoint sites,
-// so their warps run side by side; __syncthreads() orders the steps (the thesis's lockstep).
+// One block per group. A step's items touch disjoint sites, so they run side by side, and
+// __syncthreads() orders the steps (the thesis's lockstep). Most items of a step are stable or
+// pruned, so the A items that run share the block's 32 warps: each gets a team of 32 / A warps
+// whose lanes share the loops over the pair's points (the scans and the candidate collection);
+// the team's first warp runs the serial part (lane 0: heaps, swaps, moves) and closes the gaps.
+// The phases and their arithmetic are exchange_slot_pair's (slot_arrays.h), so the result is
+// the host twin's bit for bit.
 template <int D>
 __global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v, const Task* tasks,
                                                                  const GroupSteps* groups, TaskResult* results,
-                                                                 SlotCandidate* scratch) {
-  const std::uint32_t item = threadIdx.x / kWarpLanes;
-  const int lane = int(threadIdx.x % kWarpLanes);
+                                                                 SlotCandidate* scratch, KernelVariant kv) {
+  const int warp = int(threadIdx.x / kWarpLanes), lane = int(threadIdx.x % kWarpLanes);
   const GroupSteps g = groups[blockIdx.x];
-  SlotCandidate* ci = scratch + (std::size_t(blockIdx.x) * kWarpLanes + item) * 2 * v.cap;
-  SlotCandidate* cj = ci + v.cap;
+  __shared__ unsigned s_run;                               // items of the step that run (bit per item)
+  __shared__ double s_part[kWarpLanes][4];                 // per warp: P, Q, ri^2, rj^2 partial maxima
+  __shared__ unsigned s_hi[kWarpLanes], s_hj[kWarpLanes];  // candidates collected per item
   for (std::uint32_t k = 0; k < g.steps; ++k) {
-    const std::size_t t = (std::size_t(g.first) + k) * kWarpLanes + item;
-    const TaskResult r = run_task_warp(v, tasks[t], ci, cj, lane);
-    if (lane == 0) results[t] = r;
-    __syncthreads();  // the next step's items see this step's slots, sums and versions
+    if (threadIdx.x == 0) s_run = 0;
+    __syncthreads();  // the previous step is done
+    const std::size_t first = (std::size_t(g.first) + k) * kWarpLanes;
+    // Each warp prechecks its own item; the skipped ones are answered at once.
+    const lccvd::TaskStatus pre = lccvd::task_precheck(v, tasks[first + warp]);
+    if (lane == 0) {
+      if (pre == lccvd::kTaskChanged) {
+        s_hi[warp] = s_hj[warp] = 0;
+        atomicOr(&s_run, 1u << warp);
+      } else {
+        TaskResult r;
+        r.status = pre;
+        results[first + warp] = r;
+      }
+    }
+    __syncthreads();  // s_run is complete
+    const unsigned run = s_run;
+    if (run == 0) continue;  // block-uniform
+    const int A = __popc(run), T = kv.teams ? kWarpLanes / A : 1, team = warp / T, q = warp % T;
+    const bool member = team < A;  // the warps beyond A * T idle this step
+    const int item = member ? nth_set_bit(run, team) : 0;
+    const Task t = tasks[first + item];
+    lccvd::PairFrame<D> f;
+    f.dist = 0;
+    double P = -1e300, Q = -1e300, ri2 = 0, rj2 = 0;
+    if (member) {
+      f = lccvd::pair_frame(v, t.i, t.j);
+      if (f.dist > 0) {
+        lccvd::lane_scan_site(v, t.i, f.u, 1.0, q * kWarpLanes + lane, &P, &ri2, T * kWarpLanes);
+        lccvd::lane_scan_site(v, t.j, f.u, -1.0, q * kWarpLanes + lane, &Q, &rj2, T * kWarpLanes);
+      }
+      P = warp_max(P);
+      Q = warp_max(Q);
+      ri2 = warp_max(ri2);
+      rj2 = warp_max(rj2);
+      if (lane == 0) {
+        s_part[warp][0] = P;
+        s_part[warp][1] = Q;
+        s_part[warp][2] = ri2;
+        s_part[warp][3] = rj2;
+      }
+    }
+    __syncthreads();  // the partial maxima are in
+    lccvd::ExchangeScope scope;
+    std::uint32_t ni = 0, nj = 0;
+    SlotCandidate* ci = scratch + (std::size_t(blockIdx.x) * kWarpLanes + item) * 2 * v.cap;
+    SlotCandidate* cj = ci + v.cap;
+    if (member && f.dist > 0) {
+      for (int w = team * T; w < team * T + T; ++w) {
+        P = hmax(P, s_part[w][0]);
+        Q = hmax(Q, s_part[w][1]);
+        ri2 = hmax(ri2, s_part[w][2]);
+        rj2 = hmax(rj2, s_part[w][3]);
+      }
+      ni = v.count[t.i];
+      nj = v.count[t.j];
+      scope = lccvd::exchange_scope(P, Q, f.dist, ni, nj, v.cmin, v.cmax);
+      if (q == 0 && lane == 0) {  // nothing reads these radii again in this step
+        v.radius[t.i] = hsqrt(ri2);
+        v.radius[t.j] = hsqrt(rj2);
+      }
+      if (scope.any) {
+        team_collect(v, t.i, ni, f.u, 1.0, scope.thr_i, ci, &s_hi[item], q, T, lane);
+        team_collect(v, t.j, nj, f.u, -1.0, scope.thr_j, cj, &s_hj[item], q, T, lane);
+      }
+    }
+    __syncthreads();  // the candidates are in memory and counted
+    if (member && q == 0) {
+      std::uint32_t changed = 0;
+      if (f.dist > 0 && scope.any) {
+        const std::uint32_t hi = s_hi[item], hj = s_hj[item];
+        const bool sorted = kv.sort && hi <= kWarpLanes && hj <= kWarpLanes;
+        if (sorted) {
+          warp_sort_ascending(ci, hi, lane);
+          warp_sort_ascending(cj, hj, lane);
+          __syncwarp();  // the sorted candidates are visible to lane 0
+        }
+        lccvd::PairMoves<D> m;
+        if (lane == 0) m = lccvd::pair_swaps_and_moves(v, t.i, t.j, f, ni, nj, ci, hi, cj, hj, sorted);
+        changed = __shfl_sync(kFull, m.changed, 0);
+        const std::uint32_t mi = __shfl_sync(kFull, m.mi, 0), mj = __shfl_sync(kFull, m.mj, 0);
+        if (changed) {
+          __syncwarp();  // lane 0's moves are visible to the compaction
+          if (mi) warp_close_gaps(v, t.i, ni, lane);
+          if (mj) warp_close_gaps(v, t.j, nj, lane);
+          __syncwarp();
+          if (lane == 0) lccvd::finish_pair(v, t.i, t.j, m);
+        }
+      }
+      if (lane == 0) {
+        TaskResult r;
+        r.status = changed ? lccvd::kTaskChanged : lccvd::kTaskUnchanged;
+        r.changed = changed;
+        r.vi = v.version[t.i];
+        r.vj = v.version[t.j];
+        results[first + item] = r;
+      }
+    }
   }
 }
 
@@ -271,14 +366,21 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
             "the candidate scratch");
     tasks_.upload(tasks.data(), tasks.size() * sizeof(Task));
     groups_.upload(groups.data(), groups.size() * sizeof(GroupSteps));
+    HPV_CUDA_CHECK(cudaEventRecord(started_.e));
     exchange_kernel<D><<<std::uint32_t(groups.size()), kGroupThreads>>>(
-        v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), results_.as<TaskResult>(), scratch_.as<SlotCandidate>());
+        v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), results_.as<TaskResult>(), scratch_.as<SlotCandidate>(),
+        variant_);
     HPV_CUDA_CHECK(cudaGetLastError());
+    HPV_CUDA_CHECK(cudaEventRecord(finished_.e));
     HPV_CUDA_CHECK(cudaDeviceSynchronize());
+    float ms = 0;
+    HPV_CUDA_CHECK(cudaEventElapsedTime(&ms, started_.e, finished_.e));
+    kernel_seconds_ += double(ms) * 1e-3;
     results_.download(results->data(), tasks.size() * sizeof(TaskResult));
   }
 
   std::uint64_t peak_bytes() const override { return peak_; }
+  double kernel_seconds() const override { return kernel_seconds_; }
 
  private:
   // Grows a buffer to at least `bytes` (by half again, so that growth is rare).
@@ -299,6 +401,9 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
   DeviceBuffer slots_, count_, version_, sum_, site_, radius_, energy_;
   DeviceBuffer tasks_, results_, groups_, scratch_;
   SlotArrays<D> v_;
+  KernelVariant variant_ = kernel_variant();
+  CudaEvent started_, finished_;
+  double kernel_seconds_ = 0;
   std::uint64_t peak_ = 0;
 };
 

@@ -2,8 +2,8 @@
 // Per iteration the host, as in the thesis, partitions the sites into groups (site_groups),
 // prunes each group's pairs by the bounding-sphere criterion, orders them by the swap network
 // and consolidates every pass into steps of kWarpLanes task items; a SlotStore then runs each
-// group's steps in order, the items of a step side by side (on the GPU: one group per warp, one
-// item per lane, in lockstep). No site is in two items of one step, so the items of a step are
+// group's steps in order, the items of a step side by side (on the GPU: one block per group,
+// the running items of a step on teams of its warps, in lockstep). No site is in two items of one step, so the items of a step are
 // independent and the result does not depend on their order.
 // The host keeps the stability records (diagram.h) and passes each pair's record with its item.
 #pragma once

@@ -1,8 +1,8 @@
 // The slot arrays of the GPU path (thesis Sec. 3.2.2 B, "points are stored in an array with
 // c_max elements or slots") and the per-thread code that runs on them. Compiled by the host
 // compiler too: exchange_slots.cpp runs the same functions on the host (tests), and
-// lib/cuda/lccvd_kernel.cu runs their phases one task item per warp, the loops over a site's
-// points across its lanes.
+// lib/cuda/lccvd_kernel.cu runs their phases with each running task item on a team of warps,
+// the loops over a site's points across the team's lanes.
 //
 // Site s owns the slots [s * cap, (s + 1) * cap), cap = c_max: count[s] points first, then free
 // slots (count[s] is the thesis's free slot index). A point traded for a free slot leaves a gap
@@ -223,25 +223,27 @@ HPV_HD double slot_projection(const Slot<D>& x, const double* c, const double* u
   return p;
 }
 
-// Largest projection (times sign) of lane `lane`'s points of site s onto u, and their largest
-// squared radius (-1e300 and 0 for none).
+// Largest projection (times sign) onto u of the points of site s that lane `lane` of `lanes`
+// takes (k = lane, lane + lanes, ...), and their largest squared radius (-1e300 and 0 for none).
+// Maxima do not depend on the order, so any number of lanes gives the same result: the host
+// twin runs 32 lanes, the kernel a team of warps.
 template <int D>
 HPV_HD void lane_scan_site(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign, int lane,
-                           double* pmax, double* r2max) {
+                           double* pmax, double* r2max, int lanes = kWarpLanes) {
   const Slot<D>* x = v.of(s);
   const double* c = v.site + std::size_t(s) * D;
-  const std::uint32_t n = v.count[s];
+  const std::uint32_t n = v.count[s], stride = std::uint32_t(lanes);
   double P = -1e300, R = 0;
   // kLaneBatch points per lane and round: their loads are independent, so a warp has that many
   // in flight (one at a time left the kernel waiting on memory latency).
-  for (std::uint32_t base = std::uint32_t(lane); base < n; base += kLaneBatch * kWarpLanes) {
+  for (std::uint32_t base = std::uint32_t(lane); base < n; base += kLaneBatch * stride) {
     Slot<D> xs[kLaneBatch];
     for (int b = 0; b < kLaneBatch; ++b) {  // all loads first
-      const std::uint32_t k = base + std::uint32_t(b) * kWarpLanes;
+      const std::uint32_t k = base + std::uint32_t(b) * stride;
       if (k < n) xs[b] = x[k];
     }
     for (int b = 0; b < kLaneBatch; ++b) {
-      if (base + std::uint32_t(b) * kWarpLanes >= n) break;
+      if (base + std::uint32_t(b) * stride >= n) break;
       double r2;
       const double p = slot_projection(xs[b], c, u, &r2);
       P = hmax(P, sign * p);
@@ -262,6 +264,8 @@ HPV_HD bool is_candidate(const SlotArrays<D>& v, std::uint32_t s, std::uint32_t 
 }
 
 // The points of s projecting (times sign) above `threshold`, in slot order, into out[0, return).
+// (The kernel collects them in another order; pair_swaps_and_moves takes them in the strict
+// order of `before`, so the order they arrive in does not change what it does.)
 template <int D>
 std::uint32_t collect_slot_candidates(const SlotArrays<D>& v, std::uint32_t s, const double* u, double sign,
                                       double threshold, SlotCandidate* out) {
@@ -331,34 +335,55 @@ struct PairMoves {
   double old_i[D], old_j[D], in_i = 0, in_j = 0;  // old positions; farthest incoming points
 };
 
+// The candidates of one side, taken largest first (the order of `before`): from a binary heap
+// over c[0, h) (any order in), or from c[0, h) sorted ascending, whose end is the next. Either
+// way the taken ones end up in c[h, t) ascending, the first taken last: a heap pop moves the
+// top to the heap's end, as heap sort does, and a sorted array has it there already. So both
+// leave the same array behind and pair_swaps_and_moves does the same with either.
+struct CandidateQueue {
+  SlotCandidate* c;
+  std::uint32_t h;
+  bool sorted;
+  HPV_HD CandidateQueue(SlotCandidate* c_, std::uint32_t h_, bool sorted_) : c(c_), h(h_), sorted(sorted_) {
+    if (!sorted) make_heap(c, h);
+  }
+  HPV_HD double top() const { return sorted ? c[h - 1].p : c[0].p; }
+  HPV_HD void pop() {
+    if (!sorted) pop_heap(c, h);
+    --h;
+  }
+};
+
 // The serial part of a pair exchange (exchange_pair's rules), once the candidates are collected:
-// ci[0, hi) and cj[0, hj) in slot order. Takes candidates largest projection first from binary
-// heaps: swaps while they gain, then free-slot moves, both within [c_min, c_max]; applies the
-// swaps and moves the points (gaps left for close_gaps). ni, nj: the counts before.
+// ci[0, hi) and cj[0, hj), in any order (heaps) or, with `sorted`, ascending by projection (ties:
+// higher slot first; the reverse of `before`). Takes candidates largest first: swaps while they
+// gain, then free-slot moves, both within [c_min, c_max]; applies the swaps and moves the points
+// (gaps left for close_gaps). ni, nj: the counts before.
 template <int D>
 HPV_HD PairMoves<D> pair_swaps_and_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j,
                                          const PairFrame<D>& f, std::uint32_t ni, std::uint32_t nj, SlotCandidate* ci,
-                                         std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj) {
+                                         std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj, bool sorted = false) {
   PairMoves<D> m;
-  make_heap(ci, hi);
-  make_heap(cj, hj);
+  CandidateQueue qi(ci, hi, sorted), qj(cj, hj, sorted);
   const double dist = f.dist;
   const std::uint32_t ti = hi, tj = hj;  // taken candidates end up in c[h, t), best last
   std::uint32_t k = 0;
-  while (hi > 0 && hj > 0 && swap_gains(ci[0].p, cj[0].p, dist)) {
-    pop_heap(ci, hi--);
-    pop_heap(cj, hj--);
+  while (qi.h > 0 && qj.h > 0 && swap_gains(qi.top(), qj.top(), dist)) {
+    qi.pop();
+    qj.pop();
     ++k;
   }
-  while (hi > 0 && move_gains(ci[0].p, dist, ni, nj, m.mi, v.cmin, v.cmax)) {
-    pop_heap(ci, hi--);
+  while (qi.h > 0 && move_gains(qi.top(), dist, ni, nj, m.mi, v.cmin, v.cmax)) {
+    qi.pop();
     ++m.mi;
   }
   if (m.mi == 0)
-    while (hj > 0 && move_gains(cj[0].p, dist, nj, ni, m.mj, v.cmin, v.cmax)) {
-      pop_heap(cj, hj--);
+    while (qj.h > 0 && move_gains(qj.top(), dist, nj, ni, m.mj, v.cmin, v.cmax)) {
+      qj.pop();
       ++m.mj;
     }
+  hi = qi.h;
+  hj = qj.h;
   m.changed = 2 * k + m.mi + m.mj;
   if (m.changed == 0) return m;
   const double* si = v.site + std::size_t(i) * D;
@@ -423,8 +448,8 @@ HPV_HD TaskStatus task_precheck(const SlotArrays<D>& v, const Task& t) {
   return kTaskChanged;  // to be run
 }
 
-// One pair with the sites fixed, on the host (the kernel's exchange_pair_warp runs the same
-// phases with the point loops across a warp). ci, cj: scratch for c_max candidates each.
+// One pair with the sites fixed, on the host (the kernel's exchange_kernel runs the same
+// phases with the point loops across a team of warps). ci, cj: scratch for c_max candidates each.
 // Returns the number of points that changed site.
 template <int D>
 std::uint32_t exchange_slot_pair(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, SlotCandidate* ci,
