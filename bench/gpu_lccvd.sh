@@ -23,7 +23,9 @@
 #      "time" says it was cut) and CASE_TIMEOUT seconds in all; the summary is rewritten after
 #      every case, so a run cut short keeps what finished                -> gpu_lccvd.json, cases.log
 # Environment: OUT (default /tmp/gpu_lccvd_out), CASES, EXCHANGE_LIMIT (default 120),
-# CASE_TIMEOUT (default 240), SKIP_TESTS=1, DEVICE (default cuda; cpu: a dry run without a GPU).
+# CASE_TIMEOUT (default 240), SKIP_TESTS=1, DEVICE (default cuda; cpu: a dry run without a GPU),
+# LCCVD_ARGS (extra lccvd options for every case, e.g. "--group-size 64"), HPV_LCCVD_KERNEL
+# (kernel variants for a same-run baseline: "warp", "heaps"; lib/cuda/lccvd_kernel.cu).
 set -uo pipefail
 OUT=${OUT:-/tmp/gpu_lccvd_out}
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -64,7 +66,8 @@ run_case() {
     balzer) pts="$pts&grid=1&periodic=1"; init=balzer ;;
   esac
   echo "== $name: $density, $S sites x $M points ($n points), setup $setup, --device $dev"
-  timeout "$CASE_TIMEOUT" "$RUN" lccvd "$pts" -o "$WORK/$name.h5" -m "$M" --device "$dev" -q --init "$init" \
+  # shellcheck disable=SC2086  # LCCVD_ARGS: extra options, split on spaces (e.g. --group-size 64)
+  timeout "$CASE_TIMEOUT" "$RUN" lccvd "$pts" -o "$WORK/$name.h5" -m "$M" --device "$dev" -q --init "$init" ${LCCVD_ARGS:-} \
     --time-limit "$EXCHANGE_LIMIT" --stats "$WORK/$name.stats.json" || { echo "FAILED or timed out ($?): $name"; return 1; }
   timeout "$CASE_TIMEOUT" "$RUN" lccvd metrics "$WORK/$name.h5" --points "$pts" --json "$WORK/$name.metrics.json" ||
     echo "metrics FAILED or timed out ($?): $name"
@@ -84,6 +87,8 @@ for name in sys.argv[1:]:
                    seconds_solve=st["seconds"]["solve"], seconds_total=st["seconds"]["total"],
                    seconds_init=f["seconds"]["init"], seconds_exchange=f["seconds"]["exchange"],
                    seconds_exchange_store=f["seconds"].get("exchange_store"), lockstep_steps=f.get("lockstep_steps"),
+                   seconds_exchange_plan=f["seconds"].get("exchange_plan"),
+                   seconds_exchange_kernel=f["seconds"].get("exchange_kernel"),
                    iterations=f["iterations"], stop_reason=f["stop_reason"], energy=f["energy"],
                    peak_device_bytes=st.get("peak_device_bytes"), peak_rss_bytes=st["peak_rss_bytes"])
     except (OSError, KeyError, ValueError) as e:
@@ -122,14 +127,15 @@ echo "== summary"
 python3 - "$OUT/gpu_lccvd.json" <<'PY'
 import json, sys
 rows = json.load(open(sys.argv[1]))["cases"]
-print(f"{'case':28} {'device':6} {'solve s':>8} {'exch s':>8} {'store s':>8} {'iter':>5} {'stop':>10} {'alpha':>7} {'delta_c':>8} {'q':>6} {'dev MiB':>8}")
+print(f"{'case':28} {'device':6} {'solve s':>8} {'exch s':>8} {'store s':>8} {'kern s':>7} {'plan s':>7} {'iter':>5} {'stop':>10} {'alpha':>7} {'delta_c':>8} {'q':>6} {'dev MiB':>8}")
 for r in rows:
     if "error" in r:
         print(f"{r['case']:28} {r['error']}")
         continue
     dev = (r.get("peak_device_bytes") or 0) / 2**20
     print(f"{r['case']:28} {r['device']:6} {r['seconds_solve']:8.2f} {r['seconds_exchange']:8.2f} "
-          f"{r.get('seconds_exchange_store') or 0:8.2f} {r['iterations']:5d} "
+          f"{r.get('seconds_exchange_store') or 0:8.2f} {r.get('seconds_exchange_kernel') or 0:7.2f} "
+          f"{r.get('seconds_exchange_plan') or 0:7.2f} {r['iterations']:5d} "
           f"{r['stop_reason']:>10} {r.get('alpha', float('nan')):7.4f} {r.get('delta_c', float('nan')):8.4f} "
           f"{r.get('q', float('nan')):6.3f} {dev:8.1f}")
 print("gpu:", next((r.get("gpu") for r in rows if r.get("gpu")), None))

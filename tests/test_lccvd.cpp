@@ -242,11 +242,20 @@ TEST(LccvdGenerators, BalzerConstantRegularGrid) {
   EXPECT_FLOAT_EQ(x[2 * 4 + 1], -0.25f);  // next row
   EXPECT_FLOAT_EQ(x[2 * 15], 0.75f);
   EXPECT_FLOAT_EQ(x[2 * 15 + 1], 0.75f);
-  try {
-    generate("balzer-constant?n=15&grid=1");
-    FAIL() << "n=15 accepted";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("square"), std::string::npos) << e.what();
+  // Not a square: the squarest grid, 4 rows of 6 (x spacing 1/3, y spacing 1/2).
+  const Particles r = generate("balzer-constant?n=24&grid=1");
+  const auto& y = r.frames[0].pos;
+  EXPECT_FLOAT_EQ(y[0], -1 + 1.0f / 6);
+  EXPECT_FLOAT_EQ(y[1], -0.75f);
+  EXPECT_FLOAT_EQ(y[2 * 6 + 1], -0.25f);  // the seventh point starts the second row
+  EXPECT_FLOAT_EQ(y[2 * 23], 1 - 1.0f / 6);
+  for (const char* bad : {"balzer-constant?n=13&grid=1", "balzer-constant?n=14&grid=1"}) {
+    try {
+      generate(bad);
+      FAIL() << bad << " accepted (13 = 1 x 13, 14 = 2 x 7: too elongated)";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("rows * cols"), std::string::npos) << e.what();
+    }
   }
 }
 
@@ -383,7 +392,9 @@ TEST(LccvdGroups, PairSweepMatchesAllPairsOnPlainAndPeriodicAxes) {
     for (std::uint32_t s = 0; s < S; ++s) {
       // Sites on both sides of the seam at x = +-1, so that pairs across it exist.
       g.site[s] = {s % 2 ? pos(rng) : (s % 4 ? 0.95 : -0.95) + 0.04 * pos(rng), pos(rng)};
-      g.radius[s] = rad(rng);
+      // A few sites with far points (large radii): seen from their own end, and on the torus
+      // reaching half the box (checked against every site).
+      g.radius[s] = s % 50 == 7 ? 0.3 + 0.3 * (s % 3) : rad(rng);
       sites.push_back(s);
     }
     const auto near = [&](std::uint32_t i, std::uint32_t j) {

@@ -260,6 +260,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     loop.finish(total, apply_summary(g, sm, &count));
   }
   st->device_bytes = std::max(st->device_bytes, store.peak_bytes());
+  st->seconds_kernel += store.kernel_seconds();
 
   store.download_slots(&slots, &count);
   for (std::uint32_t s = 0; s < S; ++s) {

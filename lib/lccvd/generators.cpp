@@ -3,9 +3,9 @@
 // counter (synthetic::splitmix64_at), so every data set is a pure function of its keys and the
 // result does not depend on the thread count.
 //   balzer-constant n seed periodic grid  constant density on [-1,1]^2 (Balzer et al. 2009); grid=1:
-//                                    the cell centres of a regular sqrt(n) x sqrt(n) grid instead of
+//                                    the cell centres of a regular rows x cols grid instead of
 //                                    uniform random points, as Balzer et al.'s published code does
-//                                    for constant density (n a square; seed unused)
+//                                    for constant density (n = rows * cols, cols <= 2 rows; seed unused)
 //   balzer-rho      n seed periodic  rho = exp(-20x^2-20y^2) + 0.2 sin^2(pi x) sin^2(pi y) on [-1,1]^2,
 //                                    by rejection sampling
 //   abc             n seed frames t0 dt radius  ABC flow (A=sqrt3, B=sqrt2, C=1) particles: seeded in a
@@ -80,15 +80,20 @@ std::vector<float> rejection_sample_2d(std::size_t n, std::uint64_t seed, double
   return out;
 }
 
-// The cell centres of a k x k grid on [-1,1]^2, row by row.
+// The cell centres of a rows x cols grid on [-1,1]^2, row by row: the squarest factorization
+// n = rows * cols (rows <= cols), which must have cols <= 2 rows so that the cells stay close to
+// squares (Table 3.2's point counts: 2^22 = 2048^2, 2^23 = 2048 x 4096, 36864000 = 6000 x 6144).
 std::vector<float> regular_grid_2d(std::size_t n, const std::string& where) {
-  const std::size_t k = std::size_t(std::llround(std::sqrt(double(n))));
-  require(k * k == n, where, "grid=1 needs a square number of points (got n=" + std::to_string(n) + ")");
+  std::size_t rows = std::size_t(std::sqrt(double(n)));
+  while (rows > 1 && (rows * rows > n || n % rows != 0)) --rows;
+  const std::size_t cols = rows > 0 ? n / rows : 0;
+  require(n > 0 && rows * cols == n && cols <= 2 * rows, where,
+          "grid=1 needs n = rows * cols with rows <= cols <= 2 rows (got n=" + std::to_string(n) + ")");
   std::vector<float> out(n * 2);
-  for (std::size_t y = 0; y < k; ++y)
-    for (std::size_t x = 0; x < k; ++x) {
-      out[(y * k + x) * 2] = float((double(x) + 0.5) / double(k) * 2 - 1);
-      out[(y * k + x) * 2 + 1] = float((double(y) + 0.5) / double(k) * 2 - 1);
+  for (std::size_t y = 0; y < rows; ++y)
+    for (std::size_t x = 0; x < cols; ++x) {
+      out[(y * cols + x) * 2] = float((double(x) + 0.5) / double(cols) * 2 - 1);
+      out[(y * cols + x) * 2 + 1] = float((double(y) + 0.5) / double(rows) * 2 - 1);
     }
   return out;
 }

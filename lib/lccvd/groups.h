@@ -2,6 +2,7 @@
 // the swap network inside a group (Fig. 3.13(c)).
 #pragma once
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -29,58 +30,85 @@ using SitePair = std::pair<std::uint32_t, std::uint32_t>;
 // admits, in lexicographic order (the order the swap network colours them in); *pruned
 // counts the others. may must be false whenever the sites are 2 * max(r_i, r_j) or farther
 // apart (the bounding-sphere criterion is: exchange_rule.h): then a sweep along one axis visits
-// only the pairs within that reach instead of all n(n-1)/2, with the same result (on a periodic
-// axis round the circle, while the reach stays below half the box).
+// each site's partners within its own reach 2 r instead of all n(n-1)/2 pairs, with the same
+// result (on a periodic axis round the circle; a site reaching half the box checks all).
 template <int D, class May>
 std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std::uint32_t>& sites, May may,
                                       std::uint64_t* pruned) {
   const std::uint32_t n = std::uint32_t(sites.size());
   std::vector<SitePair> pairs;
-  double rmax = 0;
-  for (std::uint32_t s : sites) rmax = std::max(rmax, g.radius[s]);
-  // Reach of site a with any partner, with a margin far above rounding (the criterion's own
-  // margin is 1e-12).
-  const auto reach = [&](std::uint32_t a) { return 2 * std::max(g.radius[sites[a]], rmax) * (1 + 1e-9); };
-  // The sweep axis: a non-periodic one if any; else a periodic one on which the group's reach
-  // stays below half the box, so that of the two ways round the circle at most one is in reach
-  // and a forward walk visits each pair at most once.
-  int axis = -1;
-  for (int a = 0; a < D && axis < 0; ++a)
-    if (!g.geo.periodic[a]) axis = a;
-  const double worst = 2 * rmax * (1 + 1e-9);
-  for (int a = 0; a < D && axis < 0; ++a)
-    if (worst < 0.5 * g.geo.len[a]) axis = a;
-  if (axis < 0 || n < 16) {
+  if (n < 16) {
     for (std::uint32_t a = 0; a < n; ++a)
       for (std::uint32_t b = a + 1; b < n; ++b)
         if (may(sites[a], sites[b])) pairs.push_back({a, b});
-  } else {
-    const bool circle = g.geo.periodic[axis];
-    const double len = g.geo.len[axis];
-    std::vector<double> xs(n);
-    for (std::uint32_t a = 0; a < n; ++a) xs[a] = g.geo.wrap(axis, g.site[sites[a]][axis]);
-    std::vector<std::uint32_t> by_x(n);
-    for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
-    std::sort(by_x.begin(), by_x.end(),
-              [&](std::uint32_t p, std::uint32_t q) { return xs[p] < xs[q] || (xs[p] == xs[q] && p < q); });
-    // Forward gap along the axis from a to b: on a periodic axis the way round the circle.
-    const auto gap = [&](std::uint32_t a, std::uint32_t b) {
-      const double d = xs[b] - xs[a];
-      return circle && d < 0 ? d + len : d;
-    };
-    for (std::uint32_t u = 0; u < n; ++u) {
-      const std::uint32_t a = by_x[u];
-      const double r = reach(a);
-      const std::uint32_t last = circle ? u + n : n;  // positions past n wrap round
-      for (std::uint32_t w = u + 1; w < last; ++w) {
-        const std::uint32_t b = by_x[w % n];
-        if (!(gap(a, b) < r)) break;
-        const SitePair pr = a < b ? SitePair{a, b} : SitePair{b, a};
-        if (may(sites[pr.first], sites[pr.second])) pairs.push_back(pr);
-      }
-    }
-    std::sort(pairs.begin(), pairs.end());
+    *pruned += std::uint64_t(n) * (n - 1) / 2 - pairs.size();
+    return pairs;
   }
+  // Sweep axis: a non-periodic one if any, else the first (periodic: round the circle).
+  int axis = 0;
+  for (int a = D - 1; a >= 0; --a)
+    if (!g.geo.periodic[a]) axis = a;
+  const bool circle = g.geo.periodic[axis];
+  const double len = g.geo.len[axis];
+  std::vector<double> xs(n);
+  for (std::uint32_t a = 0; a < n; ++a) xs[a] = g.geo.wrap(axis, g.site[sites[a]][axis]);
+  std::vector<std::uint32_t> by_x(n), at(n);
+  for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
+  std::sort(by_x.begin(), by_x.end(),
+            [&](std::uint32_t p, std::uint32_t q) { return xs[p] < xs[q] || (xs[p] == xs[q] && p < q); });
+  for (std::uint32_t u = 0; u < n; ++u) at[by_x[u]] = u;
+  const auto radius = [&](std::uint32_t a) { return g.radius[sites[a]]; };
+  // Each pair is looked at from its end with the larger radius (the lower index on ties): that
+  // end's reach 2 r covers every partner the criterion can admit.
+  const auto owns = [&](std::uint32_t a, std::uint32_t b) {
+    return radius(a) > radius(b) || (radius(a) == radius(b) && a < b);
+  };
+  // Squared distance, nearest image: the cheap test before `may` (a division and rounding per
+  // axis are the sweep's main cost otherwise).
+  const auto dist2 = [&](std::uint32_t a, std::uint32_t b) {
+    double d2 = 0;
+    for (int k = 0; k < D; ++k) {
+      double d = g.site[sites[b]][k] - g.site[sites[a]][k];
+      if (g.geo.periodic[k] && std::abs(d) > 0.5 * g.geo.len[k]) d = g.geo.delta(k, g.site[sites[a]][k], g.site[sites[b]][k]);
+      d2 += d * d;
+    }
+    return d2;
+  };
+  const auto consider = [&](std::uint32_t a, std::uint32_t b) {
+    if (!owns(a, b)) return;
+    const double r = 2 * radius(a) * (1 + 1e-9);  // the owner's radius is the larger
+    if (!(dist2(a, b) < r * r)) return;
+    const SitePair pr = a < b ? SitePair{a, b} : SitePair{b, a};
+    if (may(sites[pr.first], sites[pr.second])) pairs.push_back(pr);
+  };
+  // Axis distance from a to b walking up (or down) the axis: on a periodic axis round the circle.
+  const auto up = [&](std::uint32_t a, std::uint32_t b) {
+    const double d = xs[b] - xs[a];
+    return circle && d < 0 ? d + len : d;
+  };
+  for (std::uint32_t a = 0; a < n; ++a) {
+    // Reach with a margin far above rounding (the criterion's own margin is 1e-12).
+    const double r = 2 * radius(a) * (1 + 1e-9);
+    if (circle && !(r < 0.5 * len)) {  // both ways round could be in reach: every partner
+      for (std::uint32_t b = 0; b < n; ++b)
+        if (b != a) consider(a, b);
+      continue;
+    }
+    const std::uint32_t u = at[a];
+    const std::uint32_t steps = circle ? n - 1 : n - 1 - u;
+    for (std::uint32_t w = 1; w <= steps; ++w) {
+      const std::uint32_t b = by_x[(u + w) % n];
+      if (!(up(a, b) < r)) break;
+      consider(a, b);
+    }
+    const std::uint32_t back = circle ? n - 1 : u;
+    for (std::uint32_t w = 1; w <= back; ++w) {
+      const std::uint32_t b = by_x[(u + n - w) % n];
+      if (!(up(b, a) < r)) break;
+      consider(a, b);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
   *pruned += std::uint64_t(n) * (n - 1) / 2 - pairs.size();
   return pairs;
 }

@@ -81,6 +81,8 @@ struct StepStats {
   // kCuda, kHostSlots: the part of seconds_exchange spent planning the iterations on the host
   // (groups, pruning, swap network, packing the task items).
   double seconds_plan = 0;
+  // kCuda: the part of seconds_store inside the exchange kernels (GPU events).
+  double seconds_kernel = 0;
   // kCuda, kHostSlots: the steps of the slowest group, summed over the iterations (the kernel's
   // lockstep length: its time is about this many steps of one pair exchange each).
   std::uint64_t lockstep_steps = 0;

@@ -35,6 +35,9 @@ class SlotStore {
   virtual void run(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
                    std::vector<TaskResult>* results) = 0;
   virtual std::uint64_t peak_bytes() const = 0;
+  // Seconds in the exchange kernels themselves so far (the GPU's own timing; 0 on the host):
+  // the rest of the store's time is launches, transfers and the refreshes.
+  virtual double kernel_seconds() const { return 0; }
 };
 
 // Slot arrays in host memory; a step's items run one after the other (tests: the same tasks,

@@ -61,7 +61,7 @@ nlohmann::json StepStats::to_json() const {
           {"energy", energy}, {"device_bytes", device_bytes}, {"lockstep_steps", lockstep_steps},
           {"seconds",
            {{"init", seconds_init}, {"exchange", seconds_exchange}, {"exchange_store", seconds_store},
-            {"exchange_plan", seconds_plan},
+            {"exchange_plan", seconds_plan}, {"exchange_kernel", seconds_kernel},
             {"relax", seconds_relax}}}};
 }
 
