@@ -2,6 +2,8 @@
 // items, the bookkeeping of their results, and the host SlotStore.
 #include "lccvd/exchange_slots.h"
 
+#include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "core/error.h"
@@ -23,6 +25,11 @@ std::uint64_t scratch_bytes(std::size_t groups, std::uint32_t cap) {
 }
 
 namespace {
+
+// Loops of cheap iterations (copies, counters) run on one thread below this many iterations:
+// a parallel region costs a team wake-up per iteration of the exchange, which on a busy machine
+// is milliseconds.
+constexpr std::ptrdiff_t kSmallLoop = 1 << 16;
 
 template <int D>
 class HostSlotStore final : public SlotStore<D> {
@@ -87,7 +94,9 @@ class HostSlotStore final : public SlotStore<D> {
 template <int D>
 double apply_summary(Diagram<D>& g, const SiteSummary& s, std::vector<std::uint32_t>* count) {
   const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
-#pragma omp parallel for schedule(static)
+  // Threads only for many sites: the work per site is a few copies, and waking a team costs more
+  // than that below (kSmallLoop).
+#pragma omp parallel for schedule(static) if (S > kSmallLoop)
   for (std::ptrdiff_t k = 0; k < S; ++k) {
     for (int a = 0; a < D; ++a) g.site[k][a] = s.site[std::size_t(k) * D + a];
     g.radius[k] = s.radius[k];
@@ -176,6 +185,30 @@ void tally_results(Diagram<D>& g, const Task* tasks, const TaskResult* results, 
   }
 }
 
+// With HPV_LCCVD_TRACE=FILE, one JSON line per iteration of the slot exchange: lockstep steps,
+// exchanged points, pairs run, and the seconds of plan, store and kernels (cumulative) — to see
+// where in a run the device time goes (the early iterations move many points per pair).
+class IterationTrace {
+ public:
+  IterationTrace() {
+    if (const char* f = std::getenv("HPV_LCCVD_TRACE")) out_ = std::fopen(f, "a");
+  }
+  ~IterationTrace() {
+    if (out_) std::fclose(out_);
+  }
+  void write(const StepStats& st, const GroupStats& g, std::uint32_t steps, double kernel_seconds) {
+    if (!out_) return;
+    std::fprintf(out_,
+                 "{\"iteration\": %u, \"steps\": %u, \"exchanged\": %llu, \"checked\": %llu, \"plan_s\": %.6f, "
+                 "\"store_s\": %.6f, \"kernel_s\": %.6f}\n",
+                 st.iterations, steps, static_cast<unsigned long long>(g.exchanged),
+                 static_cast<unsigned long long>(g.checked), st.seconds_plan, st.seconds_store, kernel_seconds);
+  }
+
+ private:
+  std::FILE* out_ = nullptr;
+};
+
 }  // namespace
 
 template <int D>
@@ -213,6 +246,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
   std::vector<Slot<D>>().swap(slots);
 
   ExchangeLoop loop(p, D, st);
+  IterationTrace trace;
   std::vector<std::uint32_t> count;
   store.refresh(&sm);
   loop.start(apply_summary(g, sm, &count));
@@ -238,7 +272,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     st->lockstep_steps += longest;
     tasks.resize(items);
     const std::ptrdiff_t G = std::ptrdiff_t(groups.size());
-#pragma omp parallel for schedule(dynamic, 4)
+#pragma omp parallel for schedule(dynamic, 4) if (std::ptrdiff_t(items) > kSmallLoop)
     for (std::ptrdiff_t k = 0; k < G; ++k)
       std::copy(per_group[k].begin(), per_group[k].end(), tasks.begin() + std::ptrdiff_t(steps[k].first) * kWarpLanes);
     st->seconds_plan += seconds_since(t_plan);
@@ -247,7 +281,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     st->seconds_store += seconds_since(t_run);
     // A group's items name only its own sites, so the groups' records are disjoint: tallied in
     // parallel, the statistics summed in group order.
-#pragma omp parallel for schedule(dynamic, 4)
+#pragma omp parallel for schedule(dynamic, 4) if (std::ptrdiff_t(items) > kSmallLoop)
     for (std::ptrdiff_t k = 0; k < G; ++k) {
       const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
       tally_results(g, tasks.data() + first, results.data() + first, std::size_t(steps[k].steps) * kWarpLanes, &gs[k]);
@@ -258,6 +292,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     store.refresh(&sm);
     st->seconds_store += seconds_since(t_refresh);
     loop.finish(total, apply_summary(g, sm, &count));
+    trace.write(*st, total, longest, store.kernel_seconds());
   }
   st->device_bytes = std::max(st->device_bytes, store.peak_bytes());
   st->seconds_kernel += store.kernel_seconds();
