@@ -440,6 +440,169 @@ TEST(VdiRender, CameraInsideTheVolume) {
   }
 }
 
+// ------------------------------------------------------------------ skipping (VdiSkip)
+
+// The march of every pixel of `cam` through `vdi`, as render_vdi_cpu runs it, but with the
+// skipping pyramid on or off (off: every cell the ray crosses is visited, the brute force).
+Image march_image(const Vdi& vdi, const Camera& cam, const RenderOptions& o, bool skip, VdiRayStats* st) {
+  const std::vector<float> sigma = vdi_extinction(vdi);
+  const VdiSkipPyramid pyramid = vdi_skip_pyramid(vdi);
+  VdiView<MarchReal> view;
+  view.offsets = vdi.offsets.data();
+  view.counts = vdi.counts.data();
+  view.segs = vdi.segments.data();
+  view.sigma = sigma.data();
+  if (skip) view.skip = skip_view(pyramid);
+  view.gen = make_raygen<MarchReal>(vdi.camera);
+  const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
+  const RayParams p = vdi_ray_params(vdi, o);
+  Image img(cam.width, cam.height);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      Vec3<MarchReal> ro, rd;
+      rg.ray(x, y, &ro, &rd);
+      const Vec4<MarchReal> c = march_vdi_ray<MarchReal>(view, ro, rd, p, st);
+      float* px = img.pixel(x, y);
+      px[0] = float(c.x);
+      px[1] = float(c.y);
+      px[2] = float(c.z);
+      px[3] = float(c.w);
+    }
+  return img;
+}
+
+// Each level's range is the smallest front and largest back depth over its block's lists, blocks
+// cut at the edges of a grid that is no multiple of 8 or 64; empty blocks are empty.
+TEST(VdiSkip, PyramidHoldsEachBlocksDepthRange) {
+  const AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
+  const Grid& g = grid_of(vol);
+  const Vdi vdi = generate_vdi_cpu(vol, window_tf(), orbit(g, 30, 20, 150, 77), cpu_options(), vdi_options(0.5));
+  const VdiSkipPyramid p = vdi_skip_pyramid(vdi);
+  std::size_t empty_blocks = 0;
+  for (int l = 0; l < kVdiSkipLevels; ++l) {
+    const int b = 1 << (l * kVdiBlockShift);
+    ASSERT_EQ(p.blocks_x[l], (150 + b - 1) / b);
+    ASSERT_EQ(p.blocks_y[l], (77 + b - 1) / b);
+    ASSERT_EQ(p.level[l].size(), std::size_t(p.blocks_x[l]) * std::size_t(p.blocks_y[l]));
+    for (int by = 0; by < p.blocks_y[l]; ++by)
+      for (int bx = 0; bx < p.blocks_x[l]; ++bx) {
+        float front = HUGE_VALF, back = -HUGE_VALF;
+        for (int y = by * b; y < std::min((by + 1) * b, 77); ++y)
+          for (int x = bx * b; x < std::min((bx + 1) * b, 150); ++x) {
+            const std::size_t i = std::size_t(y) * 150 + std::size_t(x);
+            for (std::uint32_t k = 0; k < vdi.counts[i]; ++k) {
+              front = std::min(front, vdi.segments[vdi.offsets[i] + k].t_front);
+              back = std::max(back, vdi.segments[vdi.offsets[i] + k].t_back);
+            }
+          }
+        const VdiDepthRange r = p.level[l][std::size_t(by) * std::size_t(p.blocks_x[l]) + std::size_t(bx)];
+        EXPECT_EQ(r.front, front) << "level " << l << " block " << bx << "," << by;
+        EXPECT_EQ(r.back, back) << "level " << l << " block " << bx << "," << by;
+        EXPECT_EQ(r.empty(), front == HUGE_VALF);
+        empty_blocks += r.empty();
+        // The view addresses the same block from any of its pixels.
+        const VdiDepthRange v = skip_view(p).at(l, std::min(bx * b + b - 1, 149), by * b);
+        EXPECT_EQ(v.front, r.front);
+      }
+  }
+  EXPECT_GT(empty_blocks, 0u) << "the scene must have empty blocks";
+}
+
+// Skipping changes no pixel: the march with the pyramid (render_vdi_cpu) gives the brute-force
+// march's image bit for bit, composites the same pieces and takes no more steps, on scenes with
+// empty regions and lists that end early (ert), at rotations 0-180 degrees, from below, for
+// perspective and orthographic VDIs and new views, with and without early termination.
+TEST(VdiSkip, SameImageAsVisitingEveryCell) {
+  for (const Scene& s : bench_scenes(48)) {
+    const Grid& g = grid_of(s.vol);
+    Camera ortho_gen = orbit(g, 30, 20, 100, 76);
+    ortho_gen.projection = Projection::Orthographic;
+    for (const Camera& gen : {orbit(g, 30, 20, 100, 76), ortho_gen}) {
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(1.0));
+      Camera ortho_new = orbit(g, 120, 25, 60, 50);
+      ortho_new.projection = Projection::Orthographic;
+      for (const Camera& cam : {gen, orbit(g, 35, 20, 60, 50), orbit(g, 75, 20, 60, 50), orbit(g, 120, 20, 60, 50),
+                                orbit(g, 210, 20, 60, 50), orbit(g, 30, -70, 60, 50), ortho_new}) {
+        for (double ert : {0.99, 1.0}) {
+          const RenderOptions o = cpu_options(ert);
+          VdiRayStats all;
+          VdiRenderStats skipped;
+          const Image ref = march_image(vdi, cam, o, false, &all);
+          const Image img = render_vdi_cpu(vdi, cam, o, &skipped);
+          const std::string what = s.name + (gen.projection == Projection::Orthographic ? " ortho" : " persp") +
+                                   " eye " + std::to_string(cam.eye.x) + "," + std::to_string(cam.eye.y) + " ert " +
+                                   std::to_string(ert);
+          EXPECT_EQ(compare_images(img, ref, true).max_abs, 0.0) << what;
+          EXPECT_EQ(skipped.composited, all.composited) << what;
+          EXPECT_LE(skipped.cells, all.cells) << what;
+          EXPECT_LE(skipped.steps, all.steps) << what;
+        }
+      }
+    }
+  }
+}
+
+// The work skipping saves where it is meant to: at 90 degrees many cells a ray crosses are
+// empty or hold lists away from the ray's depth (Marschner-Lobb 96^3, 128^2, the VDI of
+// VdiMarch.NinetyDegreeRotationMatchesTheSplat; measured: 67 % of the steps, 46 % of the lists
+// searched; at 512^2 on 512^3 it is 44 % and 34 %, bench/RESULTS.md, VDI).
+TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
+  const Grid& g = grid_of(vol);
+  const RenderOptions o = cpu_options(0.99);
+  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 128, 128), o,
+                                   vdi_options(1.0));
+  const Camera cam = orbit(g, 120, 20, 128, 128);
+  VdiRayStats all;
+  VdiRenderStats skipped;
+  const Image ref = march_image(vdi, cam, o, false, &all);
+  EXPECT_EQ(compare_images(render_vdi_cpu(vdi, cam, o, &skipped), ref, true).max_abs, 0.0);
+  EXPECT_EQ(skipped.composited, all.composited);
+  EXPECT_LT(double(skipped.steps), 0.75 * double(all.steps));
+  EXPECT_LT(double(skipped.cells), 0.55 * double(all.cells));
+}
+
+// Edge cases: a VDI without a single supersegment renders the background in a few leaps per
+// ray; a VDI of one pixel (one list, one cell) renders as without skipping from any side.
+TEST(VdiSkip, EmptyAndOnePixelVdis) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=32");
+  const Grid& g = grid_of(vol);
+  RenderOptions o = cpu_options();
+  o.background = Vec3f(0.25f, 0.5f, 0.75f);
+  Vdi empty;
+  empty.camera = orbit(g, 30, 20, 130, 70);
+  empty.box_min = g.box_min();
+  empty.box_max = g.box_max();
+  empty.offsets.assign(empty.pixels(), 0);
+  empty.counts.assign(empty.pixels(), 0);
+  const Camera cam = orbit(g, 100, 20, 40, 30);
+  VdiRenderStats st;
+  const Image img = render_vdi_cpu(empty, cam, o, &st);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const float* px = img.pixel(x, y);
+      ASSERT_EQ(px[0], 0.25f);
+      ASSERT_EQ(px[1], 0.5f);
+      ASSERT_EQ(px[2], 0.75f);
+      ASSERT_EQ(px[3], 0.f);
+    }
+  EXPECT_EQ(st.cells, 0u);
+  // 130 x 70 pixels are 3 x 2 blocks of 64: each ray leaps over at most 4 of them.
+  EXPECT_LE(st.steps, 4 * st.rays);
+
+  const Vdi one = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 1, 1), cpu_options(),
+                                   vdi_options(0.2));
+  ASSERT_GE(one.longest_list(), 1u);
+  for (const Camera& c : {orbit(g, 30, 20, 24, 20), orbit(g, 80, 20, 24, 20), orbit(g, 200, -40, 24, 20)}) {
+    VdiRayStats all;
+    VdiRenderStats skipped;
+    const Image ref = march_image(one, c, o, false, &all);
+    EXPECT_EQ(compare_images(render_vdi_cpu(one, c, o, &skipped), ref, true).max_abs, 0.0);
+    EXPECT_EQ(skipped.composited, all.composited);
+    EXPECT_GT(all.composited, 0u);
+  }
+}
+
 // ------------------------------------------------------------------ splatting
 
 // The splat renderer computes the march's function by another route (per frustum instead of per

@@ -137,6 +137,7 @@ namespace {
 // A VDI in device memory, and the view of it the kernels take.
 struct DeviceVdi {
   gpu::DeviceBuffer off, cnt, segs, sigma;
+  gpu::DeviceBuffer skip[kVdiSkipLevels];
   VdiView<MarchReal> view;
 };
 
@@ -161,6 +162,18 @@ DeviceVdi upload_vdi(const Vdi& v) {
   return d;
 }
 
+// The march's skipping pyramid (vdi_skip_pyramid) in device memory, into d's view.
+void upload_skip_pyramid(const Vdi& v, DeviceVdi* d) {
+  const VdiSkipPyramid p = vdi_skip_pyramid(v);
+  for (int l = 0; l < kVdiSkipLevels; ++l) {
+    const std::size_t bytes = p.level[l].size() * sizeof(VdiDepthRange);
+    d->skip[l] = gpu::DeviceBuffer(bytes, "the VDI's skipping pyramid");
+    d->skip[l].upload(p.level[l].data(), bytes);
+    d->view.skip.range[l] = d->skip[l].as<VdiDepthRange>();
+    d->view.skip.blocks_x[l] = p.blocks_x[l];
+  }
+}
+
 // Checks, stats reset and the device name, shared by both renderers.
 VdiRenderStats* begin_gpu_render(const Vdi& v, const Camera& cam, const RenderOptions& o, const char* method,
                                  VdiRenderStats* stats, VdiRenderStats* local) {
@@ -181,7 +194,8 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   VdiRenderStats* st = begin_gpu_render(v, cam, o, "march", stats, &local);
   const auto t0 = Clock::now();
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
-  const DeviceVdi d = upload_vdi(v);
+  DeviceVdi d = upload_vdi(v);
+  upload_skip_pyramid(v, &d);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
   gpu::DeviceBuffer d_counters(gpu::kCounterBytes, "the counters");
   const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
@@ -190,6 +204,7 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
 
   const gpu::VdiRenderResult r = gpu::vdi_render(d.view, rg, p, d_img.as<float>(), d_counters.get());
   st->seconds_render = r.seconds;
+  st->steps = r.steps;
   st->cells = r.cells;
   st->composited = r.composited;
   Image img(cam.width, cam.height);

@@ -27,6 +27,7 @@ __global__ void __launch_bounds__(kBlockX * kBlockY)
     out[std::size_t(y) * std::size_t(rg.width) + std::size_t(x)] = make_float4(float(c.x), float(c.y), float(c.z), float(c.w));
   }
   add_counters(st.cells, st.composited, counters);
+  add_counters(st.steps, 0, counters + 2);
 }
 
 dim3 grid_for(int width, int height) {
@@ -50,6 +51,7 @@ VdiRenderResult vdi_render(const VdiView<MarchReal>& vdi, const RayGen<MarchReal
   });
   std::uint64_t c[4] = {0, 0, 0, 0};
   read_counters(counters, c);
+  r.steps = c[2];
   r.cells = c[0];
   r.composited = c[1];
   return r;

@@ -57,7 +57,7 @@ struct VdiGenBuffers {
 using SegmentStorage = std::function<Supersegment*(std::size_t count)>;
 
 struct VdiRenderResult {
-  std::uint64_t cells = 0, composited = 0;
+  std::uint64_t steps = 0, cells = 0, composited = 0;
   double seconds = 0;
 };
 

@@ -2,6 +2,7 @@
 // vdi_method.cpp).
 #include "vdi/vdi.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
@@ -112,6 +113,64 @@ std::vector<float> vdi_extinction(const Vdi& v) {
 #pragma omp parallel for schedule(static)
   for (std::int64_t i = 0; i < n; ++i) sigma[std::size_t(i)] = supersegment_extinction(v.segments[std::size_t(i)]);
   return sigma;
+}
+
+namespace {
+
+constexpr VdiDepthRange kEmptyRange{HUGE_VALF, -HUGE_VALF};
+
+VdiDepthRange merge(VdiDepthRange a, VdiDepthRange b) {
+  return {std::min(a.front, b.front), std::max(a.back, b.back)};
+}
+
+// Level 0: each list's smallest front and largest back depth.
+std::vector<VdiDepthRange> pixel_ranges(const Vdi& v) {
+  std::vector<VdiDepthRange> r(v.pixels(), kEmptyRange);
+  const std::int64_t n = std::int64_t(r.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    const Supersegment* list = v.segments.data() + v.offsets[std::size_t(i)];
+    for (std::uint32_t k = 0; k < v.counts[std::size_t(i)]; ++k)
+      r[std::size_t(i)] = merge(r[std::size_t(i)], VdiDepthRange{list[k].t_front, list[k].t_back});
+  }
+  return r;
+}
+
+// The ranges of the 8x8 blocks of a w x h grid of ranges.
+std::vector<VdiDepthRange> coarser(const std::vector<VdiDepthRange>& fine, int w, int h, int cw, int ch) {
+  const int b = 1 << kVdiBlockShift;
+  std::vector<VdiDepthRange> r(std::size_t(cw) * std::size_t(ch), kEmptyRange);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      VdiDepthRange& c = r[std::size_t(y / b) * std::size_t(cw) + std::size_t(x / b)];
+      c = merge(c, fine[std::size_t(y) * std::size_t(w) + std::size_t(x)]);
+    }
+  return r;
+}
+
+}  // namespace
+
+VdiSkipPyramid vdi_skip_pyramid(const Vdi& v) {
+  VdiSkipPyramid p;
+  p.blocks_x[0] = v.camera.width;
+  p.blocks_y[0] = v.camera.height;
+  p.level[0] = pixel_ranges(v);
+  const int b = 1 << kVdiBlockShift;
+  for (int l = 1; l < kVdiSkipLevels; ++l) {
+    p.blocks_x[l] = (p.blocks_x[l - 1] + b - 1) / b;
+    p.blocks_y[l] = (p.blocks_y[l - 1] + b - 1) / b;
+    p.level[l] = coarser(p.level[l - 1], p.blocks_x[l - 1], p.blocks_y[l - 1], p.blocks_x[l], p.blocks_y[l]);
+  }
+  return p;
+}
+
+VdiSkip skip_view(const VdiSkipPyramid& p) {
+  VdiSkip s;
+  for (int l = 0; l < kVdiSkipLevels; ++l) {
+    s.range[l] = p.level[l].data();
+    s.blocks_x[l] = p.blocks_x[l];
+  }
+  return s;
 }
 
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts) {

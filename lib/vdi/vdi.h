@@ -13,6 +13,7 @@
 #include "core/transfer_function.h"
 #include "core/volume.h"
 #include "render/image.h"
+#include "vdi/vdi_march.h"
 #include "render/render_setup.h"
 
 namespace hpv {
@@ -82,7 +83,8 @@ VdiMethod parse_vdi_method(const std::string& s);  // march | splat | auto; Inpu
 struct VdiRenderStats {
   std::string method;            // march or splat (what ran; auto resolved)
   std::uint64_t rays = 0;
-  std::uint64_t cells = 0;       // march: non-empty generating cells crossed, summed over rays
+  std::uint64_t steps = 0;       // march: DDA steps (cells stepped into, blocks leapt over), summed over rays
+  std::uint64_t cells = 0;       // march: generating cells whose lists were searched, summed over rays
   std::uint64_t composited = 0;  // supersegment overlaps composited
   std::uint64_t bin_entries = 0; // splat: (supersegment, tile) pairs binned
   std::uint64_t clip_tests = 0;  // splat: (supersegment, pixel) pairs clipped
@@ -141,6 +143,16 @@ RayParams vdi_ray_params(const Vdi& v, const RenderOptions& o);
 // Per supersegment its extinction (supersegment_extinction in vdi_march.h), what the renderers
 // composite with.
 std::vector<float> vdi_extinction(const Vdi& v);
+// The march's skipping pyramid (VdiSkip in vdi_march.h): level 0 per generating pixel, each
+// further level the ranges of 8x8 blocks of the one below (partial blocks at the right and
+// bottom edges). skip_view points into it (host memory).
+struct VdiSkipPyramid {
+  std::vector<VdiDepthRange> level[kVdiSkipLevels];
+  int blocks_x[kVdiSkipLevels] = {};
+  int blocks_y[kVdiSkipLevels] = {};
+};
+VdiSkipPyramid vdi_skip_pyramid(const Vdi& v);
+VdiSkip skip_view(const VdiSkipPyramid& p);
 // Exclusive prefix sum of the counts.
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts);
 // The VDI's parameters as recorded in the file.

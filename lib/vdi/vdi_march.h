@@ -27,8 +27,10 @@
 // and in CUDA. At the generating camera each ray stays in its own cell and reproduces the
 // raycast (tests: RMSE < 1e-4 for every gamma). The price: a ray's cost grows with the number of
 // cells it crosses (the rotation angle times the VDI's resolution), not with the supersegment
-// count. Measured (bench/vdi_bench.py, 2 shared cores, gamma 1, bench/out/vdi.json): at 512^2,
-// 0.03-0.04 s at 0 deg against 0.4 s for the raycast; at 45 deg 0.43 s against 0.42 s
+// count; empty-space skipping (VdiSkip below) leaps over blocks of cells that are empty or whose
+// lists lie in front of or behind the ray, without changing a pixel. Measured before that
+// skipping (bench/vdi_bench.py, 2 shared cores, gamma 1, bench/out/vdi.json): at 512^2, 0.03-0.04 s
+// at 0 deg against 0.4 s for the raycast; at 45 deg 0.43 s against 0.42 s
 // (Marschner-Lobb 128^3), 0.28 s against 0.38 s (CT head) and 0.28 s against 2.2 s (Shepp-Logan
 // 512^3, which a ray crosses 512 voxels deep); at 1024^2 and 45 deg 3.6 s against 1.5 s on
 // Marschner-Lobb 128^3. So it pays off for volumes with more voxels along a ray than the VDI has
@@ -48,12 +50,41 @@ namespace hpv {
 // max 7.8e-5, RMSE 1.3e-7 there. The VDI's data stay float.
 using MarchReal = double;
 
+// Empty-space skipping over the generating pixel grid. A new ray crossing a generating cell can
+// only meet a supersegment of its list if the ray's depth (along that pixel's central ray) there
+// reaches the list's depth range; at large rotations most cells a ray crosses are empty, or their
+// lists lie wholly in front of or behind the ray (lists end where the generating rays terminated).
+// A pyramid of depth ranges over square blocks of pixels lets the march leap over whole blocks.
+
+// The depth range of a block of generating pixels: the smallest t_front and the largest t_back of
+// their lists (+inf, -inf when all are empty).
+struct VdiDepthRange {
+  float front, back;
+  HPV_HD bool empty() const { return !(front <= back); }
+};
+
+// Level l of the pyramid holds one range per block of 8^l x 8^l pixels, row-major: level 0 per
+// pixel (tested before a cell's list is searched), 8x8 and 64x64 blocks (leapt over).
+constexpr int kVdiSkipLevels = 3;
+constexpr int kVdiBlockShift = 3;
+
+struct VdiSkip {
+  const VdiDepthRange* range[kVdiSkipLevels] = {};  // null: no skipping (every cell visited)
+  int blocks_x[kVdiSkipLevels] = {};                // blocks per row at each level
+  HPV_HD bool on() const { return range[0] != nullptr; }
+  HPV_HD VdiDepthRange at(int level, int cx, int cy) const {
+    const int shift = level * kVdiBlockShift;
+    return range[level][std::size_t(cy >> shift) * std::size_t(blocks_x[level]) + std::size_t(cx >> shift)];
+  }
+};
+
 // A VDI as the per-ray code sees it (host or device pointers).
 template <class R>
 struct VdiView {
   const std::uint64_t* offsets = nullptr;  // per generating pixel, row-major from the top
   const std::uint32_t* counts = nullptr;
   const Supersegment* segs = nullptr;
+  VdiSkip skip;  // the depth pyramid (vdi_skip_pyramid in vdi.h), or none
   // Per supersegment its extinction sigma = -log(1 - alpha) / (t_back - t_front) (vdi_extinction):
   // the length-corrected opacity 1 - (1 - alpha)^(l / mu) is then 1 - exp(-sigma l), one
   // transcendental per composited piece instead of two (the march composites many pieces of each
@@ -70,7 +101,8 @@ HPV_HD float supersegment_extinction(const Supersegment& s) {
 }
 
 struct VdiRayStats {
-  std::uint64_t cells = 0;       // non-empty generating cells the ray crossed
+  std::uint64_t steps = 0;       // DDA steps: cells stepped into plus blocks leapt over
+  std::uint64_t cells = 0;       // generating cells whose lists were searched
   std::uint64_t composited = 0;  // supersegment overlaps composited
 };
 
@@ -150,9 +182,11 @@ struct GridAxis {
     dir = slope > R(0) ? 1 : (slope < R(0) ? -1 : 0);
     next = crossing();
   }
-  HPV_HD R crossing() const {
+  HPV_HD R crossing() const { return exit_of(cell); }
+  // s where the ray leaves cell c in the direction of travel (huge if it never does).
+  HPV_HD R exit_of(int c) const {
     if (dir == 0) return R(1e30);
-    R ck = lo + R(cell + (dir > 0 ? 1 : 0)) * step_c;
+    R ck = lo + R(c + (dir > 0 ? 1 : 0)) * step_c;
     // P(s) - c_k w(s) is linear in s; the ray reaches the boundary ahead only if that function
     // moves towards zero (in a perspective grid u may approach a vanishing point short of c_k).
     R den = P.b - ck * w.b;
@@ -167,6 +201,38 @@ struct GridAxis {
     next = crossing();
     return true;
   }
+  // The last cell, in the direction of travel, of the aligned block of 2^shift cells holding the
+  // current one.
+  HPV_HD int block_last(int shift) const {
+    if (dir == 0) return cell;
+    const int first = (cell >> shift) << shift;
+    return dir > 0 ? hmin(first + (1 << shift), n) - 1 : first;
+  }
+  // Moves to the cell that stepping would hold when the other axis crosses a boundary at s, among
+  // the cells from the current one to `last`: stepping leaves a cell whose exit comes before s,
+  // or at s too when `ties_pass` (advance's tie rule: the x axis moves first). The exits are the
+  // ones advance computes (exit_of), so the DDA goes on from there exactly as if it had stepped.
+  // One guess from the projected coordinate, then a few exits to confirm it.
+  HPV_HD void jump_to(R s, int last, bool ties_pass) {
+    if (dir == 0) return;
+    const int from = cell;
+    const R ws = w.at(s);
+    if (ws > R(0)) {
+      const R g = hfloor((P.at(s) / ws - lo) / step_c);
+      const R a = R(hmin(from, last)), b = R(hmax(from, last));
+      if (g >= a && g <= b) cell = int(g);  // NaN keeps the current cell
+      else if (g > b) cell = int(b);
+      else if (g < a) cell = int(a);
+    }
+    while (cell != from && !passes(exit_of(cell - dir), s, ties_pass)) cell -= dir;
+    R e = exit_of(cell);
+    while (cell != last && passes(e, s, ties_pass)) {
+      cell += dir;
+      e = exit_of(cell);
+    }
+    next = e;
+  }
+  HPV_HD static bool passes(R exit, R s, bool ties_pass) { return ties_pass ? exit <= s : exit < s; }
 };
 
 // The length along the new ray of the overlap of [lo, hi] (the ray's depth range in the cell,
@@ -180,6 +246,71 @@ HPV_HD R overlap_length(R lo, R hi, R dd, R len_s, R tf, R tb) {
   // The ray runs (almost) at constant depth through the cell.
   R mid = R(0.5) * (lo + hi);
   return (mid >= tf && mid <= tb) ? len_s : R(0);
+}
+
+// Bounds on the depth D(x) = dot(x - o_c, d_c) (see the top) of the new ray's points x(s) over an
+// interval of s, valid whichever generating cell holds x, so that blocks of cells can be tested
+// against their depth range without the per-pixel rays.
+// - Orthographic: o_c - eye is perpendicular to d_c = forward, so D = dot(x - eye, forward),
+//   linear in s.
+// - Perspective: o_c = eye and |d_c| = 1, so D <= |x - eye|; and D >= |x - eye| cos(theta), theta
+//   the angle between d_c and x - eye. x lies in its pixel's pyramid, whose tangent-plane square
+//   is within the half diagonal delta of d_c's point, and the map from the tangent plane to
+//   directions shrinks distances (its differential's singular values are 1 / (1 + r^2) and
+//   1 / sqrt(1 + r^2)), so theta <= delta and cos(theta) >= 1 - delta^2 / 2.
+// The margins (relative 1e-9 and `slack`) are far above the rounding of the depths composite_cell
+// computes (a few ulps of the coordinates), so a block is only skipped where none of its cells
+// could composite anything: the image is the same as without skipping.
+template <class R>
+struct RayDepthBound {
+  bool ortho = false;
+  Lin<R> depth{R(0), R(0)};  // orthographic: D = depth.at(s)
+  R q0 = 0, q1 = 0, q2 = 0;  // perspective: |x(s) - eye|^2 = q0 + 2 q1 s + q2 s^2
+  R s_near = 0;              // where that is smallest
+  R cos2 = 0;                // a lower bound of cos(theta)^2, margin included; 0: none
+  R slack = 0;               // absolute margin
+
+  HPV_HD R dist2(R s) const { return q0 + (R(2) * q1 + q2 * s) * s; }
+  // False only if D stays outside [r.front, r.back] for every s in [sa, sb].
+  HPV_HD bool may_meet(VdiDepthRange r, R sa, R sb) const {
+    if (r.empty()) return false;
+    if (!(sb >= sa)) return true;
+    if (ortho) {
+      const R da = depth.at(sa), db = depth.at(sb);
+      return hmax(da, db) + slack >= R(r.front) && hmin(da, db) - slack <= R(r.back);
+    }
+    const R grow = R(1) + R(2e-9);
+    const R f = R(r.front) - slack;  // in front: D <= |x - eye| < front everywhere
+    if (f > R(0) && hmax(dist2(sa), dist2(sb)) * grow < f * f) return false;
+    if (cos2 > R(0)) {  // behind: D >= |x - eye| cos(theta) > back everywhere
+      const R b = R(r.back) + slack;
+      if (b < R(0) || hmax(R(0), dist2(hclamp(s_near, sa, sb))) * cos2 > b * b) return false;
+    }
+    return true;
+  }
+};
+
+// The bound for the ray o + s d, s in [0, s1], in the generating camera g.
+template <class R>
+HPV_HD RayDepthBound<R> ray_depth_bound(const RayGen<R>& g, Vec3<R> o, Vec3<R> d, R s1) {
+  RayDepthBound<R> b;
+  const Vec3<R> rel = o - g.eye;
+  b.ortho = g.ortho;
+  b.q0 = dot(rel, rel);
+  b.q1 = dot(rel, d);
+  b.q2 = dot(d, d);
+  b.s_near = b.q2 > R(0) ? -b.q1 / b.q2 : R(0);
+  R scale = hsqrt(b.q0) + habs(s1) * hsqrt(b.q2);
+  if (g.ortho) {
+    b.depth = Lin<R>{dot(rel, g.forward), dot(d, g.forward)};
+    scale = scale + habs(g.half_w) + habs(g.half_h);  // |o_c - eye|
+  } else {
+    const R dw = g.half_w / R(g.width), dh = g.half_h / R(g.height);
+    const R c = R(1) - R(0.5) * (dw * dw + dh * dh);
+    b.cos2 = c > R(0) ? c * c * (R(1) - R(2e-9)) : R(0);
+  }
+  b.slack = R(1e-9) * scale;
+  return b;
 }
 
 // Front-to-back compositing state of the new ray.
@@ -255,8 +386,43 @@ HPV_HD void composite_cell(const VdiView<R>& v, int px, int py, Vec3<R> o, Vec3<
   }
 }
 
+// Outcome of testing a block holding the ray's cell (leap_block).
+enum class BlockLeap { None, Leapt, RayDone };
+
+// Tests the level-`level` block holding the DDA's current cell, once per block and ray (`*known`:
+// the block last found meetable). If the ray cannot meet it over the rest of its way through it
+// (it is empty, or its depth range misses the ray's), the DDA moves to the block's last cell
+// along the ray, where stepping through it would have arrived; that cell is then left as usual
+// without compositing. RayDone: the ray ends inside the block.
+template <class R>
+HPV_HD BlockLeap leap_block(const VdiSkip& sk, int level, const RayDepthBound<R>& bound, R sa, R s1, GridAxis<R>* ax,
+                            GridAxis<R>* ay, int* known) {
+  const int shift = level * kVdiBlockShift;
+  const int block = (ay->cell >> shift) * sk.blocks_x[level] + (ax->cell >> shift);
+  if (block == *known) return BlockLeap::None;
+  const int lx = ax->block_last(shift), ly = ay->block_last(shift);
+  const R ex = ax->exit_of(lx), ey = ay->exit_of(ly);
+  const R se = hmin(hmin(ex, ey), s1);
+  if (bound.may_meet(sk.at(level, ax->cell, ay->cell), sa, se)) {
+    *known = block;
+    return BlockLeap::None;
+  }
+  if (se >= s1) return BlockLeap::RayDone;
+  if (ex <= ey) {  // leaves through an x boundary (ties: x first, as in the DDA)
+    ay->jump_to(ex, ly, false);
+    ax->cell = lx;
+    ax->next = ex;
+  } else {
+    ax->jump_to(ey, lx, true);
+    ay->cell = ly;
+    ay->next = ey;
+  }
+  return BlockLeap::Leapt;
+}
+
 // Renders one new ray through the VDI: its colour composited over p.background and its opacity.
-// p supplies the volume box (box_min/box_max), ert and background.
+// p supplies the volume box (box_min/box_max), ert and background. With v.skip on, blocks and
+// cells that cannot contribute are skipped (same image; tests: VdiSkip.*).
 template <class R>
 HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const RayParams& p, VdiRayStats* st) {
   VdiAccum<R> acc;
@@ -273,12 +439,27 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
     ax.start(s_cell, f.X, f.w, -v.gen.half_w, R(2) * v.gen.half_w / W, v.gen.width);
     // Row 0 is the top: v decreases with the row index.
     ay.start(s_cell, f.Y, f.w, v.gen.half_h, -R(2) * v.gen.half_h / H, v.gen.height);
+    const bool skipping = v.skip.on();
+    const RayDepthBound<R> bound = ray_depth_bound(v.gen, o, d, s1);
+    // The blocks of levels 2 and 1 last found meetable (plain variables, not an array, so that
+    // the CUDA kernel keeps them in registers).
+    static_assert(kVdiSkipLevels == 3, "levels 2 and 1 are leapt over, level 0 tested per cell");
+    int known2 = -1, known1 = -1;
     R sa = s0;
     for (int guard = 0; guard <= v.gen.width + v.gen.height + 2; ++guard) {
+      ++st->steps;
+      BlockLeap leap = BlockLeap::None;
+      if (skipping) {
+        leap = leap_block(v.skip, 2, bound, sa, s1, &ax, &ay, &known2);
+        if (leap == BlockLeap::None) leap = leap_block(v.skip, 1, bound, sa, s1, &ax, &ay, &known1);
+        if (leap == BlockLeap::RayDone) break;
+      }
       const R sb = hmin(hmin(ax.next, ay.next), s1);
       if (sb > sa) {
-        composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
-        if (acc.terminated()) break;
+        if (leap == BlockLeap::None && (!skipping || bound.may_meet(v.skip.at(0, ax.cell, ay.cell), sa, sb))) {
+          composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
+          if (acc.terminated()) break;
+        }
         sa = sb;
       }
       if (sb >= s1) break;

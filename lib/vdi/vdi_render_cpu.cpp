@@ -49,6 +49,8 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   view.segs = v.segments.data();
   const std::vector<float> sigma = vdi_extinction(v);
   view.sigma = sigma.data();
+  const VdiSkipPyramid pyramid = vdi_skip_pyramid(v);
+  view.skip = skip_view(pyramid);
   view.gen = make_raygen<MarchReal>(v.camera);
   const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
   const RayParams p = vdi_ray_params(v, o);
@@ -73,6 +75,7 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   });
   st->seconds_render = vdi_seconds_since(t1);
   for (const VdiRayStats& rs : tile_stats) {
+    st->steps += rs.steps;
     st->cells += rs.cells;
     st->composited += rs.composited;
   }
