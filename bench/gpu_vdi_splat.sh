@@ -104,7 +104,7 @@ for name in ("ml512", "sl512"):
     gen = load(f"{name}_gen.json")
     print(f"{name}: device {(load(name + '_ray_0.json') or {}).get('device')}, "
           f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1)")
-    print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
+    print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'steps/ray':>9} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
           f"{'rmse splat':>10} {'splat-march rmse/max':>22} {'auto':>6}")
     for a in angles:
         ray, mar, spl, aut = (load(f"{name}_{k}_{a}.json") for k in ("ray", "march", "splat", "auto"))
@@ -115,12 +115,13 @@ for name in ("ml512", "sl512"):
         em, _ = diff(f"{img}/{name}_march_{a}.pfm", f"{img}/{name}_ray_{a}.pfm")
         es, _ = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_ray_{a}.pfm")
         dr, dm = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_march_{a}.pfm")
-        print(f"{a:5} {r_ms:8.3f} {m_ms:9.3f} {r_ms / m_ms:6.1f} {s_ms:9.3f} {r_ms / s_ms:6.1f} {em:10.4f} {es:10.4f} "
+        steps = mar.get("steps", float("nan")) / max(1, mar.get("rays", 1))  # march DDA steps and leaps per ray
+        print(f"{a:5} {r_ms:8.3f} {m_ms:9.3f} {r_ms / m_ms:6.1f} {steps:9.1f} {s_ms:9.3f} {r_ms / s_ms:6.1f} {em:10.4f} {es:10.4f} "
               f"{dr:10.2e}/{dm:9.2e} {(aut or {}).get('method', '?'):>6}")
         rows.append({"scene": name, "angle": a, "raycast_ms": r_ms, "march_ms": m_ms, "splat_ms": s_ms,
                      "rmse_march": em, "rmse_splat": es, "splat_vs_march_rmse": dr, "splat_vs_march_max": dm,
                      "splat_fragments": spl.get("fragments"), "splat_bin_entries": spl.get("bin_entries"),
-                     "march_cells": mar.get("cells"), "auto": (aut or {}).get("method"),
+                     "march_cells": mar.get("cells"), "march_steps": mar.get("steps"), "auto": (aut or {}).get("method"),
                      "auto_estimate": (aut or {}).get("estimate")})
     for a in (45, 90):
         cs, cx = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_cpusplat_{a}.pfm")

@@ -184,6 +184,7 @@ def angle_row(b, path, ang, size, truth, repeat, vol, reader, tf):
                     pre + "render_peak_rss_bytes": st["peak_rss_bytes"]})
         if m == "march":
             out["cells"] = st["cells"]
+            out["steps"] = st.get("steps")  # DDA steps and leaps (absent before the skipping pyramid)
         else:
             out.update({"splat_fragments": st["fragments"], "splat_clip_tests": st["clip_tests"],
                         "splat_bin_entries": st["bin_entries"]})
