@@ -471,14 +471,24 @@ Image march_image(const Vdi& vdi, const Camera& cam, const RenderOptions& o, boo
   return img;
 }
 
-// Each level's range is the smallest front and largest back depth over its block's lists, blocks
-// cut at the edges of a grid that is no multiple of 8 or 64; empty blocks are empty.
+// Each level's range is the smallest front and largest back depth over its block's lists, and
+// its bins those its supersegments reach, blocks cut at the edges of a grid that is no multiple
+// of 8 or 64; empty blocks are empty. The 64 bins span the VDI's depths.
 TEST(VdiSkip, PyramidHoldsEachBlocksDepthRange) {
   const AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
   const Grid& g = grid_of(vol);
   const Vdi vdi = generate_vdi_cpu(vol, window_tf(), orbit(g, 30, 20, 150, 77), cpu_options(), vdi_options(0.5));
   const VdiSkipPyramid p = vdi_skip_pyramid(vdi);
-  std::size_t empty_blocks = 0;
+  const VdiSkip sk = skip_view(p);
+  float first = HUGE_VALF, last = -HUGE_VALF;
+  for (const Supersegment& sg : vdi.segments) {
+    first = std::min(first, sg.t_front);
+    last = std::max(last, sg.t_back);
+  }
+  EXPECT_EQ(sk.bin(first), 0);
+  EXPECT_EQ(sk.bin(last), 63);
+  EXPECT_EQ(sk.bin(first + (32.5 / 64) * (double(last) - first)), 32);
+  std::size_t empty_blocks = 0, gapped_blocks = 0;
   for (int l = 0; l < kVdiSkipLevels; ++l) {
     const int b = 1 << (l * kVdiBlockShift);
     ASSERT_EQ(p.blocks_x[l], (150 + b - 1) / b);
@@ -487,25 +497,32 @@ TEST(VdiSkip, PyramidHoldsEachBlocksDepthRange) {
     for (int by = 0; by < p.blocks_y[l]; ++by)
       for (int bx = 0; bx < p.blocks_x[l]; ++bx) {
         float front = HUGE_VALF, back = -HUGE_VALF;
+        std::uint64_t bins = 0;
         for (int y = by * b; y < std::min((by + 1) * b, 77); ++y)
           for (int x = bx * b; x < std::min((bx + 1) * b, 150); ++x) {
             const std::size_t i = std::size_t(y) * 150 + std::size_t(x);
             for (std::uint32_t k = 0; k < vdi.counts[i]; ++k) {
-              front = std::min(front, vdi.segments[vdi.offsets[i] + k].t_front);
-              back = std::max(back, vdi.segments[vdi.offsets[i] + k].t_back);
+              const Supersegment& sg = vdi.segments[vdi.offsets[i] + k];
+              front = std::min(front, sg.t_front);
+              back = std::max(back, sg.t_back);
+              for (int bin = sk.bin(sg.t_front); bin <= sk.bin(sg.t_back); ++bin) bins |= std::uint64_t(1) << bin;
             }
           }
         const VdiDepthRange r = p.level[l][std::size_t(by) * std::size_t(p.blocks_x[l]) + std::size_t(bx)];
         EXPECT_EQ(r.front, front) << "level " << l << " block " << bx << "," << by;
         EXPECT_EQ(r.back, back) << "level " << l << " block " << bx << "," << by;
+        EXPECT_EQ(r.bins, bins) << "level " << l << " block " << bx << "," << by;
         EXPECT_EQ(r.empty(), front == HUGE_VALF);
         empty_blocks += r.empty();
+        // Bins left out between the first and the last: a gap the march skips.
+        if (!r.empty() && r.bins != sk.bins_between(r.front, r.back)) ++gapped_blocks;
         // The view addresses the same block from any of its pixels.
         const VdiDepthRange v = skip_view(p).at(l, std::min(bx * b + b - 1, 149), by * b);
         EXPECT_EQ(v.front, r.front);
       }
   }
   EXPECT_GT(empty_blocks, 0u) << "the scene must have empty blocks";
+  EXPECT_GT(gapped_blocks, 0u) << "the scene must have lists with gaps";
 }
 
 // Skipping changes no pixel: the march with the pyramid (render_vdi_cpu) gives the brute-force

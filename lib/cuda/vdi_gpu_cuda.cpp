@@ -172,6 +172,8 @@ void upload_skip_pyramid(const Vdi& v, DeviceVdi* d) {
     d->view.skip.range[l] = d->skip[l].as<VdiDepthRange>();
     d->view.skip.blocks_x[l] = p.blocks_x[l];
   }
+  d->view.skip.bin_origin = p.bin_origin;
+  d->view.skip.bin_scale = p.bin_scale;
 }
 
 // Checks, stats reset and the device name, shared by both renderers.

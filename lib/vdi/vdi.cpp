@@ -117,21 +117,33 @@ std::vector<float> vdi_extinction(const Vdi& v) {
 
 namespace {
 
-constexpr VdiDepthRange kEmptyRange{HUGE_VALF, -HUGE_VALF};
+constexpr VdiDepthRange kEmptyRange{HUGE_VALF, -HUGE_VALF, 0};
 
 VdiDepthRange merge(VdiDepthRange a, VdiDepthRange b) {
-  return {std::min(a.front, b.front), std::max(a.back, b.back)};
+  return {std::min(a.front, b.front), std::max(a.back, b.back), a.bins | b.bins};
 }
 
-// Level 0: each list's smallest front and largest back depth.
-std::vector<VdiDepthRange> pixel_ranges(const Vdi& v) {
+// The bins' origin and scale: 64 bins from the VDI's smallest front to its largest back depth.
+void set_bins(const Vdi& v, VdiSkip* sk) {
+  float lo = HUGE_VALF, hi = -HUGE_VALF;
+  for (const Supersegment& s : v.segments) {
+    lo = std::min(lo, s.t_front);
+    hi = std::max(hi, s.t_back);
+  }
+  sk->bin_origin = lo <= hi ? double(lo) : 0.0;
+  sk->bin_scale = lo < hi ? 64.0 / (double(hi) - double(lo)) : 0.0;
+}
+
+// Level 0: each list's smallest front and largest back depth, and its supersegments' bins.
+std::vector<VdiDepthRange> pixel_ranges(const Vdi& v, const VdiSkip& sk) {
   std::vector<VdiDepthRange> r(v.pixels(), kEmptyRange);
   const std::int64_t n = std::int64_t(r.size());
 #pragma omp parallel for schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
     const Supersegment* list = v.segments.data() + v.offsets[std::size_t(i)];
     for (std::uint32_t k = 0; k < v.counts[std::size_t(i)]; ++k)
-      r[std::size_t(i)] = merge(r[std::size_t(i)], VdiDepthRange{list[k].t_front, list[k].t_back});
+      r[std::size_t(i)] = merge(r[std::size_t(i)], VdiDepthRange{list[k].t_front, list[k].t_back,
+                                                                 sk.bins_between(list[k].t_front, list[k].t_back)});
   }
   return r;
 }
@@ -152,9 +164,13 @@ std::vector<VdiDepthRange> coarser(const std::vector<VdiDepthRange>& fine, int w
 
 VdiSkipPyramid vdi_skip_pyramid(const Vdi& v) {
   VdiSkipPyramid p;
+  VdiSkip bins;
+  set_bins(v, &bins);
+  p.bin_origin = bins.bin_origin;
+  p.bin_scale = bins.bin_scale;
   p.blocks_x[0] = v.camera.width;
   p.blocks_y[0] = v.camera.height;
-  p.level[0] = pixel_ranges(v);
+  p.level[0] = pixel_ranges(v, bins);
   const int b = 1 << kVdiBlockShift;
   for (int l = 1; l < kVdiSkipLevels; ++l) {
     p.blocks_x[l] = (p.blocks_x[l - 1] + b - 1) / b;
@@ -166,6 +182,8 @@ VdiSkipPyramid vdi_skip_pyramid(const Vdi& v) {
 
 VdiSkip skip_view(const VdiSkipPyramid& p) {
   VdiSkip s;
+  s.bin_origin = p.bin_origin;
+  s.bin_scale = p.bin_scale;
   for (int l = 0; l < kVdiSkipLevels; ++l) {
     s.range[l] = p.level[l].data();
     s.blocks_x[l] = p.blocks_x[l];

@@ -145,11 +145,13 @@ RayParams vdi_ray_params(const Vdi& v, const RenderOptions& o);
 std::vector<float> vdi_extinction(const Vdi& v);
 // The march's skipping pyramid (VdiSkip in vdi_march.h): level 0 per generating pixel, each
 // further level the ranges of 8x8 blocks of the one below (partial blocks at the right and
-// bottom edges). skip_view points into it (host memory).
+// bottom edges); 64 depth bins from the VDI's first front to its last back depth. skip_view
+// points into it (host memory).
 struct VdiSkipPyramid {
   std::vector<VdiDepthRange> level[kVdiSkipLevels];
   int blocks_x[kVdiSkipLevels] = {};
   int blocks_y[kVdiSkipLevels] = {};
+  double bin_origin = 0, bin_scale = 0;  // VdiSkip's depth bins
 };
 VdiSkipPyramid vdi_skip_pyramid(const Vdi& v);
 VdiSkip skip_view(const VdiSkipPyramid& p);

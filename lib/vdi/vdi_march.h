@@ -57,9 +57,12 @@ using MarchReal = double;
 // A pyramid of depth ranges over square blocks of pixels lets the march leap over whole blocks.
 
 // The depth range of a block of generating pixels: the smallest t_front and the largest t_back of
-// their lists (+inf, -inf when all are empty).
+// their lists (+inf, -inf when all are empty), and which of 64 bins of the VDI's whole depth
+// range (VdiSkip::bin) their supersegments reach, so that gaps in the lists (transparent layers
+// between the supersegments) are skipped too, not only the space before and after them.
 struct VdiDepthRange {
   float front, back;
+  std::uint64_t bins;
   HPV_HD bool empty() const { return !(front <= back); }
 };
 
@@ -71,10 +74,24 @@ constexpr int kVdiBlockShift = 3;
 struct VdiSkip {
   const VdiDepthRange* range[kVdiSkipLevels] = {};  // null: no skipping (every cell visited)
   int blocks_x[kVdiSkipLevels] = {};                // blocks per row at each level
+  double bin_origin = 0, bin_scale = 0;             // bin of depth t: floor((t - origin) * scale)
+
   HPV_HD bool on() const { return range[0] != nullptr; }
   HPV_HD VdiDepthRange at(int level, int cx, int cy) const {
     const int shift = level * kVdiBlockShift;
     return range[level][std::size_t(cy >> shift) * std::size_t(blocks_x[level]) + std::size_t(cx >> shift)];
+  }
+  // The bin of depth t, clamped to 0..63. Monotonic in t, and the same function marks the
+  // supersegments' bins and the ray's, so a ray depth inside a supersegment always finds its bit.
+  HPV_HD int bin(double t) const {
+    const double b = hfloor((t - bin_origin) * bin_scale);
+    if (!(b > 0.0)) return 0;  // NaN included
+    return b >= 63.0 ? 63 : int(b);
+  }
+  // The bits of the bins of [lo, hi] (all of them if the interval is not ordered).
+  HPV_HD std::uint64_t bins_between(double lo, double hi) const {
+    if (!(lo <= hi)) return ~std::uint64_t(0);
+    return (~std::uint64_t(0) >> (63 - bin(hi))) & (~std::uint64_t(0) << bin(lo));
   }
 };
 
@@ -261,32 +278,35 @@ HPV_HD R overlap_length(R lo, R hi, R dd, R len_s, R tf, R tb) {
 // The margins (relative 1e-9 and `slack`) are far above the rounding of the depths composite_cell
 // computes (a few ulps of the coordinates), so a block is only skipped where none of its cells
 // could composite anything: the image is the same as without skipping.
+// (A cos(theta) bound from the half diagonal needs delta < sqrt(2); wider pixels get none.)
 template <class R>
 struct RayDepthBound {
   bool ortho = false;
   Lin<R> depth{R(0), R(0)};  // orthographic: D = depth.at(s)
   R q0 = 0, q1 = 0, q2 = 0;  // perspective: |x(s) - eye|^2 = q0 + 2 q1 s + q2 s^2
   R s_near = 0;              // where that is smallest
-  R cos2 = 0;                // a lower bound of cos(theta)^2, margin included; 0: none
+  R cos_min = 0;             // a lower bound of cos(theta), margin included; 0: none
   R slack = 0;               // absolute margin
 
   HPV_HD R dist2(R s) const { return q0 + (R(2) * q1 + q2 * s) * s; }
-  // False only if D stays outside [r.front, r.back] for every s in [sa, sb].
-  HPV_HD bool may_meet(VdiDepthRange r, R sa, R sb) const {
-    if (r.empty()) return false;
-    if (!(sb >= sa)) return true;
+  // [*lo, *hi] holds D(x(s)) for every s in [sa, sb].
+  HPV_HD void interval(R sa, R sb, R* lo, R* hi) const {
     if (ortho) {
       const R da = depth.at(sa), db = depth.at(sb);
-      return hmax(da, db) + slack >= R(r.front) && hmin(da, db) - slack <= R(r.back);
+      *lo = hmin(da, db) - slack;
+      *hi = hmax(da, db) + slack;
+      return;
     }
-    const R grow = R(1) + R(2e-9);
-    const R f = R(r.front) - slack;  // in front: D <= |x - eye| < front everywhere
-    if (f > R(0) && hmax(dist2(sa), dist2(sb)) * grow < f * f) return false;
-    if (cos2 > R(0)) {  // behind: D >= |x - eye| cos(theta) > back everywhere
-      const R b = R(r.back) + slack;
-      if (b < R(0) || hmax(R(0), dist2(hclamp(s_near, sa, sb))) * cos2 > b * b) return false;
-    }
-    return true;
+    *hi = hsqrt(hmax(R(0), hmax(dist2(sa), dist2(sb)))) * (R(1) + R(1e-9)) + slack;
+    *lo = cos_min > R(0) ? hsqrt(hmax(R(0), dist2(hclamp(s_near, sa, sb)))) * cos_min - slack : R(-1e300);
+  }
+  // False only if D stays outside r's depth range, or in its empty bins, for every s in [sa, sb].
+  HPV_HD bool may_meet(const VdiSkip& sk, const VdiDepthRange& r, R sa, R sb) const {
+    if (r.empty()) return false;
+    if (!(sb >= sa)) return true;
+    R lo, hi;
+    interval(sa, sb, &lo, &hi);
+    return hi >= R(r.front) && lo <= R(r.back) && (r.bins & sk.bins_between(double(lo), double(hi))) != 0;
   }
 };
 
@@ -307,7 +327,7 @@ HPV_HD RayDepthBound<R> ray_depth_bound(const RayGen<R>& g, Vec3<R> o, Vec3<R> d
   } else {
     const R dw = g.half_w / R(g.width), dh = g.half_h / R(g.height);
     const R c = R(1) - R(0.5) * (dw * dw + dh * dh);
-    b.cos2 = c > R(0) ? c * c * (R(1) - R(2e-9)) : R(0);
+    b.cos_min = c > R(0) ? c * (R(1) - R(1e-9)) : R(0);
   }
   b.slack = R(1e-9) * scale;
   return b;
@@ -403,7 +423,7 @@ HPV_HD BlockLeap leap_block(const VdiSkip& sk, int level, const RayDepthBound<R>
   const int lx = ax->block_last(shift), ly = ay->block_last(shift);
   const R ex = ax->exit_of(lx), ey = ay->exit_of(ly);
   const R se = hmin(hmin(ex, ey), s1);
-  if (bound.may_meet(sk.at(level, ax->cell, ay->cell), sa, se)) {
+  if (bound.may_meet(sk, sk.at(level, ax->cell, ay->cell), sa, se)) {
     *known = block;
     return BlockLeap::None;
   }
@@ -456,7 +476,7 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
       }
       const R sb = hmin(hmin(ax.next, ay.next), s1);
       if (sb > sa) {
-        if (leap == BlockLeap::None && (!skipping || bound.may_meet(v.skip.at(0, ax.cell, ay.cell), sa, sb))) {
+        if (leap == BlockLeap::None && (!skipping || bound.may_meet(v.skip, v.skip.at(0, ax.cell, ay.cell), sa, sb))) {
           composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
           if (acc.terminated()) break;
         }
