@@ -561,8 +561,8 @@ TEST(VdiSkip, SameImageAsVisitingEveryCell) {
 
 // The work skipping saves where it is meant to: at 90 degrees many cells a ray crosses are
 // empty or hold lists away from the ray's depth (Marschner-Lobb 96^3, 128^2, the VDI of
-// VdiMarch.NinetyDegreeRotationMatchesTheSplat; measured: 67 % of the steps, 46 % of the lists
-// searched; at 512^2 on 512^3 it is 44 % and 34 %, bench/RESULTS.md, VDI).
+// VdiMarch.NinetyDegreeRotationMatchesTheSplat; measured: 66 % of the steps, 37 % of the lists
+// searched; at 512^2 on 512^3 it is 39 % and 22 %, bench/RESULTS.md, VDI).
 TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
   const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
   const Grid& g = grid_of(vol);
@@ -576,7 +576,7 @@ TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
   EXPECT_EQ(compare_images(render_vdi_cpu(vdi, cam, o, &skipped), ref, true).max_abs, 0.0);
   EXPECT_EQ(skipped.composited, all.composited);
   EXPECT_LT(double(skipped.steps), 0.75 * double(all.steps));
-  EXPECT_LT(double(skipped.cells), 0.55 * double(all.cells));
+  EXPECT_LT(double(skipped.cells), 0.45 * double(all.cells));
 }
 
 // Edge cases: a VDI without a single supersegment renders the background in a few leaps per
