@@ -468,15 +468,19 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
     R sa = s0;
     for (int guard = 0; guard <= v.gen.width + v.gen.height + 2; ++guard) {
       ++st->steps;
+      R sb = hmin(hmin(ax.next, ay.next), s1);
+      // The cell's own test first; the blocks only from a cell that is skipped itself, so that
+      // rays in occupied regions (and short rays at small rotations) pay nothing for them.
+      const bool cell_may = !skipping || bound.may_meet(v.skip, v.skip.at(0, ax.cell, ay.cell), sa, sb);
       BlockLeap leap = BlockLeap::None;
-      if (skipping) {
+      if (!cell_may) {
         leap = leap_block(v.skip, 2, bound, sa, s1, &ax, &ay, &known2);
         if (leap == BlockLeap::None) leap = leap_block(v.skip, 1, bound, sa, s1, &ax, &ay, &known1);
         if (leap == BlockLeap::RayDone) break;
+        if (leap == BlockLeap::Leapt) sb = hmin(hmin(ax.next, ay.next), s1);
       }
-      const R sb = hmin(hmin(ax.next, ay.next), s1);
       if (sb > sa) {
-        if (leap == BlockLeap::None && (!skipping || bound.may_meet(v.skip, v.skip.at(0, ax.cell, ay.cell), sa, sb))) {
+        if (cell_may) {
           composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
           if (acc.terminated()) break;
         }
