@@ -1008,12 +1008,17 @@ TEST(VdiGpu, RenderingMatchesCpu) {
     for (double az : {30.0, 40.0, 75.0, 210.0}) {
       const Camera cam = orbit(g, az, 20, 80, 72);
       RenderOptions o = cpu_options();
-      const Image cpu = render_vdi_cpu(vdi, cam, o);
+      VdiRenderStats cs;
+      const Image cpu = render_vdi_cpu(vdi, cam, o, &cs);
       o.device = Device::Cuda;
       VdiRenderStats st;
       const Image gpu = render_vdi_gpu(vdi, cam, o, &st);
       EXPECT_LE(rmse(cpu, gpu), 1e-4) << s.name << " az " << az;
       EXPECT_GT(st.composited, 0u);
+      // The same march, skipping included (the device's expm1 may end a ray a piece earlier or
+      // later under early termination, so the counts agree up to a few).
+      EXPECT_NEAR(double(st.steps), double(cs.steps), 1e-3 * double(cs.steps) + 8) << s.name << " az " << az;
+      EXPECT_NEAR(double(st.cells), double(cs.cells), 1e-3 * double(cs.cells) + 8) << s.name << " az " << az;
     }
   }
 }
