@@ -525,38 +525,46 @@ TEST(VdiSkip, PyramidHoldsEachBlocksDepthRange) {
   EXPECT_GT(gapped_blocks, 0u) << "the scene must have lists with gaps";
 }
 
+// The views both VDI renderers are checked from: for each benchmark scene (volumes of n^3), a
+// perspective and an orthographic generating camera (gw x gh) and a VDI at gamma, then new views
+// (nw x nh) at the generating view, small and large rotations, from behind and from below, and
+// orthographic; each with and without early termination (ert 0.99 and 1).
+template <class Check>
+void for_each_rotation(int n, int gw, int gh, int nw, int nh, double gamma, Check check) {
+  for (const Scene& s : bench_scenes(n)) {
+    const Grid& g = grid_of(s.vol);
+    Camera ortho_gen = orbit(g, 30, 20, gw, gh);
+    ortho_gen.projection = Projection::Orthographic;
+    for (const Camera& gen : {orbit(g, 30, 20, gw, gh), ortho_gen}) {
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(gamma));
+      Camera ortho_new = orbit(g, 120, 25, nw, nh);
+      ortho_new.projection = Projection::Orthographic;
+      for (const Camera& cam : {gen, orbit(g, 35, 20, nw, nh), orbit(g, 75, 20, nw, nh), orbit(g, 120, 20, nw, nh),
+                                orbit(g, 210, 20, nw, nh), orbit(g, 30, -70, nw, nh), ortho_new})
+        for (double ert : {0.99, 1.0}) check(s, vdi, gen, cam, ert);
+    }
+  }
+}
+
 // Skipping changes no pixel: the march with the pyramid (render_vdi_cpu) gives the brute-force
 // march's image bit for bit, composites the same pieces and takes no more steps, on scenes with
 // empty regions and lists that end early (ert), at rotations 0-180 degrees, from below, for
 // perspective and orthographic VDIs and new views, with and without early termination.
 TEST(VdiSkip, SameImageAsVisitingEveryCell) {
-  for (const Scene& s : bench_scenes(48)) {
-    const Grid& g = grid_of(s.vol);
-    Camera ortho_gen = orbit(g, 30, 20, 100, 76);
-    ortho_gen.projection = Projection::Orthographic;
-    for (const Camera& gen : {orbit(g, 30, 20, 100, 76), ortho_gen}) {
-      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(1.0));
-      Camera ortho_new = orbit(g, 120, 25, 60, 50);
-      ortho_new.projection = Projection::Orthographic;
-      for (const Camera& cam : {gen, orbit(g, 35, 20, 60, 50), orbit(g, 75, 20, 60, 50), orbit(g, 120, 20, 60, 50),
-                                orbit(g, 210, 20, 60, 50), orbit(g, 30, -70, 60, 50), ortho_new}) {
-        for (double ert : {0.99, 1.0}) {
-          const RenderOptions o = cpu_options(ert);
-          VdiRayStats all;
-          VdiRenderStats skipped;
-          const Image ref = march_image(vdi, cam, o, false, &all);
-          const Image img = render_vdi_cpu(vdi, cam, o, &skipped);
-          const std::string what = s.name + (gen.projection == Projection::Orthographic ? " ortho" : " persp") +
-                                   " eye " + std::to_string(cam.eye.x) + "," + std::to_string(cam.eye.y) + " ert " +
-                                   std::to_string(ert);
-          EXPECT_EQ(compare_images(img, ref, true).max_abs, 0.0) << what;
-          EXPECT_EQ(skipped.composited, all.composited) << what;
-          EXPECT_LE(skipped.cells, all.cells) << what;
-          EXPECT_LE(skipped.steps, all.steps) << what;
-        }
-      }
-    }
-  }
+  for_each_rotation(48, 100, 76, 60, 50, 1.0, [](const Scene& s, const Vdi& vdi, const Camera& gen, const Camera& cam,
+                                                double ert) {
+    const RenderOptions o = cpu_options(ert);
+    VdiRayStats all;
+    VdiRenderStats skipped;
+    const Image ref = march_image(vdi, cam, o, false, &all);
+    const Image img = render_vdi_cpu(vdi, cam, o, &skipped);
+    const std::string what = s.name + (gen.projection == Projection::Orthographic ? " ortho" : " persp") + " eye " +
+                             std::to_string(cam.eye.x) + "," + std::to_string(cam.eye.y) + " ert " + std::to_string(ert);
+    EXPECT_EQ(compare_images(img, ref, true).max_abs, 0.0) << what;
+    EXPECT_EQ(skipped.composited, all.composited) << what;
+    EXPECT_LE(skipped.cells, all.cells) << what;
+    EXPECT_LE(skipped.steps, all.steps) << what;
+  });
 }
 
 // The work skipping saves where it is meant to: at 90 degrees many cells a ray crosses are
@@ -627,32 +635,20 @@ TEST(VdiSkip, EmptyAndOnePixelVdis) {
 // rotations, from behind and from below, for perspective and orthographic VDIs and new views, with
 // and without early termination. Both run their geometry in double (MarchReal, SplatReal).
 TEST(VdiSplat, MatchesTheMarch) {
-  for (const Scene& s : bench_scenes(40)) {
-    const Grid& g = grid_of(s.vol);
-    Camera ortho_gen = orbit(g, 30, 20, 44, 40);
-    ortho_gen.projection = Projection::Orthographic;
-    for (const Camera& gen : {orbit(g, 30, 20, 44, 40), ortho_gen}) {
-      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(0.5));
-      Camera ortho_new = orbit(g, 75, 35, 40, 36);
-      ortho_new.projection = Projection::Orthographic;
-      for (const Camera& cam : {gen, orbit(g, 35, 20, 40, 36), orbit(g, 60, 20, 40, 36), orbit(g, 120, 20, 40, 36),
-                                orbit(g, 210, 20, 40, 36), orbit(g, 30, -70, 40, 36), ortho_new}) {
-        for (double ert : {0.99, 1.0}) {
-          const RenderOptions o = cpu_options(ert);
-          VdiRenderStats ss;
-          const Image march = render_vdi_cpu(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
-          const ImageError e = compare_images(splat, march, true);
-          EXPECT_LE(e.rmse, 1e-5) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
-          EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
-          EXPECT_EQ(ss.method, "splat");
-          EXPECT_GT(ss.fragments, 0u);
-          if (ert == 1.0) {
-            EXPECT_EQ(ss.composited, ss.fragments);  // no termination: every fragment composited
-          }
-        }
-      }
+  for_each_rotation(40, 44, 40, 40, 36, 0.5, [](const Scene& s, const Vdi& vdi, const Camera&, const Camera& cam,
+                                               double ert) {
+    const RenderOptions o = cpu_options(ert);
+    VdiRenderStats ss;
+    const Image march = render_vdi_cpu(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
+    const ImageError e = compare_images(splat, march, true);
+    EXPECT_LE(e.rmse, 1e-5) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
+    EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
+    EXPECT_EQ(ss.method, "splat");
+    EXPECT_GT(ss.fragments, 0u);
+    if (ert == 1.0) {
+      EXPECT_EQ(ss.composited, ss.fragments);  // no termination: every fragment composited
     }
-  }
+  });
 }
 
 // Images wider than the CPU splat's 16-bit columns: splat is a clear error, auto marches.
