@@ -1,10 +1,11 @@
 // ldimesh refinement (lib/ldimesh/refine.h, thesis Sec. 5.2.2): validity, surface accuracy,
-// hanging vertices, the backward error against the preview, combination after refinement, the
-// quad 2-refinement templates and determinism.
+// hanging vertices, the backward error against the preview, combination after refinement (the
+// sphere closed), the quad 2-refinement templates and determinism.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <string>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -164,6 +165,33 @@ TEST(LdimeshRefine, QuadTemplatesGiveAConformingQuadMesh) {
               quad.mesh.faces.size(), pre.mesh.faces.size(), tq.boundary_edges, bp.mean, bq.mean,
               quad.stats["refine"]["split_per_pass"].dump().c_str());
   EXPECT_LT(bq.mean, bp.mean);
+}
+
+// At N = 64 the refined patches' corner faces, where three patches meet (the cube corners),
+// came within 0.1 pixel of each other after the r = 1 trim and the boundary layer; the filling
+// could not get past those slivers and left a 61-edge loop. combine drops border faces that
+// close to another patch (faces_crowded), after which every triangulation closes the sphere.
+TEST(LdimeshRefine, SphereIsClosedAfterRefineAndCombine) {
+  for (int res : {48, 64, 96}) {
+    for (bool quad_templates : {false, true}) {
+      L::PipelineResult r = run("implicit:sphere", res, {"preview", "refine", "combine"}, 0, quad_templates);
+      const std::string what = std::to_string(res) + (quad_templates ? " quad templates" : " triangle templates");
+      EXPECT_EQ(L::validate_mesh(r.mesh), "") << what;
+      EXPECT_EQ(L::validate_mesh(L::triangulate(r.mesh)), "") << what;
+      const L::Topology t = L::topology(r.mesh);
+      std::printf("sphere N=%s: %zu faces, %zu boundary / %zu non-manifold edges, %zu components, Euler %ld, "
+                  "%d faces crowded, max | |v| - r | %.3g\n",
+                  what.c_str(), t.faces, t.boundary_edges, t.non_manifold_edges, t.components, t.euler,
+                  int(r.stats["combine"]["faces_crowded"]), max_radius_error(r.mesh, 0.75));
+      EXPECT_EQ(t.boundary_edges, 0u) << what;
+      EXPECT_EQ(t.non_manifold_edges, 0u) << what;
+      EXPECT_EQ(t.components, 1u) << what;
+      EXPECT_EQ(t.euler, 2) << what;
+      EXPECT_EQ(r.stats["combine"]["open_loops"], 0) << what;
+      // LDI samples, extension samples and the quality pass's moves all lie on the sphere.
+      EXPECT_LT(max_radius_error(r.mesh, 0.75), 1e-9) << what;
+    }
+  }
 }
 
 TEST(LdimeshRefine, SameMeshForAnyThreadCount) {

@@ -55,16 +55,73 @@ struct Walls {
 };
 
 // Faces none of whose edges lacks a twin, i.e. is used by one face only (the thesis's "boundary"
-// layer removal; the patches are consistently oriented).
-std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces) {
+// layer removal; the patches are consistently oriented). `axes` (each face's LDI axis) is
+// filtered alike.
+std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces,
+                                                    std::vector<int>& axes) {
   HalfEdges he(nv, faces);
   std::vector<std::array<int, 4>> kept;
-  for (const auto& f : faces) {
+  std::vector<int> kept_axes;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const auto& f = faces[i];
     bool open = false;
     for (int c = 0; c < corners(f); ++c) open |= !he.has(f[(c + 1) % corners(f)], f[c]);
-    if (!open) kept.push_back(f);
+    if (!open) {
+      kept.push_back(f);
+      kept_axes.push_back(axes[i]);
+    }
   }
+  axes = std::move(kept_axes);
   return kept;
+}
+
+// Hash of the grid cell of edge `size` that holds p, offset by (dx, dy, dz) cells.
+std::uint64_t grid_cell(const Vec3d& p, double size, int dx, int dy, int dz) {
+  const std::int64_t x = std::int64_t(std::floor(p.x / size)) + dx, y = std::int64_t(std::floor(p.y / size)) + dy,
+                     z = std::int64_t(std::floor(p.z / size)) + dz;
+  return std::uint64_t((x * 73856093) ^ (y * 19349663) ^ (z * 83492791));
+}
+
+// Faces with a corner on their patch's border (an open edge) closer than `gap` to a border
+// vertex of another LDI's patch: the patches almost touch there. The one-face boundary layer
+// leaves a gap of about a pixel between pixel quads; between refined faces it is a quarter
+// pixel, and where three patches meet (the sphere's cube corners) the corner faces of two
+// refined patches reach within 0.1 pixel of each other. The hole between them is then a sliver
+// whose ears all fail the orientation test, and the filling cannot get past the corner (a wide
+// open loop at N = 64). Dropping these faces restores a gap that ear cutting can close.
+std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::vector<std::array<int, 4>>& faces,
+                                       const std::vector<int>& face_axes, double gap) {
+  HalfEdges he(V.size(), faces);
+  std::vector<int> border;          // border vertices, in face order (each once)
+  std::vector<int> axis(V.size(), -1);  // their patch's LDI axis (-1: not on a border)
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const auto& f = faces[i];
+    for (int c = 0; c < corners(f); ++c) {
+      const int u = f[c], v = f[(c + 1) % corners(f)];
+      if (he.has(v, u)) continue;
+      for (int w : {u, v})
+        if (axis[w] < 0) {
+          axis[w] = face_axes[i];
+          border.push_back(w);
+        }
+    }
+  }
+  std::unordered_map<std::uint64_t, std::vector<int>> grid;
+  for (int v : border) grid[grid_cell(V[v], gap, 0, 0, 0)].push_back(v);
+  std::vector<char> crowded(V.size(), 0);
+  for (int v : border)
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = grid.find(grid_cell(V[v], gap, dx, dy, dz));
+          if (it == grid.end()) continue;
+          for (int w : it->second)
+            if (axis[w] != axis[v] && length(V[w] - V[v]) < gap) crowded[v] = 1;
+        }
+  std::vector<char> drop(faces.size(), 0);
+  for (std::size_t i = 0; i < faces.size(); ++i)
+    for (int c = 0; c < corners(faces[i]); ++c) drop[i] |= crowded[faces[i][c]];
+  return drop;
 }
 
 // Hole loops as cyclic node lists: node k stands for vertex vert[k] and continues at next[k].
@@ -135,11 +192,7 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
   }
   // Candidate pairs from a hash grid of cell max_len.
   std::unordered_map<std::uint64_t, std::vector<int>> grid;
-  auto cell = [&](const Vec3d& p, int dx, int dy, int dz) {
-    std::int64_t x = std::int64_t(std::floor(p.x / max_len)) + dx, y = std::int64_t(std::floor(p.y / max_len)) + dy,
-                 z = std::int64_t(std::floor(p.z / max_len)) + dz;
-    return std::uint64_t((x * 73856093) ^ (y * 19349663) ^ (z * 83492791));
-  };
+  auto cell = [&](const Vec3d& p, int dx, int dy, int dz) { return grid_cell(p, max_len, dx, dy, dz); };
   for (int k = 0; k < nodes; ++k) grid[cell(V[L.vert[k]], 0, 0, 0)].push_back(k);
   struct Cand { double d; int a, b; };
   std::vector<Cand> cands;
@@ -310,14 +363,27 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long f = 0; f < nq; ++f) pass[f] = quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0);
   std::vector<std::array<int, 4>> kept;
+  std::vector<int> kept_axes;
   kept.reserve(quads.faces.size());
+  kept_axes.reserve(quads.faces.size());
   for (long f = 0; f < nq; ++f)
-    if (pass[f]) kept.push_back(quads.faces[f]);
+    if (pass[f]) {
+      kept.push_back(quads.faces[f]);
+      kept_axes.push_back(face_axes[f]);
+    }
   s.quads_trimmed = quads.faces.size() - kept.size();
   std::size_t before = kept.size();
   const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
-  kept = drop_boundary_layer(m.vertices.size(), kept);
+  kept = drop_boundary_layer(m.vertices.size(), kept, kept_axes);
   s.quads_boundary_layer = before - kept.size();
+  {
+    const std::vector<char> drop = crowded_border_faces(m.vertices, kept, kept_axes, p.min_gap * p.spacing);
+    std::size_t w = 0;
+    for (std::size_t i = 0; i < kept.size(); ++i)
+      if (!drop[i]) kept[w++] = kept[i];
+    s.faces_crowded = kept.size() - w;
+    kept.resize(w);
+  }
   const double max_len = p.max_edge * p.spacing;
   HalfEdges half(m.vertices.size(), kept);
   Loops L = hole_loops(half, kept);

@@ -23,11 +23,16 @@ struct CombineParams {
   // edges are the surface's border and stay open.
   int res = 100;
   double wall_band = 2.5;
+  // Border faces closer than this many pixels to another LDI's patch border are dropped after
+  // the boundary layer (combine.cpp crowded_border_faces). Pixel quads never come this close
+  // (measured: none within 1 pixel at N = 64); refined patches do at the sphere's cube corners.
+  double min_gap = 0.5;
   int threads = 0;  // 0: all
 };
 
 struct CombineStats {
   std::size_t quads_trimmed = 0, quads_boundary_layer = 0, loops = 0, bridges = 0;
+  std::size_t faces_crowded = 0;  // border faces dropped for almost touching another patch
   std::size_t fill_triangles = 0;
   std::size_t open_loops = 0;  // loops the filling could not close
   std::size_t wall_loops = 0;  // loops left open only along the domain walls (the surface's border)

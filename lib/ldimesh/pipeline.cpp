@@ -178,6 +178,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, iso, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
+                     {"faces_crowded", cs.faces_crowded},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
                      {"open_loops", cs.open_loops}, {"wall_loops", cs.wall_loops},
                      {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges}};
