@@ -164,6 +164,11 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
                     {"faces_dropped_invalid", rs.faces_dropped_invalid},
                     {"faces_dropped_trim", rs.faces_dropped_trim}, {"quads", rs.quads},
                     {"triangles", rs.triangles}};
+    // Apart from "refine", whose counts must not depend on the thread count.
+    st["refine_seconds"] = {{"cells", rs.seconds_cells}, {"grow", rs.seconds_grow},
+                            {"samples", rs.seconds_samples}, {"criterion", rs.seconds_criterion},
+                            {"balance", rs.seconds_balance}, {"split", rs.seconds_split},
+                            {"faces", rs.seconds_faces}};
   }
   if (std::find(p.stages.begin(), p.stages.end(), "combine") != p.stages.end()) {
     ldis.clear();  // the LDIs are not needed any more

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/timing.h"
 #include "ldimesh/preview.h"
 #include "ldimesh/refine_cells.h"
 #include "ldimesh/refine_growth.h"
@@ -46,10 +47,13 @@ SampleRequest center_request(const CellMesh& cm, const Lattice& lat, const Cell&
 
 // Requests the centres of the given leaves (one batch) and stores them in the cells.
 void request_centers(CellMesh& cm, const std::vector<std::size_t>& leaves, const SampleContext& ctx, RefineStats* st) {
+  const auto t0 = std::chrono::steady_clock::now();
   std::vector<SampleRequest> req;
+  req.reserve(leaves.size());
   for (std::size_t i : leaves) req.push_back(center_request(cm, ctx.lat, cm.leaves[i], ctx.p.max_match_pixels));
   std::vector<int> v = refine::resolve_samples(cm, req, ctx, st);
   for (std::size_t k = 0; k < leaves.size(); ++k) cm.leaves[leaves[k]].center = v[k];
+  st->seconds_samples += seconds_since(t0);
 }
 
 // The refinement criterion: a cell with valid and invalid samples (it reaches past the surface's
@@ -70,14 +74,18 @@ bool needs_split(const CellMesh& cm, const Cell& c, double tol) {
 // Requests the midpoints of the given edges (of the given cells) that have none yet (one batch).
 void request_midpoints(CellMesh& cm, const std::vector<std::pair<int, int>>& edges, const std::vector<const Cell*>& of,
                        const SampleContext& ctx, RefineStats* st) {
+  const auto t0 = std::chrono::steady_clock::now();
   std::vector<SampleRequest> req;
   std::vector<std::uint64_t> keys;
-  std::unordered_map<std::uint64_t, char> asked;
+  req.reserve(edges.size() / 2);  // most edges are shared by two of the cells
+  keys.reserve(edges.size() / 2);
+  FlatMap<char> asked(edges.size());
   for (std::size_t i = 0; i < edges.size(); ++i) {
     const auto [a, b] = edges[i];
     const Cell& c = *of[i];
     const std::uint64_t e = ukey(a, b);
-    if (cm.midpoint.count(e) || !asked.emplace(e, 1).second) continue;
+    if (cm.midpoint.contains(e) || asked.contains(e)) continue;
+    asked[e] = 1;
     SampleRequest r;
     r.axis = c.axis;
     r.U = (cm.vert[a].U + cm.vert[b].U) / 2;
@@ -90,7 +98,8 @@ void request_midpoints(CellMesh& cm, const std::vector<std::pair<int, int>>& edg
     keys.push_back(e);
   }
   std::vector<int> v = refine::resolve_samples(cm, req, ctx, st);
-  for (std::size_t k = 0; k < keys.size(); ++k) cm.midpoint.emplace(keys[k], v[k]);
+  for (std::size_t k = 0; k < keys.size(); ++k) cm.midpoint[keys[k]] = v[k];  // each key new (asked once)
+  st->seconds_samples += seconds_since(t0);
 }
 
 // Marks the leaves of `fresh` that the criterion selects (below the level limit).
@@ -120,22 +129,28 @@ void refine_pass_quads(CellMesh& cm, std::vector<char>& edge_node, const SampleC
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
     if (cm.leaves[i].level < ctx.p.levels && cm.leaves[i].center < 0) fresh.push_back(i);
   request_centers(cm, fresh, ctx, st);
+  auto t0 = std::chrono::steady_clock::now();
   std::vector<char> marked(cm.leaves.size(), 0);
   const std::size_t by_criterion = mark_by_criterion(cm, fresh, ctx, marked);
+  st->seconds_criterion += seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
   const std::vector<char> active = refine::active_nodes(cm, edge_node, marked);
   const refine::Transition t = refine::transition_cells(cm, active);
+  st->seconds_balance += seconds_since(t0);
   ensure_centers(cm, t.leaves, ctx, st);
   // Each edge's cell, for the size of its sample window.
   std::vector<const Cell*> of;
   {
-    std::unordered_map<int, const Cell*> at;  // active vertex -> a leaf around it
+    FlatMap<const Cell*> at(t.edges.size());  // active vertex -> the first leaf around it
     for (std::size_t i : t.leaves)
       for (int v : cm.leaves[i].c)
-        if (active[v]) at.emplace(v, &cm.leaves[i]);
-    for (const auto& e : t.edges) of.push_back(at.at(e.first));
+        if (active[v] && !at.contains(std::uint64_t(v))) at[std::uint64_t(v)] = &cm.leaves[i];
+    for (const auto& e : t.edges) of.push_back(*at.find(std::uint64_t(e.first)));
   }
   request_midpoints(cm, t.edges, of, ctx, st);
+  t0 = std::chrono::steady_clock::now();
   refine::split_transitions(cm, active, edge_node);
+  st->seconds_split += seconds_since(t0);
   st->split_per_pass.push_back(t.leaves.size());
   st->balance_per_pass.push_back(t.leaves.size() - by_criterion);
 }
@@ -148,9 +163,13 @@ void refine_pass(CellMesh& cm, int pass, const SampleContext& ctx, RefineStats* 
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
     if (cm.leaves[i].level == pass && cm.leaves[i].center < 0) fresh.push_back(i);
   request_centers(cm, fresh, ctx, st);
+  auto t = std::chrono::steady_clock::now();
   std::vector<char> marked(cm.leaves.size(), 0);
   const std::size_t split = mark_by_criterion(cm, fresh, ctx, marked);
-  const std::size_t forced = refine::balance(cm, p.levels, marked);
+  st->seconds_criterion += seconds_since(t);
+  t = std::chrono::steady_clock::now();
+  const std::size_t forced = refine::balance(cm, p.levels, marked, p.threads);
+  st->seconds_balance += seconds_since(t);
   // Leaves of earlier levels that the balance marks have their centres from their own pass.
   std::vector<std::size_t> split_leaves;
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
@@ -165,7 +184,9 @@ void refine_pass(CellMesh& cm, int pass, const SampleContext& ctx, RefineStats* 
       of.push_back(&c);
     }
   request_midpoints(cm, edges, of, ctx, st);
+  t = std::chrono::steady_clock::now();
   refine::split_marked(cm, marked);
+  st->seconds_split += seconds_since(t);
   st->split_per_pass.push_back(split + forced);
   st->balance_per_pass.push_back(forced);
 }
@@ -184,10 +205,14 @@ Mesh refine_mesh(const Mesh& preview, const std::vector<int>& face_axes, const s
   // quad templates make cells whose corner means need up to three more bits per level.
   lat.scale = p.quad_templates ? 1L << (3 * p.levels) : 1L << p.levels;
   for (std::size_t k = 0; k < ldis.size(); ++k) lat.of_axis[ldis[k].axis] = int(k);
+  auto t = std::chrono::steady_clock::now();
   CellMesh cm = refine::cells_from_preview(preview, face_axes, lat, src);
   st.cells_in = cm.leaves.size();
+  st.seconds_cells = seconds_since(t);
   const SampleContext ctx{src, iso, lat, p};
+  t = std::chrono::steady_clock::now();
   if (p.grow) st.cells_grown = refine::grow_boundaries(cm, ctx);
+  st.seconds_grow = seconds_since(t);
   if (p.quad_templates) {
     std::vector<char> edge_node = refine::chessboard_edge_nodes(cm, lat.scale);
     for (int pass = 0; pass < p.levels; ++pass) refine_pass_quads(cm, edge_node, ctx, &st);
@@ -195,6 +220,7 @@ Mesh refine_mesh(const Mesh& preview, const std::vector<int>& face_axes, const s
     for (int pass = 0; pass < p.levels; ++pass) refine_pass(cm, pass, ctx, &st);
   }
 
+  t = std::chrono::steady_clock::now();
   refine::Emitted e = refine::emit_faces(cm, &st.faces_dropped_invalid);
   Mesh m;
   m.vertices = std::move(cm.pos);
@@ -214,6 +240,7 @@ Mesh refine_mesh(const Mesh& preview, const std::vector<int>& face_axes, const s
   }
   compact(m);
   for (const auto& f : m.faces) (Mesh::is_triangle(f) ? st.triangles : st.quads) += 1;
+  st.seconds_faces = seconds_since(t);
   if (out_face_axes) *out_face_axes = std::move(fa);
   if (stats) *stats = std::move(st);
   return m;

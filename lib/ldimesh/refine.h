@@ -41,6 +41,11 @@ struct RefineStats {
   std::size_t samples_invalid = 0;  // neither: interpolated stand-ins (their faces are dropped)
   std::size_t faces_dropped_invalid = 0, faces_dropped_trim = 0;
   std::size_t quads = 0, triangles = 0;  // faces out
+  // Wall seconds of the parts (all passes): cells from the preview, growth, sample requests and
+  // their resolution (rays, projections), the criterion, the level balance (or the quad
+  // templates' transition cells), splitting, and the faces out (templates, trim, compaction).
+  double seconds_cells = 0, seconds_grow = 0, seconds_samples = 0, seconds_criterion = 0, seconds_balance = 0,
+         seconds_split = 0, seconds_faces = 0;
 };
 
 // `preview` and `face_axes` as preview_mesh returns them, `ldis` the LDIs it was built from.

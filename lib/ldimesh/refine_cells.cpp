@@ -1,9 +1,11 @@
 #include "ldimesh/refine_cells.h"
 
+#include <omp.h>
+
 #include <algorithm>
+#include <memory>
 #include <cmath>
 #include <string>
-#include <unordered_set>
 
 #include "core/error.h"
 
@@ -34,8 +36,8 @@ int CellMesh::add_vertex(const Vec3d& p, const RefineVertex& v) {
 }
 
 int CellMesh::midpoint_of(int a, int b) const {
-  auto it = midpoint.find(ukey(a, b));
-  return it == midpoint.end() ? -1 : it->second;
+  const int* m = midpoint.find(ukey(a, b));
+  return m ? *m : -1;
 }
 
 CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_axes, const Lattice& lat,
@@ -79,43 +81,94 @@ std::array<std::uint64_t, 4> edge_keys(const Cell& c) {
   return {ukey(c.c[0], c.c[1]), ukey(c.c[1], c.c[2]), ukey(c.c[2], c.c[3]), ukey(c.c[3], c.c[0])};
 }
 
+// Edges that will carry a midpoint after this pass: those that have one (cm.midpoint) and those
+// of the marked leaves (only these are stored: copying the midpoints into one set cost more than
+// the whole test at N = 512).
+struct SplitEdges {
+  const CellMesh& cm;
+  FlatMap<char> of_marked;
+  bool has(std::uint64_t k) const { return cm.midpoint.contains(k) || of_marked.contains(k); }
+};
+
 // Whether an unmarked leaf must be split so that, after this pass, no neighbour is more than one
 // level finer and at most two of its edges are halved.
-bool violates(const CellMesh& cm, const Cell& cell, const std::unordered_set<std::uint64_t>& split) {
+bool violates(const CellMesh& cm, const Cell& cell, const SplitEdges& split) {
   int halved = 0;
   for (int k = 0; k < 4; ++k) {
     int a = cell.c[k], b = cell.c[(k + 1) % 4];
-    if (!split.count(ukey(a, b))) continue;
+    if (!split.has(ukey(a, b))) continue;
     ++halved;
     int m = cm.midpoint_of(a, b);
     // The finer neighbour's edge halves are halved again: two levels finer.
-    if (m >= 0 && (split.count(ukey(a, m)) || split.count(ukey(m, b)))) return true;
+    if (m >= 0 && (split.has(ukey(a, m)) || split.has(ukey(m, b)))) return true;
   }
   return halved >= 3;
 }
 
+// The leaves around each vertex (compressed rows: leaves of vertex v at at[first[v]..first[v+1])).
+struct VertexLeaves {
+  std::vector<std::uint32_t> first;
+  std::vector<std::uint32_t> at;
+  VertexLeaves(const CellMesh& cm) : first(cm.vert.size() + 1, 0) {
+    for (const Cell& c : cm.leaves)
+      for (int v : c.c) ++first[std::size_t(v) + 1];
+    for (std::size_t v = 0; v + 1 < first.size(); ++v) first[v + 1] += first[v];
+    at.resize(first.back());
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t i = 0; i < cm.leaves.size(); ++i)
+      for (int v : cm.leaves[i].c) at[fill[v]++] = std::uint32_t(i);
+  }
+};
+
 }  // namespace
 
-std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked) {
-  // Edges that will carry a midpoint after this pass: those that have one, and those of the
-  // marked leaves.
-  std::unordered_set<std::uint64_t> split;
-  split.reserve(cm.midpoint.size() + 4 * cm.leaves.size());
-  for (const auto& kv : cm.midpoint) split.insert(kv.first);
+std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked, int threads) {
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  SplitEdges split{cm, FlatMap<char>(4 * std::size_t(std::count(marked.begin(), marked.end(), 1)))};
+  auto mark = [&](std::size_t i) {
+    marked[i] = 1;
+    for (auto k : edge_keys(cm.leaves[i])) split.of_marked[k] = 1;
+  };
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
-    if (marked[i])
-      for (auto k : edge_keys(cm.leaves[i])) split.insert(k);
+    if (marked[i]) mark(i);
+  // In rounds: the candidates are tested against the edges of the earlier rounds (in parallel),
+  // then the violators are marked together. A violation only needs more split edges to persist,
+  // so the rounds reach the same fixpoint as marking one leaf at a time, for any thread count.
+  // The first round tests every leaf; a later one only those sharing a corner with a leaf marked
+  // in the round before (a violation needs a split edge at one of its corners).
+  std::vector<std::size_t> cand(cm.leaves.size());
+  for (std::size_t i = 0; i < cand.size(); ++i) cand[i] = i;
+  std::vector<char> hit;
+  std::unique_ptr<VertexLeaves> around;  // built only if a second round is needed
+  std::vector<std::uint32_t> seen;       // round stamp per leaf (candidate lists without repeats)
   std::size_t added = 0;
-  for (bool changed = true; changed;) {
-    changed = false;
-    for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
-      const Cell& c = cm.leaves[i];
-      if (marked[i] || c.level >= levels || !violates(cm, c, split)) continue;
-      marked[i] = 1;
-      ++added;
-      changed = true;
-      for (auto k : edge_keys(c)) split.insert(k);
+  for (std::uint32_t round = 1; !cand.empty(); ++round) {
+    hit.assign(cand.size(), 0);
+    const long nc = long(cand.size());
+#pragma omp parallel for schedule(dynamic, 4096) num_threads(nt)
+    for (long k = 0; k < nc; ++k) {
+      const Cell& c = cm.leaves[cand[k]];
+      hit[k] = !marked[cand[k]] && c.level < levels && violates(cm, c, split);
     }
+    std::vector<std::size_t> fresh;
+    for (std::size_t k = 0; k < cand.size(); ++k)
+      if (hit[k]) fresh.push_back(cand[k]);
+    for (std::size_t i : fresh) mark(i);
+    added += fresh.size();
+    cand.clear();
+    if (fresh.empty()) break;
+    if (!around) {
+      around = std::make_unique<VertexLeaves>(cm);
+      seen.assign(cm.leaves.size(), 0);
+    }
+    for (std::size_t i : fresh)
+      for (int v : cm.leaves[i].c)
+        for (std::uint32_t j = around->first[v]; j < around->first[v + 1]; ++j) {
+          const std::uint32_t n = around->at[j];
+          if (seen[n] == round || marked[n]) continue;
+          seen[n] = round;
+          cand.push_back(n);
+        }
   }
   return added;
 }

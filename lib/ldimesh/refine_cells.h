@@ -4,9 +4,9 @@
 #pragma once
 #include <array>
 #include <cstdint>
-#include <unordered_map>
 #include <vector>
 
+#include "ldimesh/flat_map.h"
 #include "ldimesh/ldi.h"
 #include "ldimesh/mesh.h"
 #include "ldimesh/refine.h"
@@ -43,7 +43,9 @@ struct CellMesh {
   std::vector<Vec3d> pos;
   std::vector<RefineVertex> vert;
   std::vector<Cell> leaves;
-  std::unordered_map<std::uint64_t, int> midpoint;  // ukey(a, b) -> the vertex halving edge a-b
+  // ukey(a, b) -> the vertex halving edge a-b (millions at N = 512: open addressing, never iterated
+  // in an order that matters).
+  FlatMap<int> midpoint;
   int add_vertex(const Vec3d& p, const RefineVertex& v);
   int midpoint_of(int a, int b) const;  // -1 if the edge is not split
 };
@@ -54,8 +56,8 @@ CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_ax
 
 // Marks further leaves until no leaf would neighbour one more than a level finer, or hold three
 // or more hanging midpoints (which no template covers); `marked` grows to a fixpoint, the same
-// for any marking order. Returns how many it added.
-std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked);
+// for any marking order and thread count. Returns how many it added.
+std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked, int threads);
 
 // Replaces each marked leaf by its four children; its centre and edge midpoints must exist.
 void split_marked(CellMesh& cm, const std::vector<char>& marked);

@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
-#include <unordered_set>
 
 #include "ldimesh/preview.h"
 
@@ -20,8 +18,8 @@ std::uint64_t sample_key(int axis, int n, long i, long j, std::uint32_t k) {
 struct Growth {
   CellMesh& cm;
   const SampleContext& ctx;
-  std::unordered_map<std::uint64_t, int> sample_vertex;   // LDI sample -> its vertex
-  std::unordered_map<std::uint64_t, int> stand_in;        // (pixel, near vertex) -> invalid vertex
+  FlatMap<int> sample_vertex;   // LDI sample -> its vertex
+  FlatMap<int> stand_in;        // (pixel, near vertex) -> invalid vertex
 
   // The preview's vertices are LDI samples: their depth is the sample's exactly.
   void index_preview_vertices() {
@@ -32,7 +30,8 @@ struct Growth {
       const std::size_t pix = std::size_t(j) * l.n + i;
       for (std::uint32_t k = l.offsets[pix]; k < l.offsets[pix + 1]; ++k)
         if (l.samples[k].depth == cm.pos[v][x.axis]) {
-          sample_vertex.emplace(sample_key(x.axis, l.n, i, j, k - l.offsets[pix]), int(v));
+          const std::uint64_t s = sample_key(x.axis, l.n, i, j, k - l.offsets[pix]);
+          if (!sample_vertex.contains(s)) sample_vertex[s] = int(v);
           break;
         }
     }
@@ -64,27 +63,26 @@ struct Growth {
     }
     if (found >= 0) {
       const std::uint32_t k = std::uint32_t(found) - l.offsets[pix];
-      auto [it, added] = sample_vertex.emplace(sample_key(x.axis, l.n, i, j, k), -1);
-      if (added) {
-        const LdiSample& s = l.samples[found];
-        it->second = cm.add_vertex(l.position(int(i), int(j), s.depth), {x.axis, U, V, true, s.normal});
-      }
-      return it->second;
+      const std::uint64_t key = sample_key(x.axis, l.n, i, j, k);
+      if (const int* v = sample_vertex.find(key)) return *v;
+      const LdiSample& s = l.samples[found];
+      return sample_vertex[key] = cm.add_vertex(l.position(int(i), int(j), s.depth), {x.axis, U, V, true, s.normal});
     }
-    auto [it, added] = stand_in.emplace(((std::uint64_t(x.axis) * l.n + j) * l.n + i) << 32 | std::uint32_t(e), -1);
-    if (added) it->second = cm.add_vertex(ctx.lat.position(x.axis, U, V, pred), {x.axis, U, V, false, x.normal});
-    return it->second;
+    const std::uint64_t key = ((std::uint64_t(x.axis) * l.n + j) * l.n + i) << 32 | std::uint32_t(e);
+    if (const int* v = stand_in.find(key)) return *v;
+    return stand_in[key] = cm.add_vertex(ctx.lat.position(x.axis, U, V, pred), {x.axis, U, V, false, x.normal});
   }
 };
 
 }  // namespace
 
 std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
-  Growth g{cm, ctx, {}, {}};
+  Growth g{cm, ctx, FlatMap<int>(cm.vert.size()), FlatMap<int>()};
   g.index_preview_vertices();
-  std::unordered_set<std::uint64_t> directed;
+  // Directed edges of the cells (and of the grown ones as they come): 4 per cell, sized once.
+  FlatMap<char> directed(4 * cm.leaves.size() + cm.leaves.size() / 4);
   for (const Cell& c : cm.leaves)
-    for (int k = 0; k < 4; ++k) directed.insert(key(c.c[k], c.c[(k + 1) % 4]));
+    for (int k = 0; k < 4; ++k) directed[key(c.c[k], c.c[(k + 1) % 4])] = 1;
   std::vector<int> axes;
   for (int a = 0; a < 3; ++a)
     if (ctx.lat.of_axis[a] >= 0) axes.push_back(a);
@@ -94,7 +92,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
     for (int k = 0; k < 4; ++k) {
       const Cell c = cm.leaves[ci];  // a copy: push_back below may reallocate
       const int a = c.c[k], b = c.c[(k + 1) % 4], d = c.c[(k + 3) % 4];
-      if (directed.count(key(b, a))) continue;  // not an open edge
+      if (directed.contains(key(b, a))) continue;  // not an open edge
       const RefineVertex &va = cm.vert[a], &vb = cm.vert[b], &vd = cm.vert[d];
       const Ldi& l = ctx.lat.ldi(c.axis);
       // One pixel away from the cell, across edge a-b.
@@ -107,7 +105,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
       const std::array<int, 4> q{b, a, fa, fb};
       if (fa == fb || fa == a || fa == b || fb == a || fb == b) continue;
       bool taken = false;
-      for (int e = 0; e < 4; ++e) taken |= directed.count(key(q[e], q[(e + 1) % 4])) > 0;
+      for (int e = 0; e < 4; ++e) taken |= directed.contains(key(q[e], q[(e + 1) % 4]));
       if (taken) continue;
       if (cm.vert[fa].valid && cm.vert[fb].valid) {
         Mesh quad;
@@ -115,7 +113,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
         if (is_degenerate(quad, {0, 1, 2, 3}) || !quad_passes_trim(quad, {0, 1, 2, 3}, c.axis, axes, ctx.p.trim))
           continue;
       }
-      for (int e = 0; e < 4; ++e) directed.insert(key(q[e], q[(e + 1) % 4]));
+      for (int e = 0; e < 4; ++e) directed[key(q[e], q[(e + 1) % 4])] = 1;
       cm.leaves.push_back({q, c.axis, 0, true, -1});
       ++grown;
     }

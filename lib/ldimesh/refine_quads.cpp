@@ -1,7 +1,6 @@
 #include "ldimesh/refine_quads.h"
 
 #include <string>
-#include <unordered_set>
 
 #include "core/error.h"
 
@@ -24,7 +23,7 @@ std::vector<char> active_nodes(const CellMesh& cm, const std::vector<char>& edge
 
 Transition transition_cells(const CellMesh& cm, const std::vector<char>& active) {
   Transition t;
-  std::unordered_set<std::uint64_t> seen;
+  FlatMap<char> seen;
   for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
     const auto& c = cm.leaves[i].c;
     bool any = false;
@@ -32,7 +31,10 @@ Transition transition_cells(const CellMesh& cm, const std::vector<char>& active)
       if (!active[c[k]]) continue;
       any = true;
       for (int n : {c[(k + 1) % 4], c[(k + 3) % 4]})
-        if (seen.insert(ukey(c[k], n)).second) t.edges.emplace_back(c[k], n);
+        if (!seen.contains(ukey(c[k], n))) {
+          seen[ukey(c[k], n)] = 1;
+          t.edges.emplace_back(c[k], n);
+        }
     }
     if (any) t.leaves.push_back(i);
   }

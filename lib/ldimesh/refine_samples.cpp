@@ -23,6 +23,13 @@ double predict_depth(const CellMesh& cm, const Lattice& lat, int e, long U, long
 
 namespace {
 
+// Resizes v to n, doubling its capacity when it runs out.
+template <class T>
+void grow_to(std::vector<T>& v, std::size_t n) {
+  if (n > v.capacity()) v.reserve(std::max(n, 2 * v.capacity()));
+  v.resize(n);
+}
+
 // What the valid neighbours of a request predict.
 struct Prediction {
   int valid = 0;
@@ -139,10 +146,14 @@ std::vector<int> resolve_samples(CellMesh& cm, const std::vector<SampleRequest>&
     }
   }
 
-  // Vertices in request order.
+  // Vertices in request order: request i makes vertex base + i (filled in parallel). The arrays
+  // grow geometrically (an exact reserve per batch would copy them all for every batch).
+  const std::size_t base = cm.pos.size();
+  grow_to(cm.pos, base + req.size());
+  grow_to(cm.vert, base + req.size());
   std::vector<int> out(req.size());
-  cm.pos.reserve(cm.pos.size() + req.size());
-  cm.vert.reserve(cm.vert.size() + req.size());
+  std::size_t from_ray = 0, from_snap = 0, invalid = 0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : from_ray, from_snap, invalid)
   for (long i = 0; i < n; ++i) {
     const SampleRequest& r = req[i];
     RefineVertex v{r.axis, r.U, r.V, true, {}};
@@ -150,21 +161,26 @@ std::vector<int> resolve_samples(CellMesh& cm, const std::vector<SampleRequest>&
     if (found[i]) {
       p = lat.position(r.axis, r.U, r.V, best[i].depth);
       v.normal = best[i].normal;
-      ++st->samples_ray;
+      ++from_ray;
     } else if (snap_ok[i]) {
       p = snapped[i];
       v.normal = normalize(ctx.src.gradient(p));
-      ++st->samples_snapped;
+      ++from_snap;
     } else {
       // The stand-in lies where the neighbours predict (their mean where none is valid), so that
       // the cells around it can still be split toward the surface's boundary.
       p = pred[i].valid ? lat.position(r.axis, r.U, r.V, pred[i].depth) : pred[i].mean;
       v.valid = false;
       v.normal = pred[i].normal;
-      ++st->samples_invalid;
+      ++invalid;
     }
-    out[i] = cm.add_vertex(p, v);
+    cm.pos[base + i] = p;
+    cm.vert[base + i] = v;
+    out[i] = int(base + i);
   }
+  st->samples_ray += from_ray;
+  st->samples_snapped += from_snap;
+  st->samples_invalid += invalid;
   return out;
 }
 
