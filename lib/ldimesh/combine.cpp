@@ -11,6 +11,7 @@
 #include <unordered_set>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/preview.h"
 
 namespace hpv::ldi {
@@ -195,7 +196,15 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
   auto cell = [&](const Vec3d& p, int dx, int dy, int dz) { return grid_cell(p, max_len, dx, dy, dz); };
   for (int k = 0; k < nodes; ++k) grid[cell(V[L.vert[k]], 0, 0, 0)].push_back(k);
   struct Cand { double d; int a, b; };
+  auto before = [](const Cand& x, const Cand& y) {
+    return x.d != y.d ? x.d < y.d : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  };
+  // Only the first candidate (in the order above) of each pair of loops can become a bridge:
+  // when a later one of the pair comes, the first has joined the two loops' groups or found them
+  // joined. Keeping one per pair gives the same bridges and sorts far fewer candidates (refined
+  // patch borders have ~4x the nodes, and each pair of close loops ~100x the pairs).
   std::vector<Cand> cands;
+  FlatMap<std::size_t> of_pair;  // ukey(loop, loop) -> its candidate in cands
   for (int k = 0; k < nodes; ++k)
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
@@ -205,12 +214,18 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
           for (int j : it->second) {
             if (j <= k || loop_of[j] == loop_of[k] || L.vert[j] == L.vert[k]) continue;
             double d = length(V[L.vert[j]] - V[L.vert[k]]);
-            if (d <= max_len) cands.push_back({d, k, j});
+            if (!(d <= max_len)) continue;
+            const Cand c{d, k, j};
+            const std::uint64_t pair = ukey(loop_of[k], loop_of[j]);
+            if (const std::size_t* i = of_pair.find(pair)) {
+              if (before(c, cands[*i])) cands[*i] = c;
+            } else {
+              of_pair[pair] = cands.size();
+              cands.push_back(c);
+            }
           }
         }
-  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
-    return x.d != y.d ? x.d < y.d : (x.a != y.a ? x.a < y.a : x.b < y.b);
-  });
+  std::sort(cands.begin(), cands.end(), before);
   std::vector<int> parent(L.first.size());
   std::iota(parent.begin(), parent.end(), 0);
   std::size_t bridges = 0;
