@@ -48,22 +48,33 @@ CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_ax
   CellMesh cm;
   cm.pos = preview.vertices;
   cm.vert.assign(preview.vertices.size(), RefineVertex{});
-  std::vector<char> seen(preview.vertices.size(), 0);
+  // Each vertex's axis from its first face; then its lattice position and normal, independent
+  // per vertex (in parallel).
+  std::vector<int> axis_of(preview.vertices.size(), -1);
   for (std::size_t f = 0; f < preview.faces.size(); ++f) {
     const auto& q = preview.faces[f];
     const int a = face_axes[f];
     if (Mesh::is_triangle(q) || a < 0 || a > 2 || lat.of_axis[a] < 0)
       throw Error("refine: face " + std::to_string(f) + " is not a quad of one of the LDIs");
+    for (int v : q)
+      if (axis_of[v] < 0) axis_of[v] = a;
+  }
+  const long nv = long(preview.vertices.size());
+#pragma omp parallel for schedule(static)
+  for (long v = 0; v < nv; ++v) {
+    const int a = axis_of[v];
+    if (a < 0) continue;
     const Ldi& l = lat.ldi(a);
-    for (int v : q) {
-      if (seen[v]) continue;
-      seen[v] = 1;
-      const Vec3d& p = preview.vertices[v];
-      // Preview vertices sit on pixel centres (ldi.h position).
-      long i = std::lround((p[l.u_axis()] - l.box.lo[l.u_axis()]) / l.pixel_u() - 0.5);
-      long j = std::lround((p[l.v_axis()] - l.box.lo[l.v_axis()]) / l.pixel_v() - 0.5);
-      cm.vert[v] = {a, i * lat.scale, j * lat.scale, true, normalize(src.gradient(p))};
-    }
+    const Vec3d& p = preview.vertices[v];
+    // Preview vertices sit on pixel centres (ldi.h position).
+    long i = std::lround((p[l.u_axis()] - l.box.lo[l.u_axis()]) / l.pixel_u() - 0.5);
+    long j = std::lround((p[l.v_axis()] - l.box.lo[l.v_axis()]) / l.pixel_v() - 0.5);
+    cm.vert[v] = {a, i * lat.scale, j * lat.scale, true, normalize(src.gradient(p))};
+  }
+  cm.leaves.reserve(preview.faces.size());
+  for (std::size_t f = 0; f < preview.faces.size(); ++f) {
+    const auto& q = preview.faces[f];
+    const int a = face_axes[f];
     // A pixel square: consecutive corners one pixel apart along u or v.
     for (int c = 0; c < 4; ++c) {
       const RefineVertex &x = cm.vert[q[c]], &y = cm.vert[q[(c + 1) % 4]];
