@@ -25,8 +25,11 @@ struct CombineParams {
   double wall_band = 2.5;
   // Border faces closer than this many pixels to another LDI's patch border are dropped after
   // the boundary layer (combine.cpp crowded_border_faces). Pixel quads never come this close
-  // (measured: none within 1 pixel at N = 64); refined patches do at the sphere's cube corners.
-  double min_gap = 0.5;
+  // (measured: no border vertex within 1 pixel of another patch's at N = 64); refined patches do
+  // at the sphere's cube corners (0.1 pixel). A quarter pixel (the finest refined edge at the
+  // default 2 levels) rather than half: Marschner-Lobb 128 and 512 kept their forward centroid
+  // mean (half a pixel dropped 3x the faces and raised it 1.6x at 128; bench/RESULTS.md).
+  double min_gap = 0.25;
   int threads = 0;  // 0: all
 };
 
