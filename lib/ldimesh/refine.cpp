@@ -226,15 +226,25 @@ Mesh refine_mesh(const Mesh& preview, const std::vector<int>& face_axes, const s
   m.vertices = std::move(cm.pos);
   std::vector<int> axes;
   for (const Ldi& l : ldis) axes.push_back(l.axis);
-  std::vector<int> fa;
-  for (std::size_t f = 0; f < e.faces.size(); ++f) {
-    if (is_degenerate(m, e.faces[f])) continue;
+  // Each face's tests are independent: decided in parallel (0 keep, 1 degenerate, 2 trimmed),
+  // kept in order.
+  std::vector<char> verdict(e.faces.size());
+  const long ne = long(e.faces.size());
+  const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (long f = 0; f < ne; ++f) {
     // Grown faces only where the preview's trimming would have kept them: elsewhere another
     // direction's patch covers the surface better.
-    if (e.grown[f] && !quad_passes_trim(m, e.faces[f], e.axes[f], axes, p.trim)) {
-      ++st.faces_dropped_trim;
-      continue;
-    }
+    verdict[f] = is_degenerate(m, e.faces[f])                                                ? 1
+                 : e.grown[f] && !quad_passes_trim(m, e.faces[f], e.axes[f], axes, p.trim) ? 2
+                                                                                           : 0;
+  }
+  std::vector<int> fa;
+  m.faces.reserve(e.faces.size());
+  fa.reserve(e.faces.size());
+  for (std::size_t f = 0; f < e.faces.size(); ++f) {
+    st.faces_dropped_trim += verdict[f] == 2;
+    if (verdict[f] != 0) continue;
     m.faces.push_back(e.faces[f]);
     fa.push_back(e.axes[f]);
   }

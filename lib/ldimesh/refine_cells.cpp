@@ -255,12 +255,21 @@ void template_faces(const std::array<int, 4>& p, const std::array<int, 4>& m,
 
 Emitted emit_faces(const CellMesh& cm, std::size_t* dropped) {
   Emitted e;
+  // The edge midpoints of every leaf first, in parallel (four lookups in a table of millions
+  // each); the templates are then emitted in leaf order.
+  std::vector<std::array<int, 4>> mids(cm.leaves.size());
+  const long nl = long(cm.leaves.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nl; ++i)
+    for (int k = 0; k < 4; ++k) mids[i][k] = cm.midpoint_of(cm.leaves[i].c[k], cm.leaves[i].c[(k + 1) % 4]);
+  e.faces.reserve(cm.leaves.size() + cm.leaves.size() / 4);
+  e.axes.reserve(e.faces.capacity());
+  e.grown.reserve(e.faces.capacity());
   std::vector<std::array<int, 4>> faces;
-  for (const Cell& c : cm.leaves) {
-    std::array<int, 4> m;
-    for (int k = 0; k < 4; ++k) m[k] = cm.midpoint_of(c.c[k], c.c[(k + 1) % 4]);
+  for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
+    const Cell& c = cm.leaves[i];
     faces.clear();
-    template_faces(c.c, m, faces);
+    template_faces(c.c, mids[i], faces);
     for (const auto& f : faces) {
       bool ok = true;
       for (int k = 0; k < corners(f); ++k) ok &= cm.vert[f[k]].valid;
