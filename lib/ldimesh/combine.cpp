@@ -19,27 +19,6 @@ namespace hpv::ldi {
 namespace {
 
 
-// Directed half-edges u -> v of oriented faces, per vertex (a vertex has about four): twin
-// lookups scan a short list instead of hashing millions of edges.
-struct HalfEdges {
-  std::vector<std::uint32_t> start;
-  std::vector<int> to;
-  HalfEdges(std::size_t nv, const std::vector<std::array<int, 4>>& faces) : start(nv + 1, 0) {
-    for (const auto& f : faces)
-      for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
-    for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-    to.resize(start[nv]);
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (const auto& f : faces)
-      for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
-  }
-  bool has(int u, int v) const {
-    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
-      if (to[k] == v) return true;
-    return false;
-  }
-};
-
 // Where the surface leaves the domain the patches end about 1.5 pixels inside the box (rays
 // through pixel centres, then the dropped boundary layer): hole edges with both ends within
 // `band` of the same wall are the surface's true border, which the filling must not close.

@@ -41,30 +41,17 @@ std::string validate_mesh(const Mesh& m) {
   return "";
 }
 
-namespace {
+HalfEdges::HalfEdges(std::size_t nv, const std::vector<std::array<int, 4>>& faces) : start(nv + 1, 0) {
+  for (const auto& f : faces)
+    for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  to.resize(start[nv]);
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (const auto& f : faces)
+    for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
+}
 
-// The polygon edges at each vertex (compressed rows): a diagonal that is already an edge must not
-// split a quad.
-struct VertexEdges {
-  std::vector<std::uint32_t> start;
-  std::vector<int> to;
-  explicit VertexEdges(const Mesh& m) : start(m.vertices.size() + 1, 0) {
-    for (const auto& f : m.faces)
-      for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
-    for (std::size_t v = 0; v + 1 < start.size(); ++v) start[v + 1] += start[v];
-    to.resize(start.back());
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (const auto& f : m.faces)
-      for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
-  }
-  bool has(int u, int v) const {
-    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
-      if (to[k] == v) return true;
-    for (std::uint32_t k = start[v]; k < start[v + 1]; ++k)
-      if (to[k] == u) return true;
-    return false;
-  }
-};
+namespace {
 
 // The two triangles of quad f split along diagonal 0-2 (use02) or 1-3.
 std::array<std::array<int, 4>, 2> split_quad(const std::array<int, 4>& f, bool use02) {
@@ -95,7 +82,9 @@ bool split_along_02(const Mesh& m, const std::array<int, 4>& f) {
 Mesh triangulate(const Mesh& m) {
   Mesh out;
   out.vertices = m.vertices;
-  const VertexEdges edges(m);
+  // A diagonal that is already an edge (either way round) must not split a quad.
+  const HalfEdges half(m.vertices.size(), m.faces);
+  auto edge = [&](int a, int b) { return half.has(a, b) || half.has(b, a); };
   // Face f's triangles start at first[f]: each face is split independently, in parallel, and the
   // output keeps the face order.
   std::vector<std::size_t> first(m.faces.size() + 1, 0);
@@ -111,7 +100,7 @@ Mesh triangulate(const Mesh& m) {
     }
     // A quad with a straight angle (a triangle whose edge got a new vertex) has the old edge as
     // a diagonal, which the neighbour across it also uses: split along the other one.
-    const bool diag02_exists = edges.has(f[0], f[2]), diag13_exists = edges.has(f[1], f[3]);
+    const bool diag02_exists = edge(f[0], f[2]), diag13_exists = edge(f[1], f[3]);
     const bool use02 = diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f);
     const auto t = split_quad(f, use02);
     out.faces[first[i]] = t[0];

@@ -26,6 +26,20 @@ inline int corners(const std::array<int, 4>& f) { return Mesh::is_triangle(f) ? 
 inline std::uint64_t key(int a, int b) { return (std::uint64_t(std::uint32_t(a)) << 32) | std::uint32_t(b); }
 inline std::uint64_t ukey(int a, int b) { return a < b ? key(a, b) : key(b, a); }
 
+// Directed half-edges u -> v of oriented faces, per vertex (compressed rows; a vertex has about
+// four): lookups scan a short list instead of hashing millions of edges (combine's twins, the
+// output triangulation's diagonals, refinement growth's open edges).
+struct HalfEdges {
+  std::vector<std::uint32_t> start;
+  std::vector<int> to;
+  HalfEdges(std::size_t nv, const std::vector<std::array<int, 4>>& faces);
+  bool has(int u, int v) const {  // the half-edge u -> v
+    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
+      if (to[k] == v) return true;
+    return false;
+  }
+};
+
 // Every face index in range and no face with a repeated index or zero area. Returns "" when
 // valid, else the first problem found.
 std::string validate_mesh(const Mesh& m);

@@ -79,10 +79,17 @@ struct Growth {
 std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
   Growth g{cm, ctx, FlatMap<int>(cm.vert.size()), FlatMap<int>()};
   g.index_preview_vertices();
-  // Directed edges of the cells (and of the grown ones as they come): 4 per cell, sized once.
-  FlatMap<char> directed(4 * cm.leaves.size() + cm.leaves.size() / 4);
-  for (const Cell& c : cm.leaves)
-    for (int k = 0; k < 4; ++k) directed[key(c.c[k], c.c[(k + 1) % 4])] = 1;
+  // Directed edges of the cells (compressed rows), and of the grown ones as they come.
+  const HalfEdges of_cells = [&] {
+    std::vector<std::array<int, 4>> quads(cm.leaves.size());
+    for (std::size_t i = 0; i < quads.size(); ++i) quads[i] = cm.leaves[i].c;
+    return HalfEdges(cm.vert.size(), quads);
+  }();
+  FlatMap<char> of_grown;
+  // (Far corners made during growth have no row in of_cells.)
+  auto directed = [&](int u, int v) {
+    return (std::size_t(u) + 1 < of_cells.start.size() && of_cells.has(u, v)) || of_grown.contains(key(u, v));
+  };
   std::vector<int> axes;
   for (int a = 0; a < 3; ++a)
     if (ctx.lat.of_axis[a] >= 0) axes.push_back(a);
@@ -92,7 +99,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
     for (int k = 0; k < 4; ++k) {
       const Cell c = cm.leaves[ci];  // a copy: push_back below may reallocate
       const int a = c.c[k], b = c.c[(k + 1) % 4], d = c.c[(k + 3) % 4];
-      if (directed.contains(key(b, a))) continue;  // not an open edge
+      if (directed(b, a)) continue;  // not an open edge
       const RefineVertex &va = cm.vert[a], &vb = cm.vert[b], &vd = cm.vert[d];
       const Ldi& l = ctx.lat.ldi(c.axis);
       // One pixel away from the cell, across edge a-b.
@@ -105,7 +112,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
       const std::array<int, 4> q{b, a, fa, fb};
       if (fa == fb || fa == a || fa == b || fb == a || fb == b) continue;
       bool taken = false;
-      for (int e = 0; e < 4; ++e) taken |= directed.contains(key(q[e], q[(e + 1) % 4]));
+      for (int e = 0; e < 4; ++e) taken |= directed(q[e], q[(e + 1) % 4]);
       if (taken) continue;
       if (cm.vert[fa].valid && cm.vert[fb].valid) {
         Mesh quad;
@@ -113,7 +120,7 @@ std::size_t grow_boundaries(CellMesh& cm, const SampleContext& ctx) {
         if (is_degenerate(quad, {0, 1, 2, 3}) || !quad_passes_trim(quad, {0, 1, 2, 3}, c.axis, axes, ctx.p.trim))
           continue;
       }
-      for (int e = 0; e < 4; ++e) directed[key(q[e], q[(e + 1) % 4])] = 1;
+      for (int e = 0; e < 4; ++e) of_grown[key(q[e], q[(e + 1) % 4])] = 1;
       cm.leaves.push_back({q, c.axis, 0, true, -1});
       ++grown;
     }
