@@ -11,33 +11,13 @@
 #include <unordered_set>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/preview.h"
 
 namespace hpv::ldi {
 
 namespace {
 
-
-// Directed half-edges u -> v of oriented faces, per vertex (a vertex has about four): twin
-// lookups scan a short list instead of hashing millions of edges.
-struct HalfEdges {
-  std::vector<std::uint32_t> start;
-  std::vector<int> to;
-  HalfEdges(std::size_t nv, const std::vector<std::array<int, 4>>& faces) : start(nv + 1, 0) {
-    for (const auto& f : faces)
-      for (int c = 0; c < corners(f); ++c) ++start[f[c] + 1];
-    for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-    to.resize(start[nv]);
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (const auto& f : faces)
-      for (int c = 0; c < corners(f); ++c) to[fill[f[c]]++] = f[(c + 1) % corners(f)];
-  }
-  bool has(int u, int v) const {
-    for (std::uint32_t k = start[u]; k < start[u + 1]; ++k)
-      if (to[k] == v) return true;
-    return false;
-  }
-};
 
 // Where the surface leaves the domain the patches end about 1.5 pixels inside the box (rays
 // through pixel centres, then the dropped boundary layer): hole edges with both ends within
@@ -55,16 +35,73 @@ struct Walls {
 };
 
 // Faces none of whose edges lacks a twin, i.e. is used by one face only (the thesis's "boundary"
-// layer removal; the patches are consistently oriented).
-std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces) {
+// layer removal; the patches are consistently oriented). `axes` (each face's LDI axis) is
+// filtered alike.
+std::vector<std::array<int, 4>> drop_boundary_layer(std::size_t nv, const std::vector<std::array<int, 4>>& faces,
+                                                    std::vector<int>& axes) {
   HalfEdges he(nv, faces);
   std::vector<std::array<int, 4>> kept;
-  for (const auto& f : faces) {
+  std::vector<int> kept_axes;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const auto& f = faces[i];
     bool open = false;
     for (int c = 0; c < corners(f); ++c) open |= !he.has(f[(c + 1) % corners(f)], f[c]);
-    if (!open) kept.push_back(f);
+    if (!open) {
+      kept.push_back(f);
+      kept_axes.push_back(axes[i]);
+    }
   }
+  axes = std::move(kept_axes);
   return kept;
+}
+
+// Hash of the grid cell of edge `size` that holds p, offset by (dx, dy, dz) cells.
+std::uint64_t grid_cell(const Vec3d& p, double size, int dx, int dy, int dz) {
+  const std::int64_t x = std::int64_t(std::floor(p.x / size)) + dx, y = std::int64_t(std::floor(p.y / size)) + dy,
+                     z = std::int64_t(std::floor(p.z / size)) + dz;
+  return std::uint64_t((x * 73856093) ^ (y * 19349663) ^ (z * 83492791));
+}
+
+// Faces with a corner on their patch's border (an open edge) closer than `gap` to a border
+// vertex of another LDI's patch: the patches almost touch there. The one-face boundary layer
+// leaves a gap of about a pixel between pixel quads; between refined faces it is a quarter
+// pixel, and where three patches meet (the sphere's cube corners) the corner faces of two
+// refined patches reach within 0.1 pixel of each other. The hole between them is then a sliver
+// whose ears all fail the orientation test, and the filling cannot get past the corner (a wide
+// open loop at N = 64). Dropping these faces restores a gap that ear cutting can close.
+std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::vector<std::array<int, 4>>& faces,
+                                       const std::vector<int>& face_axes, double gap) {
+  HalfEdges he(V.size(), faces);
+  std::vector<int> border;          // border vertices, in face order (each once)
+  std::vector<int> axis(V.size(), -1);  // their patch's LDI axis (-1: not on a border)
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    const auto& f = faces[i];
+    for (int c = 0; c < corners(f); ++c) {
+      const int u = f[c], v = f[(c + 1) % corners(f)];
+      if (he.has(v, u)) continue;
+      for (int w : {u, v})
+        if (axis[w] < 0) {
+          axis[w] = face_axes[i];
+          border.push_back(w);
+        }
+    }
+  }
+  std::unordered_map<std::uint64_t, std::vector<int>> grid;
+  for (int v : border) grid[grid_cell(V[v], gap, 0, 0, 0)].push_back(v);
+  std::vector<char> crowded(V.size(), 0);
+  for (int v : border)
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = grid.find(grid_cell(V[v], gap, dx, dy, dz));
+          if (it == grid.end()) continue;
+          for (int w : it->second)
+            if (axis[w] != axis[v] && length(V[w] - V[v]) < gap) crowded[v] = 1;
+        }
+  std::vector<char> drop(faces.size(), 0);
+  for (std::size_t i = 0; i < faces.size(); ++i)
+    for (int c = 0; c < corners(faces[i]); ++c) drop[i] |= crowded[faces[i][c]];
+  return drop;
 }
 
 // Hole loops as cyclic node lists: node k stands for vertex vert[k] and continues at next[k].
@@ -135,14 +172,18 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
   }
   // Candidate pairs from a hash grid of cell max_len.
   std::unordered_map<std::uint64_t, std::vector<int>> grid;
-  auto cell = [&](const Vec3d& p, int dx, int dy, int dz) {
-    std::int64_t x = std::int64_t(std::floor(p.x / max_len)) + dx, y = std::int64_t(std::floor(p.y / max_len)) + dy,
-                 z = std::int64_t(std::floor(p.z / max_len)) + dz;
-    return std::uint64_t((x * 73856093) ^ (y * 19349663) ^ (z * 83492791));
-  };
+  auto cell = [&](const Vec3d& p, int dx, int dy, int dz) { return grid_cell(p, max_len, dx, dy, dz); };
   for (int k = 0; k < nodes; ++k) grid[cell(V[L.vert[k]], 0, 0, 0)].push_back(k);
   struct Cand { double d; int a, b; };
+  auto before = [](const Cand& x, const Cand& y) {
+    return x.d != y.d ? x.d < y.d : (x.a != y.a ? x.a < y.a : x.b < y.b);
+  };
+  // Only the first candidate (in the order above) of each pair of loops can become a bridge:
+  // when a later one of the pair comes, the first has joined the two loops' groups or found them
+  // joined. Keeping one per pair gives the same bridges and sorts far fewer candidates (refined
+  // patch borders have ~4x the nodes, and each pair of close loops ~100x the pairs).
   std::vector<Cand> cands;
+  FlatMap<std::size_t> of_pair;  // ukey(loop, loop) -> its candidate in cands
   for (int k = 0; k < nodes; ++k)
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
@@ -152,12 +193,18 @@ std::size_t bridge_loops(Loops& L, const std::vector<Vec3d>& V, double max_len) 
           for (int j : it->second) {
             if (j <= k || loop_of[j] == loop_of[k] || L.vert[j] == L.vert[k]) continue;
             double d = length(V[L.vert[j]] - V[L.vert[k]]);
-            if (d <= max_len) cands.push_back({d, k, j});
+            if (!(d <= max_len)) continue;
+            const Cand c{d, k, j};
+            const std::uint64_t pair = ukey(loop_of[k], loop_of[j]);
+            if (const std::size_t* i = of_pair.find(pair)) {
+              if (before(c, cands[*i])) cands[*i] = c;
+            } else {
+              of_pair[pair] = cands.size();
+              cands.push_back(c);
+            }
           }
         }
-  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
-    return x.d != y.d ? x.d < y.d : (x.a != y.a ? x.a < y.a : x.b < y.b);
-  });
+  std::sort(cands.begin(), cands.end(), before);
   std::vector<int> parent(L.first.size());
   std::iota(parent.begin(), parent.end(), 0);
   std::size_t bridges = 0;
@@ -310,14 +357,27 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long f = 0; f < nq; ++f) pass[f] = quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0);
   std::vector<std::array<int, 4>> kept;
+  std::vector<int> kept_axes;
   kept.reserve(quads.faces.size());
+  kept_axes.reserve(quads.faces.size());
   for (long f = 0; f < nq; ++f)
-    if (pass[f]) kept.push_back(quads.faces[f]);
+    if (pass[f]) {
+      kept.push_back(quads.faces[f]);
+      kept_axes.push_back(face_axes[f]);
+    }
   s.quads_trimmed = quads.faces.size() - kept.size();
   std::size_t before = kept.size();
   const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
-  kept = drop_boundary_layer(m.vertices.size(), kept);
+  kept = drop_boundary_layer(m.vertices.size(), kept, kept_axes);
   s.quads_boundary_layer = before - kept.size();
+  {
+    const std::vector<char> drop = crowded_border_faces(m.vertices, kept, kept_axes, p.min_gap * p.spacing);
+    std::size_t w = 0;
+    for (std::size_t i = 0; i < kept.size(); ++i)
+      if (!drop[i]) kept[w++] = kept[i];
+    s.faces_crowded = kept.size() - w;
+    kept.resize(w);
+  }
   const double max_len = p.max_edge * p.spacing;
   HalfEdges half(m.vertices.size(), kept);
   Loops L = hole_loops(half, kept);

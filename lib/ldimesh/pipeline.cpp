@@ -164,6 +164,11 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
                     {"faces_dropped_invalid", rs.faces_dropped_invalid},
                     {"faces_dropped_trim", rs.faces_dropped_trim}, {"quads", rs.quads},
                     {"triangles", rs.triangles}};
+    // Apart from "refine", whose counts must not depend on the thread count.
+    st["refine_seconds"] = {{"cells", rs.seconds_cells}, {"grow", rs.seconds_grow},
+                            {"samples", rs.seconds_samples}, {"criterion", rs.seconds_criterion},
+                            {"balance", rs.seconds_balance}, {"split", rs.seconds_split},
+                            {"faces", rs.seconds_faces}};
   }
   if (std::find(p.stages.begin(), p.stages.end(), "combine") != p.stages.end()) {
     ldis.clear();  // the LDIs are not needed any more
@@ -178,6 +183,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, iso, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
+                     {"faces_crowded", cs.faces_crowded},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
                      {"open_loops", cs.open_loops}, {"wall_loops", cs.wall_loops},
                      {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges}};

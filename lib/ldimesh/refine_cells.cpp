@@ -1,9 +1,11 @@
 #include "ldimesh/refine_cells.h"
 
+#include <omp.h>
+
 #include <algorithm>
+#include <memory>
 #include <cmath>
 #include <string>
-#include <unordered_set>
 
 #include "core/error.h"
 
@@ -34,8 +36,8 @@ int CellMesh::add_vertex(const Vec3d& p, const RefineVertex& v) {
 }
 
 int CellMesh::midpoint_of(int a, int b) const {
-  auto it = midpoint.find(ukey(a, b));
-  return it == midpoint.end() ? -1 : it->second;
+  const int* m = midpoint.find(ukey(a, b));
+  return m ? *m : -1;
 }
 
 CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_axes, const Lattice& lat,
@@ -46,22 +48,33 @@ CellMesh cells_from_preview(const Mesh& preview, const std::vector<int>& face_ax
   CellMesh cm;
   cm.pos = preview.vertices;
   cm.vert.assign(preview.vertices.size(), RefineVertex{});
-  std::vector<char> seen(preview.vertices.size(), 0);
+  // Each vertex's axis from its first face; then its lattice position and normal, independent
+  // per vertex (in parallel).
+  std::vector<int> axis_of(preview.vertices.size(), -1);
   for (std::size_t f = 0; f < preview.faces.size(); ++f) {
     const auto& q = preview.faces[f];
     const int a = face_axes[f];
     if (Mesh::is_triangle(q) || a < 0 || a > 2 || lat.of_axis[a] < 0)
       throw Error("refine: face " + std::to_string(f) + " is not a quad of one of the LDIs");
+    for (int v : q)
+      if (axis_of[v] < 0) axis_of[v] = a;
+  }
+  const long nv = long(preview.vertices.size());
+#pragma omp parallel for schedule(static)
+  for (long v = 0; v < nv; ++v) {
+    const int a = axis_of[v];
+    if (a < 0) continue;
     const Ldi& l = lat.ldi(a);
-    for (int v : q) {
-      if (seen[v]) continue;
-      seen[v] = 1;
-      const Vec3d& p = preview.vertices[v];
-      // Preview vertices sit on pixel centres (ldi.h position).
-      long i = std::lround((p[l.u_axis()] - l.box.lo[l.u_axis()]) / l.pixel_u() - 0.5);
-      long j = std::lround((p[l.v_axis()] - l.box.lo[l.v_axis()]) / l.pixel_v() - 0.5);
-      cm.vert[v] = {a, i * lat.scale, j * lat.scale, true, normalize(src.gradient(p))};
-    }
+    const Vec3d& p = preview.vertices[v];
+    // Preview vertices sit on pixel centres (ldi.h position).
+    long i = std::lround((p[l.u_axis()] - l.box.lo[l.u_axis()]) / l.pixel_u() - 0.5);
+    long j = std::lround((p[l.v_axis()] - l.box.lo[l.v_axis()]) / l.pixel_v() - 0.5);
+    cm.vert[v] = {a, i * lat.scale, j * lat.scale, true, normalize(src.gradient(p))};
+  }
+  cm.leaves.reserve(preview.faces.size());
+  for (std::size_t f = 0; f < preview.faces.size(); ++f) {
+    const auto& q = preview.faces[f];
+    const int a = face_axes[f];
     // A pixel square: consecutive corners one pixel apart along u or v.
     for (int c = 0; c < 4; ++c) {
       const RefineVertex &x = cm.vert[q[c]], &y = cm.vert[q[(c + 1) % 4]];
@@ -79,43 +92,94 @@ std::array<std::uint64_t, 4> edge_keys(const Cell& c) {
   return {ukey(c.c[0], c.c[1]), ukey(c.c[1], c.c[2]), ukey(c.c[2], c.c[3]), ukey(c.c[3], c.c[0])};
 }
 
+// Edges that will carry a midpoint after this pass: those that have one (cm.midpoint) and those
+// of the marked leaves (only these are stored: copying the midpoints into one set cost more than
+// the whole test at N = 512).
+struct SplitEdges {
+  const CellMesh& cm;
+  FlatMap<char> of_marked;
+  bool has(std::uint64_t k) const { return cm.midpoint.contains(k) || of_marked.contains(k); }
+};
+
 // Whether an unmarked leaf must be split so that, after this pass, no neighbour is more than one
 // level finer and at most two of its edges are halved.
-bool violates(const CellMesh& cm, const Cell& cell, const std::unordered_set<std::uint64_t>& split) {
+bool violates(const CellMesh& cm, const Cell& cell, const SplitEdges& split) {
   int halved = 0;
   for (int k = 0; k < 4; ++k) {
     int a = cell.c[k], b = cell.c[(k + 1) % 4];
-    if (!split.count(ukey(a, b))) continue;
+    if (!split.has(ukey(a, b))) continue;
     ++halved;
     int m = cm.midpoint_of(a, b);
     // The finer neighbour's edge halves are halved again: two levels finer.
-    if (m >= 0 && (split.count(ukey(a, m)) || split.count(ukey(m, b)))) return true;
+    if (m >= 0 && (split.has(ukey(a, m)) || split.has(ukey(m, b)))) return true;
   }
   return halved >= 3;
 }
 
+// The leaves around each vertex (compressed rows: leaves of vertex v at at[first[v]..first[v+1])).
+struct VertexLeaves {
+  std::vector<std::uint32_t> first;
+  std::vector<std::uint32_t> at;
+  VertexLeaves(const CellMesh& cm) : first(cm.vert.size() + 1, 0) {
+    for (const Cell& c : cm.leaves)
+      for (int v : c.c) ++first[std::size_t(v) + 1];
+    for (std::size_t v = 0; v + 1 < first.size(); ++v) first[v + 1] += first[v];
+    at.resize(first.back());
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t i = 0; i < cm.leaves.size(); ++i)
+      for (int v : cm.leaves[i].c) at[fill[v]++] = std::uint32_t(i);
+  }
+};
+
 }  // namespace
 
-std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked) {
-  // Edges that will carry a midpoint after this pass: those that have one, and those of the
-  // marked leaves.
-  std::unordered_set<std::uint64_t> split;
-  split.reserve(cm.midpoint.size() + 4 * cm.leaves.size());
-  for (const auto& kv : cm.midpoint) split.insert(kv.first);
+std::size_t balance(const CellMesh& cm, int levels, std::vector<char>& marked, int threads) {
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  SplitEdges split{cm, FlatMap<char>(4 * std::size_t(std::count(marked.begin(), marked.end(), 1)))};
+  auto mark = [&](std::size_t i) {
+    marked[i] = 1;
+    for (auto k : edge_keys(cm.leaves[i])) split.of_marked[k] = 1;
+  };
   for (std::size_t i = 0; i < cm.leaves.size(); ++i)
-    if (marked[i])
-      for (auto k : edge_keys(cm.leaves[i])) split.insert(k);
+    if (marked[i]) mark(i);
+  // In rounds: the candidates are tested against the edges of the earlier rounds (in parallel),
+  // then the violators are marked together. A violation only needs more split edges to persist,
+  // so the rounds reach the same fixpoint as marking one leaf at a time, for any thread count.
+  // The first round tests every leaf; a later one only those sharing a corner with a leaf marked
+  // in the round before (a violation needs a split edge at one of its corners).
+  std::vector<std::size_t> cand(cm.leaves.size());
+  for (std::size_t i = 0; i < cand.size(); ++i) cand[i] = i;
+  std::vector<char> hit;
+  std::unique_ptr<VertexLeaves> around;  // built only if a second round is needed
+  std::vector<std::uint32_t> seen;       // round stamp per leaf (candidate lists without repeats)
   std::size_t added = 0;
-  for (bool changed = true; changed;) {
-    changed = false;
-    for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
-      const Cell& c = cm.leaves[i];
-      if (marked[i] || c.level >= levels || !violates(cm, c, split)) continue;
-      marked[i] = 1;
-      ++added;
-      changed = true;
-      for (auto k : edge_keys(c)) split.insert(k);
+  for (std::uint32_t round = 1; !cand.empty(); ++round) {
+    hit.assign(cand.size(), 0);
+    const long nc = long(cand.size());
+#pragma omp parallel for schedule(dynamic, 4096) num_threads(nt)
+    for (long k = 0; k < nc; ++k) {
+      const Cell& c = cm.leaves[cand[k]];
+      hit[k] = !marked[cand[k]] && c.level < levels && violates(cm, c, split);
     }
+    std::vector<std::size_t> fresh;
+    for (std::size_t k = 0; k < cand.size(); ++k)
+      if (hit[k]) fresh.push_back(cand[k]);
+    for (std::size_t i : fresh) mark(i);
+    added += fresh.size();
+    cand.clear();
+    if (fresh.empty()) break;
+    if (!around) {
+      around = std::make_unique<VertexLeaves>(cm);
+      seen.assign(cm.leaves.size(), 0);
+    }
+    for (std::size_t i : fresh)
+      for (int v : cm.leaves[i].c)
+        for (std::uint32_t j = around->first[v]; j < around->first[v + 1]; ++j) {
+          const std::uint32_t n = around->at[j];
+          if (seen[n] == round || marked[n]) continue;
+          seen[n] = round;
+          cand.push_back(n);
+        }
   }
   return added;
 }
@@ -191,12 +255,21 @@ void template_faces(const std::array<int, 4>& p, const std::array<int, 4>& m,
 
 Emitted emit_faces(const CellMesh& cm, std::size_t* dropped) {
   Emitted e;
+  // The edge midpoints of every leaf first, in parallel (four lookups in a table of millions
+  // each); the templates are then emitted in leaf order.
+  std::vector<std::array<int, 4>> mids(cm.leaves.size());
+  const long nl = long(cm.leaves.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nl; ++i)
+    for (int k = 0; k < 4; ++k) mids[i][k] = cm.midpoint_of(cm.leaves[i].c[k], cm.leaves[i].c[(k + 1) % 4]);
+  e.faces.reserve(cm.leaves.size() + cm.leaves.size() / 4);
+  e.axes.reserve(e.faces.capacity());
+  e.grown.reserve(e.faces.capacity());
   std::vector<std::array<int, 4>> faces;
-  for (const Cell& c : cm.leaves) {
-    std::array<int, 4> m;
-    for (int k = 0; k < 4; ++k) m[k] = cm.midpoint_of(c.c[k], c.c[(k + 1) % 4]);
+  for (std::size_t i = 0; i < cm.leaves.size(); ++i) {
+    const Cell& c = cm.leaves[i];
     faces.clear();
-    template_faces(c.c, m, faces);
+    template_faces(c.c, mids[i], faces);
     for (const auto& f : faces) {
       bool ok = true;
       for (int k = 0; k < corners(f); ++k) ok &= cm.vert[f[k]].valid;
