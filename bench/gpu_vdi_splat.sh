@@ -75,8 +75,13 @@ scene() {  # name volume tf-args...
   done
 }
 
-scene ml512 'synthetic:marschner-lobb?n=512' --tf-preset default
-scene sl512 'synthetic:shepp-logan?n=512' --tf /tmp/soft_tf.json
+# SCENES: which of the two to run (default both), e.g. SCENES=ml512 when device time is short.
+for sc in ${SCENES:-ml512 sl512}; do
+  case "$sc" in
+    ml512) scene ml512 'synthetic:marschner-lobb?n=512' --tf-preset default ;;
+    sl512) scene sl512 'synthetic:shepp-logan?n=512' --tf /tmp/soft_tf.json ;;
+  esac
+done
 
 echo "== summary"
 grep -E "^\[ *(OK|FAILED|SKIPPED|PASSED) *\]" "$OUT/tests.log" | tail -40
@@ -102,6 +107,8 @@ def load(name):
 rows = []
 for name in ("ml512", "sl512"):
     gen = load(f"{name}_gen.json")
+    if gen is None and load(name + "_ray_0.json") is None:
+        continue  # not run (SCENES)
     print(f"{name}: device {(load(name + '_ray_0.json') or {}).get('device')}, "
           f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1)")
     print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'steps/ray':>9} {'splat ms':>9} {'x':>6} {'rmse march':>10} "

@@ -154,10 +154,9 @@ __device__ void warp_sort_ascending(SlotCandidate* c, std::uint32_t n, int lane)
 
 // Switches of the exchange kernel, for the benchmark's same-run baseline only (every variant
 // gives the same result): HPV_LCCVD_KERNEL=warp (one warp per running item, as the thesis's
-// one lane per item but with the lanes sharing its loops), =heaps (no warp sort of up to 32
-// candidates a side), =noteamsort (no team sort of larger candidate sets).
+// one lane per item but with the lanes sharing its loops) and/or =heaps (no warp sort).
 struct KernelVariant {
-  bool teams = true, sort = true, team_sort = true;
+  bool teams = true, sort = true;
 };
 
 KernelVariant kernel_variant() {
@@ -166,7 +165,6 @@ KernelVariant kernel_variant() {
     const std::string s(e);
     kv.teams = s.find("warp") == std::string::npos;
     kv.sort = s.find("heaps") == std::string::npos;
-    kv.team_sort = s.find("noteamsort") == std::string::npos;
   }
   return kv;
 }
@@ -191,11 +189,10 @@ __global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v
   const int warp = int(threadIdx.x / kWarpLanes), lane = int(threadIdx.x % kWarpLanes);
   const GroupSteps g = groups[blockIdx.x];
   __shared__ unsigned s_run;                               // items of the step that run (bit per item)
-  __shared__ unsigned s_sort;                              // network size of the team sorts (0: none)
   __shared__ double s_part[kWarpLanes][4];                 // per warp: P, Q, ri^2, rj^2 partial maxima
   __shared__ unsigned s_hi[kWarpLanes], s_hj[kWarpLanes];  // candidates collected per item
   for (std::uint32_t k = 0; k < g.steps; ++k) {
-    if (threadIdx.x == 0) s_run = s_sort = 0;
+    if (threadIdx.x == 0) s_run = 0;
     __syncthreads();  // the previous step is done
     const std::size_t first = (std::size_t(g.first) + k) * kWarpLanes;
     // Each warp prechecks its own item; the skipped ones are answered at once.
@@ -262,31 +259,12 @@ __global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v
       }
     }
     __syncthreads();  // the candidates are in memory and counted
-    // More than 32 candidates on a side: the team sorts both sides with a bitonic network (one
-    // lane 0 running heaps on them set the length of the whole step), the block's stages as
-    // many as the largest network needs, __syncthreads() between them.
-    const bool exchanging = member && f.dist > 0 && scope.any;
-    const std::uint32_t hi = exchanging ? s_hi[item] : 0, hj = exchanging ? s_hj[item] : 0;
-    const bool warp_sorted = exchanging && kv.sort && hi <= kWarpLanes && hj <= kWarpLanes;
-    const bool team_sorted = exchanging && kv.team_sort && !warp_sorted;
-    const std::uint32_t Pi = lccvd::next_pow2(hi), Pj = lccvd::next_pow2(hj);
-    if (team_sorted && q == 0 && lane == 0) atomicMax(&s_sort, max(Pi, Pj));
-    __syncthreads();  // s_sort is complete
-    const std::uint32_t network = s_sort;
-    for (std::uint32_t run = 2; run <= network; run *= 2)
-      for (std::uint32_t j = run / 2; j >= 1; j /= 2) {
-        if (team_sorted) {
-          const std::uint32_t r0 = std::uint32_t(q * kWarpLanes + lane), stride = std::uint32_t(T * kWarpLanes);
-          lccvd::bitonic_stage(ci, hi, Pi, run, j, r0, stride);
-          lccvd::bitonic_stage(cj, hj, Pj, run, j, r0, stride);
-        }
-        __syncthreads();  // the stage's swaps are visible to the next stage
-      }
     if (member && q == 0) {
       std::uint32_t changed = 0;
-      if (exchanging) {
-        const bool sorted = warp_sorted || team_sorted;
-        if (warp_sorted) {
+      if (f.dist > 0 && scope.any) {
+        const std::uint32_t hi = s_hi[item], hj = s_hj[item];
+        const bool sorted = kv.sort && hi <= kWarpLanes && hj <= kWarpLanes;
+        if (sorted) {
           warp_sort_ascending(ci, hi, lane);
           warp_sort_ascending(cj, hj, lane);
           __syncwarp();  // the sorted candidates are visible to lane 0

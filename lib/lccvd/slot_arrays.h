@@ -335,47 +335,6 @@ struct PairMoves {
   double old_i[D], old_j[D], in_i = 0, in_j = 0;  // old positions; farthest incoming points
 };
 
-HPV_HD std::uint32_t next_pow2(std::uint32_t x) {
-  std::uint32_t p = 1;
-  while (p < x) p *= 2;
-  return p;
-}
-
-// One stage of a bitonic network that sorts c[0, h) ascending (the reverse of `before`), as
-// thread r0 of `stride` threads (the kernel's team; the host test runs it with one). P: the next
-// power of two >= h; stage (k, j): k the size of the runs being merged, j the comparator
-// distance. j = k/2 is the "flip" that compares mirrored positions, so every comparator puts
-// the smaller one at the lower index; the positions past h then hold a virtual +infinity, and a
-// comparator reaching one is a no-op: nothing beyond h is read or written.
-HPV_HD void bitonic_stage(SlotCandidate* c, std::uint32_t h, std::uint32_t P, std::uint32_t k, std::uint32_t j,
-                          std::uint32_t r0, std::uint32_t stride) {
-  if (k > P) return;  // this array is sorted already
-  for (std::uint32_t r = r0; r < P / 2; r += stride) {
-    std::uint32_t lo, hi;
-    if (j == k / 2) {
-      const std::uint32_t base = (r / j) * k, off = r % j;
-      lo = base + off;
-      hi = base + k - 1 - off;
-    } else {
-      lo = (r / j) * 2 * j + r % j;
-      hi = lo + j;
-    }
-    if (hi >= h) continue;
-    const SlotCandidate a = c[lo], b = c[hi];
-    if (before(a, b)) {  // a is the larger: they swap
-      c[lo] = b;
-      c[hi] = a;
-    }
-  }
-}
-
-// The whole network on one thread (host tests).
-inline void bitonic_sort_ascending(SlotCandidate* c, std::uint32_t h) {
-  const std::uint32_t P = next_pow2(h);
-  for (std::uint32_t k = 2; k <= P; k *= 2)
-    for (std::uint32_t j = k / 2; j >= 1; j /= 2) bitonic_stage(c, h, P, k, j, 0, 1);
-}
-
 // The candidates of one side, taken largest first (the order of `before`): from a binary heap
 // over c[0, h) (any order in), or from c[0, h) sorted ascending, whose end is the next. Either
 // way the taken ones end up in c[h, t) ascending, the first taken last: a heap pop moves the
