@@ -567,17 +567,25 @@ TEST(VdiSkip, SameImageAsVisitingEveryCell) {
   });
 }
 
+// The 90-degree case of the march checks: Marschner-Lobb 96^3, its VDI from orbit 30/20 at
+// 128^2 (gamma 1), and the new view at orbit 120/20.
+struct NinetyDegrees {
+  AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
+  RenderOptions o = cpu_options(0.99);
+  Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(grid_of(vol), 30, 20, 128, 128), o,
+                             vdi_options(1.0));
+  Camera cam = orbit(grid_of(vol), 120, 20, 128, 128);
+};
+
 // The work skipping saves where it is meant to: at 90 degrees many cells a ray crosses are
 // empty or hold lists away from the ray's depth (Marschner-Lobb 96^3, 128^2, the VDI of
 // VdiMarch.NinetyDegreeRotationMatchesTheSplat; measured: 66 % of the steps, 37 % of the lists
 // searched; at 512^2 on 512^3 it is 39 % and 22 %, bench/RESULTS.md, VDI).
 TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
-  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
-  const Grid& g = grid_of(vol);
-  const RenderOptions o = cpu_options(0.99);
-  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 128, 128), o,
-                                   vdi_options(1.0));
-  const Camera cam = orbit(g, 120, 20, 128, 128);
+  const NinetyDegrees c;
+  const RenderOptions& o = c.o;
+  const Vdi& vdi = c.vdi;
+  const Camera& cam = c.cam;
   VdiRayStats all;
   VdiRenderStats skipped;
   const Image ref = march_image(vdi, cam, o, false, &all);
@@ -670,12 +678,10 @@ TEST(VdiSplat, TooWideForTheCpuSplatIsRefusedAndAutoMarches) {
 // in float lost whole cells there (Marschner-Lobb 96^3 at 128^2: max 0.075 against the splat;
 // 512^3 at 512^2: 0.83); in double (MarchReal) it is within 5e-7 of the splat.
 TEST(VdiMarch, NinetyDegreeRotationMatchesTheSplat) {
-  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=96");
-  const Grid& g = grid_of(vol);
-  const RenderOptions o = cpu_options(0.99);
-  const Vdi vdi = generate_vdi_cpu(vol, transfer_function_preset("default"), orbit(g, 30, 20, 128, 128), o,
-                                   vdi_options(1.0));
-  const Camera cam = orbit(g, 120, 20, 128, 128);
+  const NinetyDegrees c;
+  const RenderOptions& o = c.o;
+  const Vdi& vdi = c.vdi;
+  const Camera& cam = c.cam;
   const ImageError e = compare_images(render_vdi_cpu(vdi, cam, o), render_vdi_splat_cpu(vdi, cam, o), true);
   EXPECT_LE(e.rmse, 1e-6);
   EXPECT_LE(e.max_abs, 1e-5);
