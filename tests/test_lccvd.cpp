@@ -423,6 +423,39 @@ TEST(LccvdGroups, PairSweepMatchesAllPairsOnPlainAndPeriodicAxes) {
   }
 }
 
+// Sites in a band narrower than their reach, with tied coordinates on the periodic sweep axis:
+// the walks up and down the circle can both reach a tied site, and each pair must still come
+// once (a repeated pair would run twice in the swap network).
+TEST(LccvdGroups, PairSweepListsEachPairOnceWithTiesInANarrowBand) {
+  Diagram<2> g;
+  g.geo.dim = 2;
+  for (int a = 0; a < 2; ++a) {
+    g.geo.lo[a] = -1;
+    g.geo.len[a] = 2;
+    g.geo.periodic[a] = true;
+  }
+  g.geo.any_periodic = true;
+  const std::uint32_t S = 24;
+  g.resize(S);
+  std::vector<std::uint32_t> sites;
+  for (std::uint32_t s = 0; s < S; ++s) {
+    g.site[s] = {s % 3 == 0 ? 0.0 : 0.01 * double(s % 3), 0.02 * double(s)};  // x in {0, 0.01, 0.02}
+    g.radius[s] = 0.06;
+    sites.push_back(s);
+  }
+  std::vector<SitePair> brute;
+  const auto near = [&](std::uint32_t i, std::uint32_t j) {
+    const double dx = g.geo.delta(0, g.site[i][0], g.site[j][0]), dy = g.geo.delta(1, g.site[i][1], g.site[j][1]);
+    return std::sqrt(dx * dx + dy * dy) < g.radius[i] + g.radius[j];
+  };
+  for (std::uint32_t a = 0; a < S; ++a)
+    for (std::uint32_t b = a + 1; b < S; ++b)
+      if (near(a, b)) brute.push_back({a, b});
+  std::uint64_t pruned = 0;
+  EXPECT_EQ(candidate_pairs(g, sites, near, &pruned), brute);
+  EXPECT_EQ(pruned, std::uint64_t(S) * (S - 1) / 2 - brute.size());
+}
+
 // --device host-slots runs the GPU path's algorithm on the host and says so in its statistics;
 // its capacities obey the interval like every device's.
 TEST(LccvdCli, HostSlotsDeviceRunsTheGpuAlgorithm) {

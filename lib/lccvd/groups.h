@@ -96,12 +96,16 @@ std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std
     }
     const std::uint32_t u = at[a];
     const std::uint32_t steps = circle ? n - 1 : n - 1 - u;
+    std::uint32_t ahead = 0;  // positions the walk up the axis took
     for (std::uint32_t w = 1; w <= steps; ++w) {
       const std::uint32_t b = by_x[(u + w) % n];
       if (!(up(a, b) < r)) break;
       consider(a, b);
+      ahead = w;
     }
-    const std::uint32_t back = circle ? n - 1 : u;
+    // Down the axis, never into the positions the walk up took: on the circle, ties in the
+    // coordinate let both walks reach a site when the group's band is narrower than the reach.
+    const std::uint32_t back = circle ? n - 1 - ahead : u;
     for (std::uint32_t w = 1; w <= back; ++w) {
       const std::uint32_t b = by_x[(u + n - w) % n];
       if (!(up(b, a) < r)) break;
