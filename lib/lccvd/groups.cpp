@@ -38,11 +38,15 @@ struct SiteTree {
     int left = -1, right = -1;
     std::array<double, D> extent{};  // leaves: bounding-box extent of their sites
   };
+  // A site's position wrapped into periodic boxes (once: the selection compares positions many
+  // times, and wrapping costs a division and a floor) with its index, so that the median
+  // selection moves contiguous records instead of chasing indices into the positions.
+  struct Item {
+    std::array<double, D> at;
+    std::uint32_t site;
+  };
   std::vector<Node> nodes;
   std::vector<int> leaf_of_site;
-  // The site positions wrapped into periodic boxes, once: the selection compares them many
-  // times, and wrapping costs a division and a floor.
-  std::vector<std::array<double, D>> at;
 
   // Nodes of a subtree of m sites: preorder numbering from the sizes alone lets the halves be
   // built in parallel with the ids of the sequential recursion.
@@ -51,43 +55,42 @@ struct SiteTree {
     return 1 + node_count(m / 2, group_size) + node_count(m - m / 2, group_size);
   }
 
-  // Node `id` over ids[b, e); its children are id + 1 and id + 1 + (nodes of the left half).
-  void build(std::vector<std::uint32_t>& ids, int id, std::size_t b, std::size_t e, int group_size) {
+  // Node `id` over items[b, e); its children are id + 1 and id + 1 + (nodes of the left half).
+  void build(std::vector<Item>& items, int id, std::size_t b, std::size_t e, int group_size) {
     std::array<double, D> lo, hi;
     lo.fill(std::numeric_limits<double>::max());
     hi.fill(-std::numeric_limits<double>::max());
     for (std::size_t k = b; k < e; ++k)
       for (int a = 0; a < D; ++a) {
-        const double x = at[ids[k]][a];
+        const double x = items[k].at[a];
         lo[a] = std::min(lo[a], x);
         hi[a] = std::max(hi[a], x);
       }
     if (e - b <= std::size_t(group_size)) {
       for (int a = 0; a < D; ++a) nodes[id].extent[a] = e > b ? hi[a] - lo[a] : 0;
-      for (std::size_t k = b; k < e; ++k) leaf_of_site[ids[k]] = id;
+      for (std::size_t k = b; k < e; ++k) leaf_of_site[items[k].site] = id;
       return;
     }
     int axis = 0;
     for (int a = 1; a < D; ++a)
       if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
     const std::size_t mid = b + (e - b) / 2;
-    auto key = [&](std::uint32_t s) { return at[s][axis]; };
-    std::nth_element(ids.begin() + b, ids.begin() + mid, ids.begin() + e, [&](std::uint32_t x, std::uint32_t y) {
-      const double kx = key(x), ky = key(y);
-      return kx < ky || (kx == ky && x < y);
+    std::nth_element(items.begin() + b, items.begin() + mid, items.begin() + e, [axis](const Item& x, const Item& y) {
+      const double kx = x.at[axis], ky = y.at[axis];
+      return kx < ky || (kx == ky && x.site < y.site);
     });
     Node& nd = nodes[id];
     nd.axis = axis;
-    nd.split = key(ids[mid]);
+    nd.split = items[mid].at[axis];
     nd.left = id + 1;
     nd.right = id + 1 + int(node_count(mid - b, group_size));
     const int l = nd.left, r = nd.right;
     const bool spawn = e - b > 4096;  // smaller subtrees: not worth a task
-    // shared: a task would otherwise copy the referenced ids (firstprivate references).
-#pragma omp task if (spawn) shared(ids)
-    build(ids, l, b, mid, group_size);
-#pragma omp task if (spawn) shared(ids)
-    build(ids, r, mid, e, group_size);
+    // shared: a task would otherwise copy the referenced items (firstprivate references).
+#pragma omp task if (spawn) shared(items)
+    build(items, l, b, mid, group_size);
+#pragma omp task if (spawn) shared(items)
+    build(items, r, mid, e, group_size);
 #pragma omp taskwait
   }
 
@@ -105,16 +108,16 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
   const std::size_t S = g.sites();
   SiteTree<D> tree;
   tree.leaf_of_site.assign(S, 0);
-  std::vector<std::uint32_t> ids(S);
-  std::iota(ids.begin(), ids.end(), 0u);
-  tree.at.resize(S);
-  for (std::size_t s = 0; s < S; ++s)
-    for (int a = 0; a < D; ++a) tree.at[s][a] = g.geo.wrap(a, g.site[s][a]);
+  std::vector<typename SiteTree<D>::Item> items(S);
+  for (std::size_t s = 0; s < S; ++s) {
+    for (int a = 0; a < D; ++a) items[s].at[a] = g.geo.wrap(a, g.site[s][a]);
+    items[s].site = std::uint32_t(s);
+  }
   if (S > 0) {
     tree.nodes.resize(SiteTree<D>::node_count(S, group_size));
 #pragma omp parallel if (S > 4096)
 #pragma omp single
-    tree.build(ids, 0, 0, S, group_size);
+    tree.build(items, 0, 0, S, group_size);
   }
   const auto dir = direction<D>(it % displacement_cycle(D));
   std::vector<int> leaf(S);

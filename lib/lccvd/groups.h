@@ -2,6 +2,7 @@
 // the swap network inside a group (Fig. 3.13(c)).
 #pragma once
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <utility>
@@ -50,66 +51,81 @@ std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std
     if (!g.geo.periodic[a]) axis = a;
   const bool circle = g.geo.periodic[axis];
   const double len = g.geo.len[axis];
-  std::vector<double> xs(n);
-  for (std::uint32_t a = 0; a < n; ++a) xs[a] = g.geo.wrap(axis, g.site[sites[a]][axis]);
-  std::vector<std::uint32_t> by_x(n), at(n);
-  for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
-  std::sort(by_x.begin(), by_x.end(),
-            [&](std::uint32_t p, std::uint32_t q) { return xs[p] < xs[q] || (xs[p] == xs[q] && p < q); });
-  for (std::uint32_t u = 0; u < n; ++u) at[by_x[u]] = u;
-  const auto radius = [&](std::uint32_t a) { return g.radius[sites[a]]; };
+  // The group's positions and radii side by side, in sweep order (the sweep reads them many
+  // times; through `sites` every read was an indirection into the whole diagram).
+  std::vector<std::uint32_t> by_x(n);
+  {
+    std::vector<double> xs(n);
+    for (std::uint32_t a = 0; a < n; ++a) xs[a] = g.geo.wrap(axis, g.site[sites[a]][axis]);
+    for (std::uint32_t a = 0; a < n; ++a) by_x[a] = a;
+    std::sort(by_x.begin(), by_x.end(),
+              [&](std::uint32_t p, std::uint32_t q) { return xs[p] < xs[q] || (xs[p] == xs[q] && p < q); });
+  }
+  struct Entry {
+    std::array<double, D> pos;
+    double x, radius;  // wrapped sweep coordinate, site radius
+    std::uint32_t local;  // index into `sites`
+  };
+  std::vector<Entry> e(n);
+  for (std::uint32_t u = 0; u < n; ++u) {
+    const std::uint32_t a = by_x[u], s = sites[a];
+    for (int k = 0; k < D; ++k) e[u].pos[k] = g.site[s][k];
+    e[u].x = g.geo.wrap(axis, g.site[s][axis]);
+    e[u].radius = g.radius[s];
+    e[u].local = a;
+  }
   // Each pair is looked at from its end with the larger radius (the lower index on ties): that
   // end's reach 2 r covers every partner the criterion can admit.
-  const auto owns = [&](std::uint32_t a, std::uint32_t b) {
-    return radius(a) > radius(b) || (radius(a) == radius(b) && a < b);
+  const auto owns = [&](const Entry& a, const Entry& b) {
+    return a.radius > b.radius || (a.radius == b.radius && a.local < b.local);
   };
   // Squared distance, nearest image: the cheap test before `may` (a division and rounding per
   // axis are the sweep's main cost otherwise).
-  const auto dist2 = [&](std::uint32_t a, std::uint32_t b) {
+  const auto dist2 = [&](const Entry& a, const Entry& b) {
     double d2 = 0;
     for (int k = 0; k < D; ++k) {
-      double d = g.site[sites[b]][k] - g.site[sites[a]][k];
-      if (g.geo.periodic[k] && std::abs(d) > 0.5 * g.geo.len[k]) d = g.geo.delta(k, g.site[sites[a]][k], g.site[sites[b]][k]);
+      double d = b.pos[k] - a.pos[k];
+      if (g.geo.periodic[k] && std::abs(d) > 0.5 * g.geo.len[k]) d = g.geo.delta(k, a.pos[k], b.pos[k]);
       d2 += d * d;
     }
     return d2;
   };
-  const auto consider = [&](std::uint32_t a, std::uint32_t b) {
+  const auto consider = [&](const Entry& a, const Entry& b, double r) {
     if (!owns(a, b)) return;
-    const double r = 2 * radius(a) * (1 + 1e-9);  // the owner's radius is the larger
     if (!(dist2(a, b) < r * r)) return;
-    const SitePair pr = a < b ? SitePair{a, b} : SitePair{b, a};
+    const SitePair pr = a.local < b.local ? SitePair{a.local, b.local} : SitePair{b.local, a.local};
     if (may(sites[pr.first], sites[pr.second])) pairs.push_back(pr);
   };
-  // Axis distance from a to b walking up (or down) the axis: on a periodic axis round the circle.
-  const auto up = [&](std::uint32_t a, std::uint32_t b) {
-    const double d = xs[b] - xs[a];
+  // Axis distance from a to b walking up the axis: on a periodic axis round the circle.
+  const auto up = [&](const Entry& a, const Entry& b) {
+    const double d = b.x - a.x;
     return circle && d < 0 ? d + len : d;
   };
-  for (std::uint32_t a = 0; a < n; ++a) {
-    // Reach with a margin far above rounding (the criterion's own margin is 1e-12).
-    const double r = 2 * radius(a) * (1 + 1e-9);
+  for (std::uint32_t u = 0; u < n; ++u) {
+    const Entry& a = e[u];
+    // Reach with a margin far above rounding (the criterion's own margin is 1e-12); the owner's
+    // radius is the larger.
+    const double r = 2 * a.radius * (1 + 1e-9);
     if (circle && !(r < 0.5 * len)) {  // both ways round could be in reach: every partner
-      for (std::uint32_t b = 0; b < n; ++b)
-        if (b != a) consider(a, b);
+      for (std::uint32_t v = 0; v < n; ++v)
+        if (v != u) consider(a, e[v], r);
       continue;
     }
-    const std::uint32_t u = at[a];
     const std::uint32_t steps = circle ? n - 1 : n - 1 - u;
     std::uint32_t ahead = 0;  // positions the walk up the axis took
-    for (std::uint32_t w = 1; w <= steps; ++w) {
-      const std::uint32_t b = by_x[(u + w) % n];
-      if (!(up(a, b) < r)) break;
-      consider(a, b);
+    for (std::uint32_t w = 1, v = u + 1; w <= steps; ++w, ++v) {
+      if (v == n) v = 0;
+      if (!(up(a, e[v]) < r)) break;
+      consider(a, e[v], r);
       ahead = w;
     }
     // Down the axis, never into the positions the walk up took: on the circle, ties in the
     // coordinate let both walks reach a site when the group's band is narrower than the reach.
     const std::uint32_t back = circle ? n - 1 - ahead : u;
-    for (std::uint32_t w = 1; w <= back; ++w) {
-      const std::uint32_t b = by_x[(u + n - w) % n];
-      if (!(up(b, a) < r)) break;
-      consider(a, b);
+    for (std::uint32_t w = 1, v = u; w <= back; ++w) {
+      v = v == 0 ? n - 1 : v - 1;
+      if (!(up(e[v], a) < r)) break;
+      consider(a, e[v], r);
     }
   }
   std::sort(pairs.begin(), pairs.end());
