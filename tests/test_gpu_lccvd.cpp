@@ -161,6 +161,31 @@ TEST(LccvdSlots, SortedCandidatesGiveTheHeapsResult) {
   }
 }
 
+// The kernel's team sort of larger candidate sets: the bitonic network over the next power of
+// two, with the positions past h virtual, against std::sort, for every h up to 300 and a few
+// large ones, with ties in the projections.
+TEST(LccvdSlots, BitonicNetworkSortsAnyLength) {
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<int> coarse(0, 40);
+  const auto asc = [](const SlotCandidate& a, const SlotCandidate& b) { return before(b, a); };
+  std::vector<std::uint32_t> lengths;
+  for (std::uint32_t h = 0; h <= 300; ++h) lengths.push_back(h);
+  for (std::uint32_t h : {1000u, 1024u, 1025u, 4095u, 8192u}) lengths.push_back(h);
+  for (std::uint32_t h : lengths) {
+    std::vector<SlotCandidate> c(h + 3);
+    for (std::uint32_t k = 0; k < h; ++k) c[k] = SlotCandidate{coarse(rng) * 0.25 - 3, std::uint32_t(rng() % 100000)};
+    for (std::uint32_t k = h; k < h + 3; ++k) c[k] = SlotCandidate{-7.0, 7u};  // must stay untouched
+    std::vector<SlotCandidate> want(c.begin(), c.begin() + h);
+    std::sort(want.begin(), want.end(), asc);
+    bitonic_sort_ascending(c.data(), h);
+    for (std::uint32_t k = 0; k < h; ++k) {
+      ASSERT_EQ(c[k].p, want[k].p) << "h " << h << " at " << k;
+      ASSERT_EQ(c[k].slot, want[k].slot) << "h " << h << " at " << k;
+    }
+    for (std::uint32_t k = h; k < h + 3; ++k) EXPECT_EQ(c[k].slot, 7u) << "h " << h << ": wrote past the end";
+  }
+}
+
 TEST(LccvdSlots, HostSlotsMatchCpuInDistribution) {
   for (const Case& c : kCases) {
     const Particles pts = read_particles(std::string("synthetic:") + c.spec, ReadOptions{});

@@ -154,9 +154,11 @@ __device__ void warp_sort_ascending(SlotCandidate* c, std::uint32_t n, int lane)
 
 // Switches of the exchange kernel, for the benchmark's same-run baseline only (every variant
 // gives the same result): HPV_LCCVD_KERNEL=warp (one warp per running item, as the thesis's
-// one lane per item but with the lanes sharing its loops) and/or =heaps (no warp sort).
+// one lane per item but with the lanes sharing its loops), =heaps (no warp sort of up to 32
+// candidates a side), =noteamsort (no team sort of larger candidate sets), =serialswaps (lane 0
+// applies all swaps).
 struct KernelVariant {
-  bool teams = true, sort = true;
+  bool teams = true, sort = true, team_sort = true, warp_swaps = true;
 };
 
 KernelVariant kernel_variant() {
@@ -165,6 +167,8 @@ KernelVariant kernel_variant() {
     const std::string s(e);
     kv.teams = s.find("warp") == std::string::npos;
     kv.sort = s.find("heaps") == std::string::npos;
+    kv.team_sort = s.find("noteamsort") == std::string::npos;
+    kv.warp_swaps = s.find("serialswaps") == std::string::npos;
   }
   return kv;
 }
@@ -173,6 +177,84 @@ KernelVariant kernel_variant() {
 __device__ int nth_set_bit(unsigned m, int n) {
   for (int r = 0; r < n; ++r) m &= m - 1;
   return __ffs(int(m)) - 1;
+}
+
+// plan_pair across the warp. Sorted candidates: the swaps are counted by ballots (the first t
+// whose two t-th largest candidates no longer gain; the same count as taking them one by one),
+// then lane 0 plans the moves from where the swaps stopped. Heaps: lane 0 pops them. Every lane
+// gets the plan, and the candidate arrays are final when it returns.
+__device__ lccvd::PairPlan warp_plan_pair(SlotCandidate* ci, std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj,
+                                          double dist, std::uint32_t ni, std::uint32_t nj, std::uint32_t cmin,
+                                          std::uint32_t cmax, bool sorted, int lane) {
+  lccvd::PairPlan pl;
+  if (sorted) {
+    const std::uint32_t lim = min(hi, hj);
+    std::uint32_t k = lim;
+    for (std::uint32_t base = 0; base < lim; base += kWarpLanes) {
+      const std::uint32_t t = base + std::uint32_t(lane);
+      const bool gains = t < lim && lccvd::swap_gains(ci[hi - 1 - t].p, cj[hj - 1 - t].p, dist);
+      const unsigned stop = __ballot_sync(kFull, !gains);
+      if (stop) {  // warp-uniform
+        k = base + std::uint32_t(__ffs(int(stop)) - 1);
+        break;
+      }
+    }
+    if (lane == 0) {
+      lccvd::CandidateQueue qi(ci, hi - k, true), qj(cj, hj - k, true);
+      pl.k = k;
+      lccvd::plan_moves(qi, qj, dist, ni, nj, cmin, cmax, &pl);
+    }
+  } else if (lane == 0) {
+    pl = lccvd::plan_pair(ci, hi, cj, hj, dist, ni, nj, cmin, cmax, false);
+  }
+  pl.k = __shfl_sync(kFull, pl.k, 0);
+  pl.mi = __shfl_sync(kFull, pl.mi, 0);
+  pl.mj = __shfl_sync(kFull, pl.mj, 0);
+  pl.hi = __shfl_sync(kFull, pl.hi, 0);
+  pl.hj = __shfl_sync(kFull, pl.hj, 0);
+  __syncwarp();  // lane 0's heap pops are visible to the other lanes
+  return pl;
+}
+
+// The k swaps across the warp (lane_swaps: lane l takes t = l, l + 32, ...): the lanes' sum
+// changes added by the butterfly, as the host twin does; lane 0 adds them to the sums. serial
+// (the variant's baseline): lane 0 runs all 32 lanes' shares, one after another.
+template <int D>
+__device__ void warp_swaps(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const lccvd::PairFrame<D>& f,
+                           const SlotCandidate* ci, std::uint32_t ti, const SlotCandidate* cj, std::uint32_t tj,
+                           std::uint32_t k, int lane, bool serial, lccvd::PairMoves<D>* m) {
+  double di[D], dj[D], in_i, in_j;
+  if (!serial) {
+    lccvd::lane_swaps(v, i, j, f, ci, ti, cj, tj, k, m->old_i, m->old_j, lane, di, dj, &in_i, &in_j);
+  } else {
+    // Lane 0 computes every lane's share; lane l's part is then handed to lane l.
+    for (int l = 0; l < kWarpLanes; ++l) {
+      double pi[D] = {}, pj[D] = {}, ii = 0, jj = 0;
+      if (lane == 0) lccvd::lane_swaps(v, i, j, f, ci, ti, cj, tj, k, m->old_i, m->old_j, l, pi, pj, &ii, &jj);
+      for (int a = 0; a < D; ++a) {
+        const double xi = __shfl_sync(kFull, pi[a], 0), xj = __shfl_sync(kFull, pj[a], 0);
+        if (lane == l) {
+          di[a] = xi;
+          dj[a] = xj;
+        }
+      }
+      ii = __shfl_sync(kFull, ii, 0);
+      jj = __shfl_sync(kFull, jj, 0);
+      if (lane == l) {
+        in_i = ii;
+        in_j = jj;
+      }
+    }
+  }
+  m->in_i = hmax(m->in_i, warp_max(in_i));
+  m->in_j = hmax(m->in_j, warp_max(in_j));
+  for (int a = 0; a < D; ++a) {
+    const double si = warp_sum(di[a]), sj = warp_sum(dj[a]);
+    if (lane == 0) {
+      v.sum[std::size_t(i) * D + a] += si;
+      v.sum[std::size_t(j) * D + a] += sj;
+    }
+  }
 }
 
 // One block per group. A step's items touch disjoint sites, so they run side by side, and
@@ -189,10 +271,11 @@ __global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v
   const int warp = int(threadIdx.x / kWarpLanes), lane = int(threadIdx.x % kWarpLanes);
   const GroupSteps g = groups[blockIdx.x];
   __shared__ unsigned s_run;                               // items of the step that run (bit per item)
+  __shared__ unsigned s_sort;                              // network size of the team sorts (0: none)
   __shared__ double s_part[kWarpLanes][4];                 // per warp: P, Q, ri^2, rj^2 partial maxima
   __shared__ unsigned s_hi[kWarpLanes], s_hj[kWarpLanes];  // candidates collected per item
   for (std::uint32_t k = 0; k < g.steps; ++k) {
-    if (threadIdx.x == 0) s_run = 0;
+    if (threadIdx.x == 0) s_run = s_sort = 0;
     __syncthreads();  // the previous step is done
     const std::size_t first = (std::size_t(g.first) + k) * kWarpLanes;
     // Each warp prechecks its own item; the skipped ones are answered at once.
@@ -259,24 +342,44 @@ __global__ void __launch_bounds__(kGroupThreads) exchange_kernel(SlotArrays<D> v
       }
     }
     __syncthreads();  // the candidates are in memory and counted
+    // More than 32 candidates on a side: the team sorts both sides with a bitonic network (one
+    // lane 0 running heaps on them set the length of the whole step), the block's stages as
+    // many as the largest network needs, __syncthreads() between them.
+    const bool exchanging = member && f.dist > 0 && scope.any;
+    const std::uint32_t hi = exchanging ? s_hi[item] : 0, hj = exchanging ? s_hj[item] : 0;
+    const bool warp_sorted = exchanging && kv.sort && hi <= kWarpLanes && hj <= kWarpLanes;
+    const bool team_sorted = exchanging && kv.team_sort && !warp_sorted;
+    const std::uint32_t Pi = lccvd::next_pow2(hi), Pj = lccvd::next_pow2(hj);
+    if (team_sorted && q == 0 && lane == 0) atomicMax(&s_sort, max(Pi, Pj));
+    __syncthreads();  // s_sort is complete
+    const std::uint32_t network = s_sort;
+    for (std::uint32_t run = 2; run <= network; run *= 2)
+      for (std::uint32_t j = run / 2; j >= 1; j /= 2) {
+        if (team_sorted) {
+          const std::uint32_t r0 = std::uint32_t(q * kWarpLanes + lane), stride = std::uint32_t(T * kWarpLanes);
+          lccvd::bitonic_stage(ci, hi, Pi, run, j, r0, stride);
+          lccvd::bitonic_stage(cj, hj, Pj, run, j, r0, stride);
+        }
+        __syncthreads();  // the stage's swaps are visible to the next stage
+      }
     if (member && q == 0) {
       std::uint32_t changed = 0;
-      if (f.dist > 0 && scope.any) {
-        const std::uint32_t hi = s_hi[item], hj = s_hj[item];
-        const bool sorted = kv.sort && hi <= kWarpLanes && hj <= kWarpLanes;
-        if (sorted) {
+      if (exchanging) {
+        const bool sorted = warp_sorted || team_sorted;
+        if (warp_sorted) {
           warp_sort_ascending(ci, hi, lane);
           warp_sort_ascending(cj, hj, lane);
           __syncwarp();  // the sorted candidates are visible to lane 0
         }
-        lccvd::PairMoves<D> m;
-        if (lane == 0) m = lccvd::pair_swaps_and_moves(v, t.i, t.j, f, ni, nj, ci, hi, cj, hj, sorted);
-        changed = __shfl_sync(kFull, m.changed, 0);
-        const std::uint32_t mi = __shfl_sync(kFull, m.mi, 0), mj = __shfl_sync(kFull, m.mj, 0);
+        const lccvd::PairPlan pl = warp_plan_pair(ci, hi, cj, hj, f.dist, ni, nj, v.cmin, v.cmax, sorted, lane);
+        lccvd::PairMoves<D> m = lccvd::start_moves(v, t.i, t.j, pl);  // every lane: the old positions
+        changed = m.changed;
         if (changed) {
-          __syncwarp();  // lane 0's moves are visible to the compaction
-          if (mi) warp_close_gaps(v, t.i, ni, lane);
-          if (mj) warp_close_gaps(v, t.j, nj, lane);
+          if (pl.k > 0) warp_swaps(v, t.i, t.j, f, ci, hi, cj, hj, pl.k, lane, !kv.warp_swaps, &m);
+          if (lane == 0) lccvd::apply_moves(v, t.i, t.j, f, ci, cj, pl, &m);
+          __syncwarp();  // the swaps and lane 0's moves are visible to the compaction
+          if (pl.mi) warp_close_gaps(v, t.i, ni, lane);
+          if (pl.mj) warp_close_gaps(v, t.j, nj, lane);
           __syncwarp();
           if (lane == 0) lccvd::finish_pair(v, t.i, t.j, m);
         }

@@ -335,6 +335,47 @@ struct PairMoves {
   double old_i[D], old_j[D], in_i = 0, in_j = 0;  // old positions; farthest incoming points
 };
 
+HPV_HD std::uint32_t next_pow2(std::uint32_t x) {
+  std::uint32_t p = 1;
+  while (p < x) p *= 2;
+  return p;
+}
+
+// One stage of a bitonic network that sorts c[0, h) ascending (the reverse of `before`), as
+// thread r0 of `stride` threads (the kernel's team; the host test runs it with one). P: the next
+// power of two >= h; stage (k, j): k the size of the runs being merged, j the comparator
+// distance. j = k/2 is the "flip" that compares mirrored positions, so every comparator puts
+// the smaller one at the lower index; the positions past h then hold a virtual +infinity, and a
+// comparator reaching one is a no-op: nothing beyond h is read or written.
+HPV_HD void bitonic_stage(SlotCandidate* c, std::uint32_t h, std::uint32_t P, std::uint32_t k, std::uint32_t j,
+                          std::uint32_t r0, std::uint32_t stride) {
+  if (k > P) return;  // this array is sorted already
+  for (std::uint32_t r = r0; r < P / 2; r += stride) {
+    std::uint32_t lo, hi;
+    if (j == k / 2) {
+      const std::uint32_t base = (r / j) * k, off = r % j;
+      lo = base + off;
+      hi = base + k - 1 - off;
+    } else {
+      lo = (r / j) * 2 * j + r % j;
+      hi = lo + j;
+    }
+    if (hi >= h) continue;
+    const SlotCandidate a = c[lo], b = c[hi];
+    if (before(a, b)) {  // a is the larger: they swap
+      c[lo] = b;
+      c[hi] = a;
+    }
+  }
+}
+
+// The whole network on one thread (host tests).
+inline void bitonic_sort_ascending(SlotCandidate* c, std::uint32_t h) {
+  const std::uint32_t P = next_pow2(h);
+  for (std::uint32_t k = 2; k <= P; k *= 2)
+    for (std::uint32_t j = k / 2; j >= 1; j /= 2) bitonic_stage(c, h, P, k, j, 0, 1);
+}
+
 // The candidates of one side, taken largest first (the order of `before`): from a binary heap
 // over c[0, h) (any order in), or from c[0, h) sorted ascending, whose end is the next. Either
 // way the taken ones end up in c[h, t) ascending, the first taken last: a heap pop moves the
@@ -354,65 +395,126 @@ struct CandidateQueue {
   }
 };
 
-// The serial part of a pair exchange (exchange_pair's rules), once the candidates are collected:
-// ci[0, hi) and cj[0, hj), in any order (heaps) or, with `sorted`, ascending by projection (ties:
-// higher slot first; the reverse of `before`). Takes candidates largest first: swaps while they
-// gain, then free-slot moves, both within [c_min, c_max]; applies the swaps and moves the points
-// (gaps left for close_gaps). ni, nj: the counts before.
-template <int D>
-HPV_HD PairMoves<D> pair_swaps_and_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j,
-                                         const PairFrame<D>& f, std::uint32_t ni, std::uint32_t nj, SlotCandidate* ci,
-                                         std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj, bool sorted = false) {
-  PairMoves<D> m;
+// What the serial part of a pair exchange decides: k swaps, then m_i free-slot moves from i or
+// m_j from j; h_i, h_j candidates stay untaken (the taken ones are at c[h, t), the first taken
+// last: CandidateQueue).
+struct PairPlan {
+  std::uint32_t k = 0, mi = 0, mj = 0, hi = 0, hj = 0;
+};
+
+// The free-slot moves after the swaps, candidates largest first: from i while they gain, else
+// from j, both within [c_min, c_max] (exchange_pair's rules). ni, nj: the counts before.
+HPV_HD void plan_moves(CandidateQueue& qi, CandidateQueue& qj, double dist, std::uint32_t ni, std::uint32_t nj,
+                       std::uint32_t cmin, std::uint32_t cmax, PairPlan* pl) {
+  while (qi.h > 0 && move_gains(qi.top(), dist, ni, nj, pl->mi, cmin, cmax)) {
+    qi.pop();
+    ++pl->mi;
+  }
+  if (pl->mi == 0)
+    while (qj.h > 0 && move_gains(qj.top(), dist, nj, ni, pl->mj, cmin, cmax)) {
+      qj.pop();
+      ++pl->mj;
+    }
+  pl->hi = qi.h;
+  pl->hj = qj.h;
+}
+
+// The decisions one candidate after another: ci[0, hi) and cj[0, hj) in any order (heaps) or,
+// with `sorted`, ascending by projection (ties: higher slot first; the reverse of `before`).
+// Swaps while they gain, then the moves.
+HPV_HD PairPlan plan_pair(SlotCandidate* ci, std::uint32_t hi, SlotCandidate* cj, std::uint32_t hj, double dist,
+                          std::uint32_t ni, std::uint32_t nj, std::uint32_t cmin, std::uint32_t cmax, bool sorted) {
+  PairPlan pl;
   CandidateQueue qi(ci, hi, sorted), qj(cj, hj, sorted);
-  const double dist = f.dist;
-  const std::uint32_t ti = hi, tj = hj;  // taken candidates end up in c[h, t), best last
-  std::uint32_t k = 0;
   while (qi.h > 0 && qj.h > 0 && swap_gains(qi.top(), qj.top(), dist)) {
     qi.pop();
     qj.pop();
-    ++k;
+    ++pl.k;
   }
-  while (qi.h > 0 && move_gains(qi.top(), dist, ni, nj, m.mi, v.cmin, v.cmax)) {
-    qi.pop();
-    ++m.mi;
-  }
-  if (m.mi == 0)
-    while (qj.h > 0 && move_gains(qj.top(), dist, nj, ni, m.mj, v.cmin, v.cmax)) {
-      qj.pop();
-      ++m.mj;
-    }
-  hi = qi.h;
-  hj = qj.h;
-  m.changed = 2 * k + m.mi + m.mj;
-  if (m.changed == 0) return m;
-  const double* si = v.site + std::size_t(i) * D;
-  const double* sj = v.site + std::size_t(j) * D;
-  for (int a = 0; a < D; ++a) {
-    m.old_i[a] = si[a];
-    m.old_j[a] = sj[a];
-  }
+  plan_moves(qi, qj, dist, ni, nj, cmin, cmax, &pl);
+  return pl;
+}
+
+// Lane `lane`'s share of the k swaps, t = lane, lane + 32, ...: the t-th taken candidates of the
+// two sides (ci[ti - 1 - t], cj[tj - 1 - t]) trade sites. The swaps touch distinct slots, so the
+// lanes run side by side in the kernel; the coordinate-sum changes of the lane go to di, dj
+// (the lanes' parts are added by the butterfly, in the same order on the host and the GPU), its
+// farthest incoming points from the old positions to *in_i, *in_j.
+template <int D>
+HPV_HD void lane_swaps(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const PairFrame<D>& f,
+                       const SlotCandidate* ci, std::uint32_t ti, const SlotCandidate* cj, std::uint32_t tj,
+                       std::uint32_t k, const double* old_i, const double* old_j, int lane, double* di, double* dj,
+                       double* in_i, double* in_j) {
   Slot<D>* pi = v.of(i);
   Slot<D>* pj = v.of(j);
-  double* sum_i = v.sum + std::size_t(i) * D;
-  double* sum_j = v.sum + std::size_t(j) * D;
-  // The t-th taken candidate sits at c[t_total - 1 - t]; the first k of each side swap.
-  for (std::uint32_t t = 0; t < k; ++t) {
+  for (int a = 0; a < D; ++a) di[a] = dj[a] = 0;
+  *in_i = *in_j = 0;
+  for (std::uint32_t t = std::uint32_t(lane); t < k; t += kWarpLanes) {
     Slot<D>& x = pi[ci[ti - 1 - t].slot];
     Slot<D>& y = pj[cj[tj - 1 - t].slot];
     const Slot<D> x2 = shifted_slot(x, f.shift, 1.0), y2 = shifted_slot(y, f.shift, -1.0);
     for (int a = 0; a < D; ++a) {
-      sum_i[a] += double(y2.x[a]) - double(x.x[a]);
-      sum_j[a] += double(x2.x[a]) - double(y.x[a]);
+      di[a] += double(y2.x[a]) - double(x.x[a]);
+      dj[a] += double(x2.x[a]) - double(y.x[a]);
     }
     x = y2;
     y = x2;
-    m.in_i = hmax(m.in_i, slot_distance(y2, m.old_i));
-    m.in_j = hmax(m.in_j, slot_distance(x2, m.old_j));
+    *in_i = hmax(*in_i, slot_distance(y2, old_i));
+    *in_j = hmax(*in_j, slot_distance(x2, old_j));
   }
-  // The moved candidates: c[h, t - k) (those taken after the swaps). Only one side moves.
-  move_out_slots(v, i, j, ci + hi, m.mi, f.shift, 1.0, m.old_j, &m.in_j);
-  move_out_slots(v, j, i, cj + hj, m.mj, f.shift, -1.0, m.old_i, &m.in_i);
+}
+
+// The serial part's bookkeeping before any point moves: the pair's old positions and counts.
+template <int D>
+HPV_HD PairMoves<D> start_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const PairPlan& pl) {
+  PairMoves<D> m;
+  m.mi = pl.mi;
+  m.mj = pl.mj;
+  m.changed = 2 * pl.k + pl.mi + pl.mj;
+  for (int a = 0; a < D; ++a) {
+    m.old_i[a] = v.site[std::size_t(i) * D + a];
+    m.old_j[a] = v.site[std::size_t(j) * D + a];
+  }
+  return m;
+}
+
+// The moves of a plan, after its swaps: the moved candidates are c[h, t - k) (taken after the
+// swaps). Only one side moves.
+template <int D>
+HPV_HD void apply_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const PairFrame<D>& f,
+                        const SlotCandidate* ci, const SlotCandidate* cj, const PairPlan& pl, PairMoves<D>* m) {
+  move_out_slots(v, i, j, ci + pl.hi, pl.mi, f.shift, 1.0, m->old_j, &m->in_j);
+  move_out_slots(v, j, i, cj + pl.hj, pl.mj, f.shift, -1.0, m->old_i, &m->in_i);
+}
+
+// The serial part of a pair exchange on the host, once the candidates are collected (see
+// plan_pair for their order): decides, applies the swaps lane by lane as the kernel's warp
+// does, and moves the points (gaps left for close_gaps). ni, nj: the counts before.
+template <int D>
+PairMoves<D> pair_swaps_and_moves(const SlotArrays<D>& v, std::uint32_t i, std::uint32_t j, const PairFrame<D>& f,
+                                  std::uint32_t ni, std::uint32_t nj, SlotCandidate* ci, std::uint32_t hi,
+                                  SlotCandidate* cj, std::uint32_t hj, bool sorted = false) {
+  const PairPlan pl = plan_pair(ci, hi, cj, hj, f.dist, ni, nj, v.cmin, v.cmax, sorted);
+  PairMoves<D> m = start_moves(v, i, j, pl);
+  if (m.changed == 0) return m;
+  if (pl.k > 0) {
+    double di[D][kWarpLanes], dj[D][kWarpLanes];
+    for (int l = 0; l < kWarpLanes; ++l) {
+      double part_i[D], part_j[D], in_i, in_j;
+      lane_swaps(v, i, j, f, ci, hi, cj, hj, pl.k, m.old_i, m.old_j, l, part_i, part_j, &in_i, &in_j);
+      for (int a = 0; a < D; ++a) {
+        di[a][l] = part_i[a];
+        dj[a][l] = part_j[a];
+      }
+      m.in_i = hmax(m.in_i, in_i);
+      m.in_j = hmax(m.in_j, in_j);
+    }
+    for (int a = 0; a < D; ++a) {
+      v.sum[std::size_t(i) * D + a] += lane_tree_sum(di[a]);
+      v.sum[std::size_t(j) * D + a] += lane_tree_sum(dj[a]);
+    }
+  }
+  apply_moves(v, i, j, f, ci, cj, pl, &m);
   return m;
 }
 
