@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 
 #include "core/error.h"
 #include "render/render.h"
@@ -189,6 +191,11 @@ VdiSkip skip_view(const VdiSkipPyramid& p) {
     s.blocks_x[l] = p.blocks_x[l];
   }
   return s;
+}
+
+bool vdi_march_skips() {
+  const char* e = std::getenv("HPV_VDI_MARCH_SKIP");
+  return !(e && std::string(e) == "off");
 }
 
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts) {

@@ -86,6 +86,7 @@ struct VdiRenderStats {
   std::uint64_t steps = 0;       // march: DDA steps (cells stepped into, blocks leapt over), summed over rays
   std::uint64_t cells = 0;       // march: generating cells whose lists were searched, summed over rays
   std::uint64_t composited = 0;  // supersegment overlaps composited
+  bool skipping = false;         // march: the empty-space pyramid was used (vdi_march_skips)
   std::uint64_t bin_entries = 0; // splat: (supersegment, tile) pairs binned
   std::uint64_t clip_tests = 0;  // splat: (supersegment, pixel) pairs clipped
   std::uint64_t fragments = 0;   // splat: non-empty clips
@@ -155,6 +156,9 @@ struct VdiSkipPyramid {
 };
 VdiSkipPyramid vdi_skip_pyramid(const Vdi& v);
 VdiSkip skip_view(const VdiSkipPyramid& p);
+// Whether the march uses the pyramid: on unless HPV_VDI_MARCH_SKIP=off, the benchmarks'
+// same-run baseline (the image is the same either way; tests VdiSkip.*).
+bool vdi_march_skips();
 // Exclusive prefix sum of the counts.
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts);
 // The VDI's parameters as recorded in the file.

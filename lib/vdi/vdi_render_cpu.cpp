@@ -49,8 +49,9 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   view.segs = v.segments.data();
   const std::vector<float> sigma = vdi_extinction(v);
   view.sigma = sigma.data();
-  const VdiSkipPyramid pyramid = vdi_skip_pyramid(v);
-  view.skip = skip_view(pyramid);
+  st->skipping = vdi_march_skips();
+  const VdiSkipPyramid pyramid = st->skipping ? vdi_skip_pyramid(v) : VdiSkipPyramid{};
+  if (st->skipping) view.skip = skip_view(pyramid);
   view.gen = make_raygen<MarchReal>(v.camera);
   const RayGen<MarchReal> rg = make_raygen<MarchReal>(cam);
   const RayParams p = vdi_ray_params(v, o);

@@ -135,6 +135,7 @@ int run_vdi(const Args& a, const CLI::App& app, Clock::time_point t_start, std::
         {"method", st.method},
         {"estimate", {{"march", st.estimated_march}, {"splat", st.estimated_splat}}},
         {"steps", st.steps},
+        {"skipping", st.skipping},
         {"cells", st.cells},
         {"composited", st.composited},
         {"bin_entries", st.bin_entries},
