@@ -4,12 +4,13 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <queue>
+#include <functional>
+#include <limits>
 #include <utility>
 #include <vector>
 
 #include "ldimesh/distance.h"
-#include "ldimesh/flat_map.h"
+#include "ldimesh/edge_faces.h"
 #include "ldimesh/surface_smooth.h"
 
 namespace hpv::ldi {
@@ -19,19 +20,13 @@ namespace {
 using Face = std::array<int, 4>;
 
 
-// The faces of each edge (the first two; n counts all, so n != 2 marks a border or a
-// non-manifold edge, which no path crosses).
-struct EdgeFaces {
-  int f[2] = {-1, -1};
-  int n = 0;
-};
-
 // The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
 class Work {
  public:
-  // A quad mesh has about two edges per face: the edge table is sized once, not regrown.
-  Work(const Mesh& m, const ScalarSource& src, double iso) : src_(src), iso_(iso), edges_(2 * m.faces.size()) {
+  Work(const Mesh& m, const ScalarSource& src, double iso)
+      : src_(src), iso_(iso), edges_(m.vertices.size(), m.faces) {
     mesh.vertices = m.vertices;
+    mesh.faces.reserve(m.faces.size());
     for (const Face& f : m.faces) add(f);
   }
 
@@ -42,39 +37,22 @@ class Work {
     const int id = int(mesh.faces.size());
     mesh.faces.push_back(f);
     alive.push_back(1);
-    for (int c = 0; c < corners(f); ++c) {
-      EdgeFaces& e = edges_[ukey(f[c], f[(c + 1) % corners(f)])];
-      if (e.n < 2) e.f[e.n] = id;
-      ++e.n;
-    }
+    centroids_.push_back(centroid_of(f));
+    edges_.link(id, f);
   }
   void remove(int id) {
     alive[id] = 0;
-    const Face& f = mesh.faces[id];
-    for (int c = 0; c < corners(f); ++c) {
-      EdgeFaces& e = edges_[ukey(f[c], f[(c + 1) % corners(f)])];
-      if (e.f[0] == id) {
-        e.f[0] = e.f[1];
-        e.f[1] = -1;
-      } else if (e.f[1] == id) {
-        e.f[1] = -1;
-      }
-      --e.n;
-    }
+    edges_.unlink(id, mesh.faces[id]);
   }
   // The face across corner c's edge of face id, or -1 (border, non-manifold).
   int across(int id, int c) const {
     const Face& f = mesh.faces[id];
-    const EdgeFaces* e = edges_.find(ukey(f[c], f[(c + 1) % corners(f)]));  // add() made it
+    const EdgeFaces* e = edges_.find(f[c], f[(c + 1) % corners(f)]);  // add() made it
     if (e->n != 2) return -1;
     return e->f[0] == id ? e->f[1] : e->f[0];
   }
-  Vec3d centroid(int id) const {
-    const Face& f = mesh.faces[id];
-    Vec3d s{0, 0, 0};
-    for (int c = 0; c < corners(f); ++c) s = s + mesh.vertices[f[c]];
-    return s * (1.0 / corners(f));
-  }
+  // Vertices do not move while paths are converted, so each face's centroid is found once.
+  const Vec3d& centroid(int id) const { return centroids_[id]; }
   Vec3d normal_at(int v) const { return normalize(src_.gradient(mesh.vertices[v])); }
   // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
   // surface is out of reach.
@@ -83,13 +61,21 @@ class Work {
     bool found = length(dir) > 1e-6 && snap_along(src_, iso_, p, normalize(dir), reach, &q);
     if (!found && !snap_to_surface(src_, iso_, p, reach, &q)) return -1;
     mesh.vertices.push_back(q);
+    edges_.add_vertices(mesh.vertices.size());
     return int(mesh.vertices.size()) - 1;
   }
 
  private:
+  Vec3d centroid_of(const Face& f) const {
+    Vec3d s{0, 0, 0};
+    for (int c = 0; c < corners(f); ++c) s = s + mesh.vertices[f[c]];
+    return s * (1.0 / corners(f));
+  }
+
   const ScalarSource& src_;
   double iso_;
-  FlatMap<EdgeFaces> edges_;
+  EdgeFaceTable edges_;
+  std::vector<Vec3d> centroids_;
 };
 
 // A path of faces and the edges it crosses (crossed[i] between faces[i] and faces[i + 1]; two
@@ -99,48 +85,83 @@ struct Path {
   std::vector<std::uint64_t> crossed;
 };
 
-// Dijkstra over faces from triangle s through quads to the nearest other triangle; returns the
-// path s ... t (empty if none within max_path).
-Path shortest_path(const Work& w, int s, double max_path) {
-  FlatMap<double> dist;  // keyed by face index
-  FlatMap<std::pair<int, std::uint64_t>> from;
+// Dijkstra over faces from triangle s through quads to the nearest other triangle. A search
+// reaches a few hundred faces of a mesh of millions: the distance and predecessor arrays are
+// kept between searches, and only the entries a search set are reset after it.
+class PathSearch {
+ public:
+  // The path s ... t (empty if none within max_path).
+  Path shortest_path(const Work& w, int s, double max_path) {
+    grow(w.mesh.faces.size());
+    Path p = search(w, s, max_path);
+    for (int f : touched_) dist_[f] = kUnreached;
+    touched_.clear();
+    heap_.clear();
+    return p;
+  }
+
+ private:
+  static constexpr double kUnreached = std::numeric_limits<double>::infinity();
   using Item = std::pair<double, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> pq;
-  dist[s] = 0;
-  pq.emplace(0, s);
-  while (!pq.empty()) {
-    auto [d, f] = pq.top();
-    pq.pop();
-    if (d > dist[f]) continue;
-    if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
-      // A neighbour of s: the two would become two quads sharing two edges around a valence-2
-      // vertex (pairing already refused them as one quad); look farther.
-      if (from[f].first == s) continue;
-      Path p;
-      for (int x = f; x != s; x = from[x].first) {
-        p.faces.push_back(x);
-        p.crossed.push_back(from[x].second);
-      }
-      p.faces.push_back(s);
-      std::reverse(p.faces.begin(), p.faces.end());
-      std::reverse(p.crossed.begin(), p.crossed.end());
-      return p;
-    }
-    const Face& ff = w.mesh.faces[f];
-    for (int c = 0; c < corners(ff); ++c) {
-      int g = w.across(f, c);
-      if (g < 0 || !w.alive[g]) continue;
-      double nd = d + length(w.centroid(g) - w.centroid(f));
-      if (nd > max_path) continue;
-      const double* known = dist.find(g);
-      if (known && *known <= nd) continue;
-      dist[g] = nd;
-      from[g] = {f, ukey(ff[c], ff[(c + 1) % corners(ff)])};
-      pq.emplace(nd, g);
+
+  void grow(std::size_t faces) {
+    if (dist_.size() < faces) {
+      dist_.resize(faces, kUnreached);
+      from_.resize(faces);
     }
   }
-  return {};
-}
+  void reach(int f, double d, int prev, std::uint64_t edge) {
+    if (dist_[f] == kUnreached) touched_.push_back(f);
+    dist_[f] = d;
+    from_[f] = {prev, edge};
+    // The queue of std::priority_queue<Item, vector, greater> (same order of pops).
+    heap_.emplace_back(d, f);
+    std::push_heap(heap_.begin(), heap_.end(), std::greater<Item>());
+  }
+  Path search(const Work& w, int s, double max_path) {
+    touched_.push_back(s);
+    dist_[s] = 0;
+    heap_.emplace_back(0, s);
+    while (!heap_.empty()) {
+      std::pop_heap(heap_.begin(), heap_.end(), std::greater<Item>());
+      auto [d, f] = heap_.back();
+      heap_.pop_back();
+      if (d > dist_[f]) continue;
+      if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
+        // A neighbour of s: the two would become two quads sharing two edges around a valence-2
+        // vertex (pairing already refused them as one quad); look farther.
+        if (from_[f].first == s) continue;
+        return path_to(s, f);
+      }
+      const Face& ff = w.mesh.faces[f];
+      const Vec3d& cf = w.centroid(f);
+      for (int c = 0; c < corners(ff); ++c) {
+        int g = w.across(f, c);
+        if (g < 0 || !w.alive[g]) continue;
+        double nd = d + length(w.centroid(g) - cf);
+        if (nd > max_path || dist_[g] <= nd) continue;
+        reach(g, nd, f, ukey(ff[c], ff[(c + 1) % corners(ff)]));
+      }
+    }
+    return {};
+  }
+  Path path_to(int s, int t) const {
+    Path p;
+    for (int x = t; x != s; x = from_[x].first) {
+      p.faces.push_back(x);
+      p.crossed.push_back(from_[x].second);
+    }
+    p.faces.push_back(s);
+    std::reverse(p.faces.begin(), p.faces.end());
+    std::reverse(p.crossed.begin(), p.crossed.end());
+    return p;
+  }
+
+  std::vector<double> dist_;
+  std::vector<std::pair<int, std::uint64_t>> from_;
+  std::vector<int> touched_;
+  std::vector<Item> heap_;
+};
 
 // The corner of face f whose edge has key k.
 int corner_of_edge(const Face& f, std::uint64_t k) {
@@ -317,12 +338,13 @@ Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const
                        QuadPathStats* st) {
   QuadPathStats s;
   Work w(m, src, iso);
+  PathSearch search;
   const std::size_t nf = w.mesh.faces.size();
   for (std::size_t f = 0; f < nf; ++f) s.triangles_in += Mesh::is_triangle(w.mesh.faces[f]);
   // Triangles in face order; each search starts from a triangle still present.
   for (std::size_t f = 0; f < nf; ++f) {
     if (!w.alive[f] || !Mesh::is_triangle(w.mesh.faces[f])) continue;
-    Path path = shortest_path(w, int(f), p.max_path);
+    Path path = search.shortest_path(w, int(f), p.max_path);
     if (path.faces.empty()) continue;
     std::size_t before = w.mesh.vertices.size();
     if (convert_path(w, path)) {
