@@ -19,6 +19,9 @@ EdgeFaceTable::EdgeFaceTable(std::size_t nv, const std::vector<std::array<int, 4
     capacity_[a] = (sides[a] + 1) / 2 + 1;
     total += capacity_[a];
   }
+  // Rows that overflow move to the end (grow_row): room reserved for them keeps the first
+  // overflows from copying the whole table, and pages never written cost nothing.
+  slots_.reserve(2 * total);
   slots_.resize(total);
 }
 
