@@ -24,7 +24,8 @@ class QuadMesh {
         border_(m.vertices.size(), 0),
         normals_(m.vertices.size()),
         normal_known_(m.vertices.size(), 0),
-        edges_(m.vertices.size(), m.faces) {
+        edges_(m.vertices.size(), m.faces),
+        changed_(m.vertices.size(), 0) {
     for (int f = 0; f < int(m.faces.size()); ++f) edges_.link(f, m.faces[f]);
     edges_.for_each([&](int a, int b, const EdgeFaces& e) {
       ++valence_[a];
@@ -39,8 +40,87 @@ class QuadMesh {
     return n;
   }
 
-  // The keys of all edges now, sorted: a pass tries the edges present when it starts.
-  std::vector<std::uint64_t> edge_keys() const { return edges_.sorted_keys(); }
+  // One pass over the edges present when it starts, in key order; returns the flips made.
+  // An edge whose last try failed is tried again only if a flip since then may have changed
+  // its test (changed_ below): few edges flip after the first pass, and the rest would fail
+  // exactly as before.
+  std::size_t pass() {
+    list_edges();
+    std::size_t done = 0;
+    for (std::size_t i = 0; i < keys_.size(); ++i) {
+      ++clock_;
+      const bool unchanged = unchanged_since(keys_[i], tried_[i]);
+      tried_[i] = clock_;
+      if (!unchanged) done += try_flip(keys_[i]);
+    }
+    return done;
+  }
+
+ private:
+  // keys_: all edges now, sorted; tried_: when each was last tried (0: never), carried over
+  // from the last list.
+  void list_edges() {
+    std::vector<std::uint64_t> keys = edges_.sorted_keys(), tried(keys.size(), 0);
+    std::size_t j = 0;
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      while (j < keys_.size() && keys_[j] < keys[i]) ++j;
+      if (j < keys_.size() && keys_[j] == keys[i]) tried[i] = tried_[j];
+    }
+    keys_.swap(keys);
+    tried_.swap(tried);
+  }
+
+  // Whether edge k's test still fails as at its last try (at clock `tried`). The test reads
+  // the edge's two faces, the valences of their corners and which edges join those corners; a
+  // flip changes only the faces, valences and edges of its hexagon, and then marks every
+  // corner of a face at a hexagon vertex, the edge's ends among them.
+  bool unchanged_since(std::uint64_t k, std::uint64_t tried) const {
+    const int u = int(k >> 32), v = int(k & 0xffffffffu);
+    return tried > all_changed_ && changed_[u] < tried && changed_[v] < tried;
+  }
+
+  // After a flip of hexagon h into faces fa and fb: marks the corners of the faces at each
+  // hexagon vertex as changed now, or everything where those faces cannot be listed.
+  void note_flip(const int (&h)[6], int fa, int fb) {
+    for (int x : h) {
+      const Face& qa = m_.faces[fa];
+      const bool in_a = qa[0] == x || qa[1] == x || qa[2] == x || qa[3] == x;
+      if (!mark_faces_at(x, in_a ? fa : fb)) all_changed_ = clock_;
+    }
+  }
+
+  // Marks the corners of every face at x, found by walking around x from face `start`; false
+  // where the walk does not find every edge at x once (x not inside one consistently oriented
+  // fan), as the count of valence_ tells.
+  bool mark_faces_at(int x, int start) {
+    constexpr int kMaxFan = 32;
+    const int edges_at_x = valence_[x];
+    if (edges_at_x > kMaxFan) return false;
+    int ends[kMaxFan];  // the other ends of the edges at x, in walk order
+    int count = 0, f = start;
+    do {
+      const Face& q = m_.faces[f];
+      const int n = corners(q);
+      int c = 0;
+      while (c < n && q[c] != x) ++c;
+      if (c == n || count == edges_at_x) return false;
+      const EdgeFaces* e = edges_.find(x, q[(c + 1) % n]);
+      if (!e || e->n != 2) return false;
+      ends[count++] = q[(c + 1) % n];
+      f = e->f[0] == f ? e->f[1] : e->f[0];
+    } while (f != start);
+    if (count != edges_at_x) return false;
+    for (int i = 0; i < count; ++i)
+      for (int j = 0; j < i; ++j)
+        if (ends[i] == ends[j]) return false;
+    // Every face at x has an edge at x, and each of those edges has exactly these two faces.
+    for (int i = 0; i < count; ++i) {
+      const EdgeFaces* e = edges_.find(x, ends[i]);
+      for (int g : e->f)
+        for (int c = 0; c < corners(m_.faces[g]); ++c) changed_[m_.faces[g][c]] = clock_;
+    }
+    return true;
+  }
 
   // Turns edge k if that improves the valences; returns whether it did.
   bool try_flip(std::uint64_t k) {
@@ -97,10 +177,10 @@ class QuadMesh {
     --valence_[v];
     ++valence_[h[s]];
     ++valence_[h[s + 3]];
+    note_flip(h, fa, fb);
     return true;
   }
 
- private:
   // q rotated so that it starts with the edge a -> b, or {-1, ...} if it has no such edge.
   static Face from_edge(const Face& q, int a, int b) {
     for (int c = 0; c < 4; ++c)
@@ -133,6 +213,11 @@ class QuadMesh {
   std::vector<Vec3d> normals_;
   std::vector<char> normal_known_;
   EdgeFaceTable edges_;
+  std::vector<std::uint64_t> keys_, tried_;  // see list_edges()
+  // Per vertex, the clock of the last flip that may have changed a test reading it; clock_
+  // counts the edges taken, all_changed_ is the last flip after which nothing was skipped.
+  std::vector<std::uint64_t> changed_;
+  std::uint64_t clock_ = 0, all_changed_ = 0;
 };
 
 }  // namespace
@@ -142,8 +227,7 @@ void flip_quads_for_valence(Mesh& m, const ScalarSource& src, int passes, QuadFl
   QuadMesh q(m, src);
   s.irregular_before = q.irregular();
   for (int pass = 0; pass < passes; ++pass) {
-    std::size_t done = 0;
-    for (std::uint64_t k : q.edge_keys()) done += q.try_flip(k);
+    const std::size_t done = q.pass();
     s.flips += done;
     if (done == 0) break;
   }
