@@ -33,6 +33,69 @@ double face_score(const Face& f, int v, const Vec3d& pv, const Vec3d& nv, const 
   return s;
 }
 
+// Whether v may move to p (normal n): every face at v (faces[inc[b .. e)]) agrees with the
+// surface at least kMinAgreement, or no less than before the move. The score before matters
+// only when the one after is below kMinAgreement.
+bool move_acceptable(const std::vector<Face>& faces, const int* b, const int* e, int v, const Vec3d& p,
+                     const Vec3d& n, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N) {
+  for (const int* k = b; k != e; ++k) {
+    const Face& f = faces[*k];
+    const double after = face_score(f, v, p, n, V, N);
+    if (!(after >= kMinAgreement || after >= face_score(f, v, V[v], N[v], V, N))) return false;
+  }
+  return true;
+}
+
+// The movable vertices (local indices) in groups that share no face with each other, each in
+// increasing order: group g is order[start[g] .. start[g + 1]). Moves are accepted in vertex
+// order and a vertex's test reads only the corners of its faces, so the groups can be
+// accepted in parallel, each in its order, with the result of the vertex order.
+struct Groups {
+  std::vector<int> order;
+  std::vector<std::uint32_t> start;
+};
+
+Groups face_connected_groups(const std::vector<Face>& faces, const std::vector<int>& local, std::size_t nm) {
+  std::vector<int> parent(nm);
+  for (std::size_t i = 0; i < nm; ++i) parent[i] = int(i);
+  auto root = [&](int i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (const Face& f : faces) {
+    int first = -1;
+    for (int c = 0; c < corners(f); ++c) {
+      const int l = local[f[c]];
+      if (l < 0) continue;
+      if (first < 0) {
+        first = root(l);
+      } else {
+        const int r = root(l);
+        if (r != first) parent[std::max(r, first)] = std::min(r, first);
+        first = std::min(r, first);
+      }
+    }
+  }
+  // Groups numbered by their first vertex; a counting sort keeps each in increasing order.
+  std::vector<int> group(nm, -1), id_of_root(nm, -1);
+  Groups g;
+  g.start.push_back(0);
+  for (std::size_t i = 0; i < nm; ++i) {
+    int& id = id_of_root[root(int(i))];
+    if (id < 0) {
+      id = int(g.start.size()) - 1;
+      g.start.push_back(0);
+    }
+    group[i] = id;
+    ++g.start[id + 1];
+  }
+  for (std::size_t x = 0; x + 1 < g.start.size(); ++x) g.start[x + 1] += g.start[x];
+  g.order.resize(nm);
+  std::vector<std::uint32_t> fill(g.start.begin(), g.start.end() - 1);
+  for (std::size_t i = 0; i < nm; ++i) g.order[fill[group[i]]++] = int(i);
+  return g;
+}
+
 }  // namespace
 
 double triangle_agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na, const Vec3d& nb,
@@ -86,6 +149,7 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
       }
     }
   }
+  const Groups groups = face_connected_groups(faces, local, verts.size());
   const long nm = long(verts.size());
   std::vector<Vec3d> prop(verts.size()), prop_n(verts.size());
   std::vector<char> ok(verts.size());
@@ -104,24 +168,21 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
         prop_n[i] = normalize(grad);
       }
     }
-    for (long i = 0; i < nm; ++i) {
-      const int v = verts[i];
-      bool accept = ok[i];
-      for (std::uint32_t k = start[i]; k < start[i + 1] && accept; ++k) {
-        const Face& f = faces[inc[k]];
-        // after >= min(before, kMinAgreement): the score before the move matters only when the
-        // one after is below kMinAgreement.
-        const double after = face_score(f, v, prop[i], prop_n[i], V, N);
-        accept = after >= kMinAgreement || after >= face_score(f, v, V[v], N[v], V, N);
+    std::size_t moved = 0;
+    const long ngroups = long(groups.start.size()) - 1;
+#pragma omp parallel for schedule(dynamic, 16) num_threads(threads) reduction(+ : moved)
+    for (long g = 0; g < ngroups; ++g)
+      for (std::uint32_t r = groups.start[g]; r < groups.start[g + 1]; ++r) {
+        const int i = groups.order[r];
+        const int v = verts[i];
+        if (ok[i] && move_acceptable(faces, inc.data() + start[i], inc.data() + start[i + 1], v, prop[i], prop_n[i], V, N)) {
+          V[v] = prop[i];
+          N[v] = prop_n[i];
+          ++moved;
+        }
       }
-      if (accept) {
-        V[v] = prop[i];
-        N[v] = prop_n[i];
-        ++res.moved;
-      } else {
-        ++res.refused;
-      }
-    }
+    res.moved += moved;
+    res.refused += verts.size() - moved;
   }
   return res;
 }

@@ -35,7 +35,8 @@ struct SurfaceSmoothStats {
 // Smooths the `candidate` vertices that are interior (every edge has two faces). `faces` must
 // hold every face incident to a candidate (quads or triangles, Mesh conventions); V and N
 // (unit gradient normals) are updated. Proposals are computed in parallel (Jacobi) and accepted
-// in vertex order: the result does not depend on the thread count.
+// as in vertex order (groups of vertices that share no face in parallel): the result does not
+// depend on the thread count.
 SurfaceSmoothStats smooth_on_surface(const std::vector<std::array<int, 4>>& faces, const std::vector<char>& candidate,
                                      std::vector<Vec3d>& V, std::vector<Vec3d>& N, const ScalarSource& src,
                                      double iso, const SurfaceSmoothParams& p);
