@@ -12,6 +12,7 @@
 #include "ldimesh/distance.h"
 #include "ldimesh/edge_faces.h"
 #include "ldimesh/surface_smooth.h"
+#include "ldimesh/vertex_faces.h"
 
 namespace hpv::ldi {
 
@@ -254,47 +255,15 @@ bool convert_path(Work& w, const Path& path) {
   return true;
 }
 
-// The faces at each vertex, each row in face order, in one array. The merges below only drop a
-// face from a row or put one face in place of another, so rows never outgrow their room: no
-// list per vertex to allocate for a mesh of a million vertices.
-class VertexFaces {
- public:
-  VertexFaces(std::size_t nv, const std::vector<Face>& faces) : start_(nv + 1, 0), size_(nv, 0) {
-    for (const Face& f : faces)
-      for (int c = 0; c < corners(f); ++c) ++start_[f[c] + 1];
-    for (std::size_t v = 0; v < nv; ++v) start_[v + 1] += start_[v];
-    faces_.resize(start_[nv]);
-    for (int f = 0; f < int(faces.size()); ++f)
-      for (int c = 0; c < corners(faces[f]); ++c) {
-        const int v = faces[f][c];
-        faces_[start_[v] + size_[v]++] = f;
-      }
-  }
-  std::size_t size(int v) const { return size_[v]; }
-  int at(int v, std::size_t i) const { return faces_[start_[v] + i]; }
-  // Drops every entry f of v's row, keeping the order of the others.
-  void erase(int v, int f) {
-    int* row = &faces_[start_[v]];
-    size_[v] = std::uint32_t(std::remove(row, row + size_[v], f) - row);
-  }
-  // Appends f to v's row unless it is there; only after an erase from that row (the room).
-  void add_unique(int v, int f) {
-    int* row = &faces_[start_[v]];
-    if (std::find(row, row + size_[v], f) == row + size_[v]) row[size_[v]++] = f;
-  }
-  void clear(int v) { size_[v] = 0; }
-
- private:
-  std::vector<std::uint32_t> start_, size_;
-  std::vector<int> faces_;
-};
-
 // Quads sharing two edges around a vertex of valence 2, (v, a, x, b) and (v, b, y, a), become
 // one quad (a, x, b, y) (the thesis's last clean-up; split along its diagonal the pair would
 // use that diagonal twice). Returns the merges; faces are marked dead in `alive`.
 std::size_t merge_double_neighbours(Mesh& out, const ScalarSource& src) {
   const std::size_t nv = out.vertices.size();
-  VertexFaces inc(nv, out.faces);
+  VertexFaces inc(nv, [&](auto&& visit) {
+    for (int f = 0; f < int(out.faces.size()); ++f)
+      for (int c = 0; c < corners(out.faces[f]); ++c) visit(f, out.faces[f][c]);
+  });
   std::vector<char> dead(out.faces.size(), 0);
   std::size_t merges = 0;
   for (std::size_t v = 0; v < nv; ++v) {
@@ -319,7 +288,7 @@ std::size_t merge_double_neighbours(Mesh& out, const ScalarSource& src) {
     out.faces[f1] = merged;
     dead[f2] = 1;
     for (int c = 0; c < 4; ++c) {
-      inc.erase(q2[c], f2);
+      inc.erase_all(q2[c], f2);
       if (q2[c] != int(v)) inc.add_unique(q2[c], f1);
     }
     inc.clear(int(v));

@@ -14,6 +14,7 @@
 #include "ldimesh/distance.h"
 #include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
+#include "ldimesh/vertex_faces.h"
 
 namespace hpv::ldi {
 
@@ -319,20 +320,21 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
   std::vector<char> on_quad(nv, 0);
   for (const Face& q : r.quads)
     for (int c = 0; c < 4; ++c) on_quad[q[c]] = 1;
-  std::vector<std::vector<int>> inc(nv);
-  for (int t = 0; t < int(r.tris.size()); ++t)
-    if (r.tris[t][0] >= 0)
-      for (int c = 0; c < 3; ++c) inc[r.tris[t][c]].push_back(t);
+  VertexFaces inc(nv, [&](auto&& visit) {
+    for (int t = 0; t < int(r.tris.size()); ++t)
+      if (r.tris[t][0] >= 0)
+        for (int c = 0; c < 3; ++c) visit(t, r.tris[t][c]);
+  });
   std::size_t merges = 0;
-  auto drop = [&](int v, int t) { inc[v].erase(std::find(inc[v].begin(), inc[v].end(), t)); };
+  auto drop = [&](int v, int t) { inc.erase_first(v, t); };
   for (int v = 0; v < int(nv); ++v) {
-    if (inc[v].size() != 3 || on_quad[v]) continue;
+    if (inc.size(v) != 3 || on_quad[v]) continue;
     // Rotate each triangle to (v, p, q) and chain them around v.
     int p[3], q[3], t[3];
     for (int i = 0; i < 3; ++i) {
-      const Tri& x = r.tris[inc[v][i]];
+      const Tri& x = r.tris[inc.at(v, i)];
       int c = x[0] == v ? 0 : (x[1] == v ? 1 : 2);
-      t[i] = inc[v][i];
+      t[i] = inc.at(v, i);
       p[i] = x[(c + 1) % 3];
       q[i] = x[(c + 2) % 3];
     }
@@ -373,8 +375,8 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
     drop(p1, t1);
     drop(p2, t1);
     drop(p2, t2);
-    inc[p2].push_back(t0);
-    inc[v].clear();
+    inc.push(p2, t0);
+    inc.clear(v);
     ++merges;
   }
   return merges;
