@@ -27,7 +27,10 @@ class Work {
   Work(const Mesh& m, const ScalarSource& src, double iso)
       : src_(src), iso_(iso), edges_(m.vertices.size(), m.faces) {
     mesh.vertices = m.vertices;
+    // Paths append a few percent of faces: room for the input ones, not regrown while copying.
     mesh.faces.reserve(m.faces.size());
+    alive.reserve(m.faces.size());
+    centroids_.reserve(m.faces.size());
     for (const Face& f : m.faces) add(f);
   }
 
@@ -355,6 +358,7 @@ Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const
   }
   Mesh out;
   out.vertices = std::move(w.mesh.vertices);
+  out.faces.reserve(w.mesh.faces.size());
   for (std::size_t f = 0; f < w.mesh.faces.size(); ++f)
     if (w.alive[f]) {
       out.faces.push_back(w.mesh.faces[f]);
