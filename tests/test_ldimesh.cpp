@@ -621,6 +621,34 @@ TEST(LdimeshSource, FusedValueAndGradient) {
   }
 }
 
+// The LDI rays evaluate with the terms of their line: the same numbers as value() and
+// value_and_gradient() at every point of it.
+TEST(LdimeshSource, LineEvaluationMatches) {
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  for (const std::string name : {"sphere", "marschner-lobb", "slices", "barth"}) {
+    auto src = L::make_source("implicit:" + name);
+    for (int i = 0; i < 2000; ++i) {
+      Vec3d p(u(rng), u(rng), u(rng));
+      if (i == 0) p = Vec3d(0, 0, 0.25);  // on the axis of Marschner-Lobb
+      for (int axis = 0; axis < 3; ++axis) {
+        const L::ScalarSource::LineTerms line = src->line_terms(p, axis);
+        for (int k = 0; k < 8; ++k) {
+          Vec3d q = p;
+          q[axis] = u(rng);
+          Vec3d g, g_ref;
+          const double f_ref = src->value_and_gradient(q, &g_ref);
+          ASSERT_EQ(src->value_on_line(line, q, axis), src->value(q)) << name << " " << i;
+          ASSERT_EQ(src->value_and_gradient_on_line(line, q, axis, &g), f_ref) << name << " " << i;
+          ASSERT_EQ(g.x, g_ref.x) << name << " " << i;
+          ASSERT_EQ(g.y, g_ref.y) << name << " " << i;
+          ASSERT_EQ(g.z, g_ref.z) << name << " " << i;
+        }
+      }
+    }
+  }
+}
+
 // The bound that lets rays skip their march must hold on the whole line.
 TEST(LdimeshSource, LineRangeBoundsTheValuesOnTheLine) {
   std::mt19937_64 rng(5);

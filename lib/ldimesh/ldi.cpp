@@ -21,13 +21,14 @@ namespace {
 
 // Refines a bracketed crossing t in [a, b] (fa, fb of opposite sign, relative to iso) by
 // safeguarded Newton steps (bisection where Newton leaves the bracket) to machine precision.
-double refine_crossing(const ScalarSource& src, Vec3d p, int axis, double a, double b, double fa,
-                       double iso) {
+// `line` holds the source's terms of the ray's line.
+double refine_crossing(const ScalarSource& src, const ScalarSource::LineTerms& line, Vec3d p, int axis, double a,
+                       double b, double fa, double iso) {
   double t = 0.5 * (a + b);
   for (int it = 0; it < 60 && b - a > 1e-15 * (1 + std::fabs(a)); ++it) {
     p[axis] = t;
     Vec3d grad;
-    double f = src.value_and_gradient(p, &grad) - iso;
+    double f = src.value_and_gradient_on_line(line, p, axis, &grad) - iso;
     if (f == 0) return t;
     if ((f < 0) == (fa < 0)) {
       a = t;
@@ -56,18 +57,21 @@ void march_segment(const ScalarSource& src, double iso, int a, Vec3d p, double l
   // holds for the whole line, so also for a segment of it).
   const auto [f_lo, f_hi] = src.line_range(p, a);
   if (!(iso >= f_lo && iso <= f_hi)) return;
-  double t0 = lo, f0 = src.value(p) - iso;
+  // Terms constant on the line are evaluated once, not at every step.
+  const ScalarSource::LineTerms line = src.line_terms(p, a);
+  double t0 = lo, f0 = src.value_on_line(line, p, a) - iso;
   while (t0 < hi) {
     // Within |f0| / L of t0 the field cannot reach iso; the 0.99 absorbs rounding.
     double t1 = std::min(hi, t0 + std::max(step, 0.99 * std::fabs(f0) * inv_l));
     p[a] = t1;
-    double f1 = src.value(p) - iso;
+    double f1 = src.value_on_line(line, p, a) - iso;
     // A crossing: the sign changes (a sample exactly at iso counts with the positive side).
     if ((f0 < 0) != (f1 < 0)) {
-      double t = refine_crossing(src, p, a, t0, t1, f0, iso);
-      Vec3d q = p;
+      double t = refine_crossing(src, line, p, a, t0, t1, f0, iso);
+      Vec3d q = p, grad;
       q[a] = t;
-      out.push_back({t, normalize(src.gradient(q))});
+      src.value_and_gradient_on_line(line, q, a, &grad);  // the gradient as gradient(q) gives it
+      out.push_back({t, normalize(grad)});
     }
     t0 = t1;
     f0 = f1;

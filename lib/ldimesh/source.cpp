@@ -24,6 +24,11 @@ double ScalarSource::lipschitz(int) const { return std::numeric_limits<double>::
 std::pair<double, double> ScalarSource::line_range(const Vec3d&, int) const {
   return {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
 }
+ScalarSource::LineTerms ScalarSource::line_terms(const Vec3d&, int) const { return {}; }
+double ScalarSource::value_on_line(const LineTerms&, const Vec3d& p, int) const { return value(p); }
+double ScalarSource::value_and_gradient_on_line(const LineTerms&, const Vec3d& p, int, Vec3d* g) const {
+  return value_and_gradient(p, g);
+}
 
 namespace {
 
@@ -51,35 +56,72 @@ class Sphere : public ScalarSource {
 // Marschner & Lobb (1994) test signal on [-1,1]^3, f_M = 6, alpha = 0.25.
 class MarschnerLobb : public ScalarSource {
   static constexpr double kF = 6, kA = 0.25;
+  static constexpr double kC = 1 / (2 * (1 + kA));
+
+  // rho_r = cos(2 pi f_M cos(pi r / 2)) of the radius r of (x, y) (0 unless kValue: gradient()
+  // skips its cosine), and the gradient's x, y
+  // (d/dr cos(2 pi f cos(pi r/2)) = sin(2 pi f cos(pi r/2)) * 2 pi f * sin(pi r/2) * pi/2).
+  struct Radial {
+    double rho_r, gx, gy;
+  };
+  template <bool kValue = true>
+  static Radial radial(double x, double y) {
+    const double r = std::sqrt(x * x + y * y);
+    const double cos_r = std::cos(kPi * r / 2), sin_r = std::sin(kPi * r / 2);
+    const double phase = 2 * kPi * kF * cos_r;
+    const double rho_r = kValue ? std::cos(phase) : 0, sin_phase = std::sin(phase);
+    const double dr = kC * kA * sin_phase * 2 * kPi * kF * sin_r * (kPi / 2);
+    if (r < 1e-300) return {rho_r, 0, 0};
+    return {rho_r, dr * x / r, dr * y / r};
+  }
+  static double radial_value(double x, double y) {
+    const double r = std::sqrt(x * x + y * y);
+    return std::cos(2 * kPi * kF * std::cos(kPi * r / 2));
+  }
+  // sin(pi z / 2) (0 unless kValue) and the gradient's z.
+  struct Axial {
+    double sin_z, dz;
+  };
+  template <bool kValue = true>
+  static Axial axial(double z) { return {kValue ? axial_value(z) : 0, -kC * (kPi / 2) * std::cos(kPi * z / 2)}; }
+  static double axial_value(double z) { return std::sin(kPi * z / 2); }
+  static double combine(double sin_z, double rho_r) { return (1 - sin_z + kA * (1 + rho_r)) / (2 * (1 + kA)); }
+
  public:
-  double value(const Vec3d& p) const override {
-    double r = std::sqrt(p.x * p.x + p.y * p.y);
-    double rho_r = std::cos(2 * kPi * kF * std::cos(kPi * r / 2));
-    return (1 - std::sin(kPi * p.z / 2) + kA * (1 + rho_r)) / (2 * (1 + kA));
-  }
+  double value(const Vec3d& p) const override { return combine(axial_value(p.z), radial_value(p.x, p.y)); }
   Vec3d gradient(const Vec3d& p) const override {
-    double r = std::sqrt(p.x * p.x + p.y * p.y);
-    double c = 1 / (2 * (1 + kA));
-    double dz = -c * (kPi / 2) * std::cos(kPi * p.z / 2);
-    // d/dr cos(2 pi f cos(pi r/2)) = sin(2 pi f cos(pi r/2)) * 2 pi f * sin(pi r/2) * pi/2
-    double dr = c * kA * std::sin(2 * kPi * kF * std::cos(kPi * r / 2)) * 2 * kPi * kF *
-                std::sin(kPi * r / 2) * (kPi / 2);
-    if (r < 1e-300) return {0, 0, dz};
-    return {dr * p.x / r, dr * p.y / r, dz};
+    const Radial rad = radial<false>(p.x, p.y);
+    return {rad.gx, rad.gy, axial<false>(p.z).dz};
   }
-  // value() and gradient() with their common sines and cosines evaluated once; every expression
-  // is written as there, so the results are identical (test LdimeshSource.FusedValueAndGradient).
+  // The radial and the axial terms, each with its sines and cosines evaluated once.
   double value_and_gradient(const Vec3d& p, Vec3d* g) const override {
-    double r = std::sqrt(p.x * p.x + p.y * p.y);
-    double cos_r = std::cos(kPi * r / 2), sin_r = std::sin(kPi * r / 2);
-    double phase = 2 * kPi * kF * cos_r;
-    double rho_r = std::cos(phase), sin_phase = std::sin(phase);
-    double sin_z = std::sin(kPi * p.z / 2), cos_z = std::cos(kPi * p.z / 2);
-    double c = 1 / (2 * (1 + kA));
-    double dz = -c * (kPi / 2) * cos_z;
-    double dr = c * kA * sin_phase * 2 * kPi * kF * sin_r * (kPi / 2);
-    *g = r < 1e-300 ? Vec3d{0, 0, dz} : Vec3d{dr * p.x / r, dr * p.y / r, dz};
-    return (1 - sin_z + kA * (1 + rho_r)) / (2 * (1 + kA));
+    const Radial rad = radial(p.x, p.y);
+    const Axial ax = axial(p.z);
+    *g = {rad.gx, rad.gy, ax.dz};
+    return combine(ax.sin_z, rad.rho_r);
+  }
+  // Along z the radial terms are constant, along x or y the axial ones: a ray evaluates only
+  // the other part at each step.
+  LineTerms line_terms(const Vec3d& p, int axis) const override {
+    if (axis == 2) {
+      const Radial rad = radial(p.x, p.y);
+      return {{rad.rho_r, rad.gx, rad.gy}};
+    }
+    const Axial ax = axial(p.z);
+    return {{ax.sin_z, ax.dz, 0}};
+  }
+  double value_on_line(const LineTerms& t, const Vec3d& p, int axis) const override {
+    return axis == 2 ? combine(axial_value(p.z), t.c[0]) : combine(t.c[0], radial_value(p.x, p.y));
+  }
+  double value_and_gradient_on_line(const LineTerms& t, const Vec3d& p, int axis, Vec3d* g) const override {
+    if (axis == 2) {
+      const Axial ax = axial(p.z);
+      *g = {t.c[1], t.c[2], ax.dz};
+      return combine(ax.sin_z, t.c[0]);
+    }
+    const Radial rad = radial(p.x, p.y);
+    *g = {rad.gx, rad.gy, t.c[1]};
+    return combine(t.c[0], rad.rho_r);
   }
   Box domain() const override { return cube(1); }
   bool analytic() const override { return true; }

@@ -47,6 +47,17 @@ class ScalarSource {
   // (p[axis] is ignored): a ray whose line cannot reach iso has no crossing and is not marched.
   // Default: {-inf, +inf} (no bound known).
   virtual std::pair<double, double> line_range(const Vec3d& p, int axis) const;
+
+  // Evaluation along one line parallel to `axis` (the LDI rays): line_terms(p, axis) computes,
+  // once per line, the terms that do not change along it (p[axis] is ignored), and the *_on_line
+  // functions evaluate points p of that line with them, bit for bit as value() and
+  // value_and_gradient() (test LdimeshSource.LineEvaluationMatches). Default: no terms kept.
+  struct LineTerms {
+    double c[3] = {0, 0, 0};
+  };
+  virtual LineTerms line_terms(const Vec3d& p, int axis) const;
+  virtual double value_on_line(const LineTerms& t, const Vec3d& p, int axis) const;
+  virtual double value_and_gradient_on_line(const LineTerms& t, const Vec3d& p, int axis, Vec3d* g) const;
 };
 
 // The names implicit:NAME accepts.
