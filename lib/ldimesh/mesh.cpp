@@ -13,15 +13,7 @@ std::size_t Mesh::triangle_count() const {
 }
 
 bool is_degenerate(const Mesh& m, const std::array<int, 4>& f) {
-  int n = corners(f);
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j)
-      if (f[i] == f[j]) return true;
-  auto area2 = [&](int a, int b, int c) {
-    return length(cross(m.vertices[b] - m.vertices[a], m.vertices[c] - m.vertices[a]));
-  };
-  if (n == 3) return !(area2(f[0], f[1], f[2]) > 0);
-  return !(area2(f[0], f[1], f[2]) > 0) || !(area2(f[0], f[2], f[3]) > 0);
+  return is_degenerate_at(f, [&](int v) -> const Vec3d& { return m.vertices[v]; });
 }
 
 std::string validate_mesh(const Mesh& m) {

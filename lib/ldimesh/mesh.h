@@ -55,6 +55,18 @@ void compact(Mesh& m);
 
 // A repeated index, or a triangle (one of the two of a quad) without area.
 bool is_degenerate(const Mesh& m, const std::array<int, 4>& f);
+// The same test with the corners' positions given by pos(index) (for faces of vertices not in a
+// mesh yet).
+template <class Pos>
+bool is_degenerate_at(const std::array<int, 4>& f, Pos&& pos) {
+  const int n = corners(f);
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (f[i] == f[j]) return true;
+  auto area2 = [&](int a, int b, int c) { return length(cross(pos(b) - pos(a), pos(c) - pos(a))); };
+  if (n == 3) return !(area2(f[0], f[1], f[2]) > 0);
+  return !(area2(f[0], f[1], f[2]) > 0) || !(area2(f[0], f[2], f[3]) > 0);
+}
 
 // Removes faces with repeated indices or zero area (e.g. from coincident samples).
 void remove_degenerate_faces(Mesh& m);

@@ -57,16 +57,11 @@ class Work {
   }
   // Vertices do not move while paths are converted, so each face's centroid is found once.
   const Vec3d& centroid(int id) const { return centroids_[id]; }
-  Vec3d normal_at(int v) const { return normalize(src_.gradient(mesh.vertices[v])); }
-  // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
-  // surface is out of reach.
-  int new_vertex(const Vec3d& p, const Vec3d& dir, double reach) {
-    Vec3d q;
-    bool found = length(dir) > 1e-6 && snap_along(src_, iso_, p, normalize(dir), reach, &q);
-    if (!found && !snap_to_surface(src_, iso_, p, reach, &q)) return -1;
+  const ScalarSource& source() const { return src_; }
+  double iso() const { return iso_; }
+  void add_vertex(const Vec3d& q) {
     mesh.vertices.push_back(q);
     edges_.add_vertices(mesh.vertices.size());
-    return int(mesh.vertices.size()) - 1;
   }
 
  private:
@@ -97,12 +92,16 @@ class PathSearch {
   // The path s ... t (empty if none within max_path).
   Path shortest_path(const Work& w, int s, double max_path) {
     grow(w.mesh.faces.size());
+    popped_.clear();
     Path p = search(w, s, max_path);
     for (int f : touched_) dist_[f] = kUnreached;
     touched_.clear();
     heap_.clear();
     return p;
   }
+  // The faces the last search took from its queue: it read only their edges and the faces
+  // across them (and a path's conversion only the path's faces, some of these).
+  const std::vector<int>& popped() const { return popped_; }
 
  private:
   static constexpr double kUnreached = std::numeric_limits<double>::infinity();
@@ -131,6 +130,7 @@ class PathSearch {
       auto [d, f] = heap_.back();
       heap_.pop_back();
       if (d > dist_[f]) continue;
+      popped_.push_back(f);
       if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
         // A neighbour of s: the two would become two quads sharing two edges around a valence-2
         // vertex (pairing already refused them as one quad); look farther.
@@ -163,7 +163,7 @@ class PathSearch {
 
   std::vector<double> dist_;
   std::vector<std::pair<int, std::uint64_t>> from_;
-  std::vector<int> touched_;
+  std::vector<int> touched_, popped_;
   std::vector<Item> heap_;
 };
 
@@ -176,10 +176,35 @@ int corner_of_edge(const Face& f, std::uint64_t k) {
 
 Face rotated(const Face& q, int k) { return {q[k % 4], q[(k + 1) % 4], q[(k + 2) % 4], q[(k + 3) % 4]}; }
 
+// A path's conversion worked out without changing the mesh: the new vertices, numbered from
+// `base` (the mesh's vertex count then), and the faces that replace the path's. Searches and
+// conversions of several triangles can so be worked out in parallel and applied in order.
+struct Conversion {
+  bool ok = false;
+  int base = 0;
+  std::vector<Vec3d> vertices;
+  std::vector<Face> faces;
+
+  const Vec3d& position(const Work& w, int v) const {
+    return v < base ? w.mesh.vertices[v] : vertices[std::size_t(v - base)];
+  }
+  Vec3d normal_at(const Work& w, int v) const { return normalize(w.source().gradient(position(w, v))); }
+  // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
+  // surface is out of reach.
+  int new_vertex(const Work& w, const Vec3d& p, const Vec3d& dir, double reach) {
+    Vec3d q;
+    bool found = length(dir) > 1e-6 && snap_along(w.source(), w.iso(), p, normalize(dir), reach, &q);
+    if (!found && !snap_to_surface(w.source(), w.iso(), p, reach, &q)) return -1;
+    vertices.push_back(q);
+    return base + int(vertices.size()) - 1;
+  }
+};
+
 // The faces replacing face f when the edges at corners `cut` (one for a triangle, two for a
 // quad) are split at the vertices mid[] (mid[i] on the edge at cut[i]); empty if a quad's
 // centre vertex cannot be put on the surface.
-std::vector<Face> split_face(Work& w, const Face& f, const std::vector<int>& cut, const std::vector<int>& mid) {
+std::vector<Face> split_face(const Work& w, Conversion& cv, const Face& f, const std::vector<int>& cut,
+                             const std::vector<int>& mid) {
   if (Mesh::is_triangle(f)) {
     int c = cut[0];
     int x = f[c], y = f[(c + 1) % 3], z = f[(c + 2) % 3];
@@ -196,41 +221,38 @@ std::vector<Face> split_face(Work& w, const Face& f, const std::vector<int>& cut
   }
   Face q = rotated(f, a);
   Vec3d centre = (w.mesh.vertices[q[0]] + w.mesh.vertices[q[1]] + w.mesh.vertices[q[2]] + w.mesh.vertices[q[3]]) * 0.25;
-  Vec3d dir = w.normal_at(q[0]) + w.normal_at(q[1]) + w.normal_at(q[2]) + w.normal_at(q[3]);
+  Vec3d dir = cv.normal_at(w, q[0]) + cv.normal_at(w, q[1]) + cv.normal_at(w, q[2]) + cv.normal_at(w, q[3]);
   double reach = 0.5 * length(w.mesh.vertices[q[2]] - w.mesh.vertices[q[0]]);
-  int o = w.new_vertex(centre, dir, reach);
+  int o = cv.new_vertex(w, centre, dir, reach);
   if (o < 0) return {};  // no centre on the surface: the path is given up
   return {{ma, q[1], mb, o}, {q[0], ma, o, q[3]}, {o, mb, q[2], q[3]}};
 }
 
 // Faces that keep the mesh valid: no degenerate face, each oriented like the gradient.
-bool acceptable(const Work& w, const std::vector<Face>& faces) {
-  for (const Face& f : faces) {
-    if (is_degenerate(w.mesh, f)) return false;
-    const auto& V = w.mesh.vertices;
-    Vec3d n = cross(V[f[2]] - V[f[0]], V[f[3]] - V[f[1]]);
-    Vec3d ref = w.normal_at(f[0]) + w.normal_at(f[1]) + w.normal_at(f[2]) + w.normal_at(f[3]);
+bool acceptable(const Work& w, const Conversion& cv) {
+  auto pos = [&](int v) -> const Vec3d& { return cv.position(w, v); };
+  for (const Face& f : cv.faces) {
+    if (is_degenerate_at(f, pos)) return false;
+    Vec3d n = cross(pos(f[2]) - pos(f[0]), pos(f[3]) - pos(f[1]));
+    Vec3d ref = cv.normal_at(w, f[0]) + cv.normal_at(w, f[1]) + cv.normal_at(w, f[2]) + cv.normal_at(w, f[3]);
     if (!(dot(n, ref) > 0)) return false;
   }
   return true;
 }
 
-// Converts the path's faces; false (nothing changed) if a new face would be invalid.
-bool convert_path(Work& w, const Path& path) {
-  const std::size_t vertices_before = w.mesh.vertices.size();
+// The conversion of the path's faces; ok = false if a new face would be invalid.
+Conversion plan_conversion(const Work& w, const Path& path) {
+  Conversion cv;
+  cv.base = int(w.mesh.vertices.size());
   const std::size_t k = path.faces.size();
   // The vertex on each crossed edge, shared by the faces on both sides.
   std::vector<int> mids;
   for (std::uint64_t e : path.crossed) {
     int u = int(e >> 32), v = int(e & 0xffffffffu);
     const Vec3d &pu = w.mesh.vertices[u], &pv = w.mesh.vertices[v];
-    mids.push_back(w.new_vertex((pu + pv) * 0.5, w.normal_at(u) + w.normal_at(v), 0.5 * length(pu - pv)));
-    if (mids.back() < 0) {
-      w.mesh.vertices.resize(vertices_before);
-      return false;
-    }
+    mids.push_back(cv.new_vertex(w, (pu + pv) * 0.5, cv.normal_at(w, u) + cv.normal_at(w, v), 0.5 * length(pu - pv)));
+    if (mids.back() < 0) return cv;
   }
-  std::vector<Face> made;
   for (std::size_t i = 0; i < k; ++i) {
     const Face& f = w.mesh.faces[path.faces[i]];
     std::vector<int> cut, mid;
@@ -242,20 +264,145 @@ bool convert_path(Work& w, const Path& path) {
       cut.push_back(corner_of_edge(f, path.crossed[i]));
       mid.push_back(mids[i]);
     }
-    std::vector<Face> parts = split_face(w, f, cut, mid);
-    if (parts.empty()) {
-      w.mesh.vertices.resize(vertices_before);
-      return false;
-    }
-    made.insert(made.end(), parts.begin(), parts.end());
+    std::vector<Face> parts = split_face(w, cv, f, cut, mid);
+    if (parts.empty()) return cv;
+    cv.faces.insert(cv.faces.end(), parts.begin(), parts.end());
   }
-  if (!acceptable(w, made)) {
-    w.mesh.vertices.resize(vertices_before);
+  cv.ok = acceptable(w, cv);
+  return cv;
+}
+
+// Replaces the path's faces by the conversion's; its new vertices are appended to the mesh,
+// renumbered if vertices were added since it was worked out.
+void apply_conversion(Work& w, const Path& path, const Conversion& cv) {
+  const int shift = int(w.mesh.vertices.size()) - cv.base;
+  for (const Vec3d& q : cv.vertices) w.add_vertex(q);
+  for (int f : path.faces) w.remove(f);
+  for (Face f : cv.faces) {
+    for (int c = 0; c < corners(f); ++c)
+      if (f[c] >= cv.base) f[c] += shift;
+    w.add(f);
+  }
+}
+
+// One triangle's search, and the conversion of its path (planned = false until worked out),
+// on the mesh as it was then.
+struct Attempt {
+  int start = -1;
+  Path path;
+  std::vector<int> read;  // the faces the search popped (their corners say what it depends on)
+  bool planned = false;
+  Conversion conversion;
+};
+
+void search_from(const Work& w, PathSearch& search, double max_path, Attempt& a) {
+  a.path = search.shortest_path(w, a.start, max_path);
+  a.read = search.popped();
+}
+
+// The conversion depends only on the path's faces and crossed edges: a search found again that
+// gives the same path keeps it.
+void plan(const Work& w, Attempt& a) {
+  if (!a.path.faces.empty()) a.conversion = plan_conversion(w, a.path);
+  a.planned = true;
+}
+
+bool same_path(const Path& x, const Path& y) { return x.faces == y.faces && x.crossed == y.crossed; }
+
+// Corners of the faces the conversions of one batch removed (vertices older than the batch: only
+// those can be corners of faces its searches read).
+class ChangedCorners {
+ public:
+  void start_batch(std::size_t vertices) {
+    for (int v : marked_) changed_[v] = 0;
+    marked_.clear();
+    changed_.resize(vertices, 0);
+  }
+  void mark_face(const Face& q) {
+    for (int c = 0; c < corners(q); ++c)
+      if (std::size_t(q[c]) < changed_.size() && !changed_[q[c]]) {
+        changed_[q[c]] = 1;
+        marked_.push_back(q[c]);
+      }
+  }
+  // Whether a conversion since the search may have changed what it read. A conversion changes
+  // only the edges of the faces it removes (its new faces' other edges have a new vertex), so a
+  // search none of whose popped faces has a corner of a removed face saw the same faces, edges
+  // and neighbours as it would now.
+  bool touches(const Work& w, const std::vector<int>& read) const {
+    for (int f : read) {
+      const Face& q = w.mesh.faces[f];
+      for (int c = 0; c < corners(q); ++c)
+        if (changed_[q[c]]) return true;
+    }
     return false;
   }
-  for (int f : path.faces) w.remove(f);
-  for (const Face& f : made) w.add(f);
-  return true;
+
+ private:
+  std::vector<char> changed_;
+  std::vector<int> marked_;
+};
+
+// Which attempts of a batch will likely be applied: those whose start no earlier path takes
+// and whose reads no earlier one changes, if every conversion succeeded. Only these are planned
+// ahead in parallel; a guess that fails costs time, never the result.
+std::vector<char> likely_applied(const Work& w, const std::vector<Attempt>& batch, ChangedCorners& corners_seen) {
+  std::vector<char> likely(batch.size(), 0);
+  std::vector<int> taken;
+  for (std::size_t i = 0; i < batch.size(); ++i) {
+    const Attempt& a = batch[i];
+    if (std::find(taken.begin(), taken.end(), a.start) != taken.end() || corners_seen.touches(w, a.read)) continue;
+    if (a.path.faces.empty()) continue;
+    likely[i] = 1;
+    for (int f : a.path.faces) {
+      taken.push_back(f);
+      corners_seen.mark_face(w.mesh.faces[f]);
+    }
+  }
+  return likely;
+}
+
+// Paths from the triangles in face order, each search on the mesh the earlier conversions
+// left. The searches of the next few triangles run in parallel on the mesh as it is, then the
+// conversions of those likely applied; then all are applied in face order, and one whose reads
+// an earlier conversion of the batch changed is searched (and if its path differs, planned)
+// again first: the result of one triangle at a time, for any thread count.
+void convert_paths(Work& w, std::size_t nf, double max_path, int threads, QuadPathStats& s) {
+  constexpr std::size_t kBatch = 64;  // paths are short: few attempts of a batch meet
+  std::vector<PathSearch> searches(std::size_t(std::max(threads, 1)));
+  ChangedCorners changed;
+  std::vector<Attempt> batch;
+  for (std::size_t f = 0; f < nf;) {
+    batch.clear();
+    for (; f < nf && batch.size() < kBatch; ++f)
+      if (w.alive[f] && Mesh::is_triangle(w.mesh.faces[f])) {
+        batch.emplace_back();
+        batch.back().start = int(f);
+      }
+    const long n = long(batch.size());
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (n > 1)
+    for (long i = 0; i < n; ++i) search_from(w, searches[omp_get_thread_num()], max_path, batch[i]);
+    changed.start_batch(w.mesh.vertices.size());
+    const std::vector<char> likely = likely_applied(w, batch, changed);
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (n > 1)
+    for (long i = 0; i < n; ++i)
+      if (likely[i]) plan(w, batch[i]);
+    changed.start_batch(w.mesh.vertices.size());
+    for (Attempt& a : batch) {
+      if (!w.alive[a.start]) continue;  // a path of this batch took it
+      if (changed.touches(w, a.read)) {
+        Path before = std::move(a.path);
+        search_from(w, searches[0], max_path, a);
+        if (!same_path(before, a.path)) a.planned = false;
+      }
+      if (!a.planned) plan(w, a);
+      if (a.path.faces.empty() || !a.conversion.ok) continue;
+      for (int pf : a.path.faces) changed.mark_face(w.mesh.faces[pf]);
+      apply_conversion(w, a.path, a.conversion);
+      ++s.paths;
+      s.vertices_added += a.conversion.vertices.size();
+    }
+  }
 }
 
 // Quads sharing two edges around a vertex of valence 2, (v, a, x, b) and (v, b, y, a), become
@@ -342,20 +489,9 @@ Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const
                        QuadPathStats* st) {
   QuadPathStats s;
   Work w(m, src, iso);
-  PathSearch search;
   const std::size_t nf = w.mesh.faces.size();
   for (std::size_t f = 0; f < nf; ++f) s.triangles_in += Mesh::is_triangle(w.mesh.faces[f]);
-  // Triangles in face order; each search starts from a triangle still present.
-  for (std::size_t f = 0; f < nf; ++f) {
-    if (!w.alive[f] || !Mesh::is_triangle(w.mesh.faces[f])) continue;
-    Path path = search.shortest_path(w, int(f), p.max_path);
-    if (path.faces.empty()) continue;
-    std::size_t before = w.mesh.vertices.size();
-    if (convert_path(w, path)) {
-      ++s.paths;
-      s.vertices_added += w.mesh.vertices.size() - before;
-    }
-  }
+  convert_paths(w, nf, p.max_path, p.threads > 0 ? p.threads : omp_get_max_threads(), s);
   Mesh out;
   out.vertices = std::move(w.mesh.vertices);
   out.faces.reserve(w.mesh.faces.size());
