@@ -19,6 +19,8 @@
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
 #include "ldimesh/preview.h"
+#include "ldimesh/quad_flips.h"
+#include "ldimesh/quad_paths.h"
 #include "ldimesh/quads.h"
 #include "ldimesh/sew_quality.h"
 #include "ldimesh/topology.h"
@@ -262,6 +264,33 @@ TEST(LdimeshQuads, PathSplittingLeavesFewTrianglesOnTheSphere) {
   std::printf("valence != 4: %zu vertices before the flips, %zu after\n", before_flips, irregular);
   EXPECT_EQ(std::size_t(r.stats["quad_flips"]["irregular_after"]), irregular);
   EXPECT_LT(irregular, before_flips);
+}
+
+// Passes after the first skip the edges no flip has touched since their last try. Run until a
+// pass flips nothing, the mesh must then hold no edge that a pass trying every edge (the first
+// pass of a new call) would flip: a wrongly skipped edge would show here.
+TEST(LdimeshQuads, ValenceFlipsSkipOnlyEdgesThatCannotFlip) {
+  for (const char* name : {"sphere", "marschner-lobb"}) {
+    auto src = L::make_source(std::string("implicit:") + name);
+    const double iso = std::string(name) == "sphere" ? 0.75 : 0.5;
+    L::PipelineParams p;
+    p.res = std::string(name) == "sphere" ? 64 : 128;
+    p.stages = {"preview", "combine"};
+    // The quads stage's pairing and paths as run_pipeline runs them, without its flips.
+    L::QuadPathParams qpp;
+    qpp.spacing = src->domain().size() / p.res;
+    qpp.max_path = p.max_quad_path_pixels * qpp.spacing;
+    qpp.smooth_iterations = p.smooth_iterations;
+    L::Mesh m = L::split_along_paths(L::pair_triangles(L::run_pipeline(*src, iso, p).mesh), *src, iso, qpp);
+    L::QuadFlipStats until_done, fresh;
+    L::flip_quads_for_valence(m, *src, 1000, &until_done);
+    L::flip_quads_for_valence(m, *src, 1, &fresh);
+    std::printf("%s: %zu flips until a pass made none, then %zu in a pass over every edge\n", name,
+                until_done.flips, fresh.flips);
+    EXPECT_GT(until_done.flips, 0u) << name;  // else the skipping passes were never run
+    EXPECT_EQ(fresh.flips, 0u) << name;
+    EXPECT_EQ(L::validate_mesh(m), "") << name;
+  }
 }
 
 TEST(LdimeshQuads, PathSplittingKeepsMarschnerLobbsBorder) {
