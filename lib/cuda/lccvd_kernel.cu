@@ -426,8 +426,8 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
     note_bytes();
   }
 
-  void upload(const std::vector<Slot<D>>& slots, const SiteSummary& s, const std::vector<double>& sum) override {
-    slots_.upload(slots.data(), slots.size() * sizeof(Slot<D>));
+  void upload(const Slot<D>* slots, const SiteSummary& s, const std::vector<double>& sum) override {
+    slots_.upload(slots, std::size_t(S_) * v_.cap * sizeof(Slot<D>));
     count_.upload(s.count.data(), S_ * sizeof(std::uint32_t));
     version_.upload(s.version.data(), S_ * sizeof(std::uint32_t));
     site_.upload(s.site.data(), std::size_t(S_) * D * sizeof(double));
@@ -435,10 +435,9 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
     sum_.upload(sum.data(), std::size_t(S_) * D * sizeof(double));
   }
 
-  void download_slots(std::vector<Slot<D>>* slots, std::vector<std::uint32_t>* count) override {
-    slots->resize(std::size_t(S_) * v_.cap);
+  void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) override {
     count->resize(S_);
-    slots_.download(slots->data(), slots->size() * sizeof(Slot<D>));
+    slots_.download(slots, std::size_t(S_) * v_.cap * sizeof(Slot<D>));
     count_.download(count->data(), S_ * sizeof(std::uint32_t));
   }
 

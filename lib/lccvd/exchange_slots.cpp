@@ -2,14 +2,17 @@
 // items, the bookkeeping of their results, and the host SlotStore.
 #include "lccvd/exchange_slots.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <string>
 
 #include "core/error.h"
 #include "core/timing.h"
 #include "lccvd/exchange_loop.h"
 #include "lccvd/groups.h"
+#include "lccvd/trace.h"
 
 
 namespace hpv::lccvd {
@@ -49,16 +52,16 @@ class HostSlotStore final : public SlotStore<D> {
     v_.cmax = cmax;
     v_.geo = geo;
   }
-  void upload(const std::vector<Slot<D>>& slots, const SiteSummary& s, const std::vector<double>& sum) override {
-    slots_ = slots;
+  void upload(const Slot<D>* slots, const SiteSummary& s, const std::vector<double>& sum) override {
+    std::copy(slots, slots + slots_.size(), slots_.begin());
     count_ = s.count;
     version_ = s.version;
     site_ = s.site;
     radius_ = s.radius;
     sum_ = sum;
   }
-  void download_slots(std::vector<Slot<D>>* slots, std::vector<std::uint32_t>* count) override {
-    *slots = slots_;
+  void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) override {
+    std::copy(slots_.begin(), slots_.end(), slots);
     *count = count_;
   }
   void refresh(SiteSummary* out) override {
@@ -185,29 +188,62 @@ void tally_results(Diagram<D>& g, const Task* tasks, const TaskResult* results, 
   }
 }
 
-// With HPV_LCCVD_TRACE=FILE, one JSON line per iteration of the slot exchange: lockstep steps,
-// exchanged points, pairs run, and the seconds of plan, store and kernels (cumulative) — to see
-// where in a run the device time goes (the early iterations move many points per pair).
+// With HPV_LCCVD_TRACE=FILE (trace.h), one JSON line per iteration of the slot exchange:
+// lockstep steps, exchanged points, pairs run, and the seconds of plan, store and kernels
+// (cumulative) — to see where in a run the device time goes (the early iterations move many
+// points per pair).
 class IterationTrace {
  public:
-  IterationTrace() {
-    if (const char* f = std::getenv("HPV_LCCVD_TRACE")) out_ = std::fopen(f, "a");
-  }
-  ~IterationTrace() {
-    if (out_) std::fclose(out_);
-  }
+  // Cumulative seconds of the host's parts of an iteration beyond plan and store: the plan's
+  // partition (site_groups) and task items (group_tasks), the tally, the summary's application.
+  double groups_s = 0, tasks_s = 0, tally_s = 0, apply_s = 0;
   void write(const StepStats& st, const GroupStats& g, std::uint32_t steps, double kernel_seconds) {
-    if (!out_) return;
-    std::fprintf(out_,
+    std::FILE* out = trace_file();
+    if (!out) return;
+    std::fprintf(out,
                  "{\"iteration\": %u, \"steps\": %u, \"exchanged\": %llu, \"checked\": %llu, \"plan_s\": %.6f, "
-                 "\"store_s\": %.6f, \"kernel_s\": %.6f}\n",
+                 "\"store_s\": %.6f, \"kernel_s\": %.6f, \"groups_s\": %.6f, \"tasks_s\": %.6f, "
+                 "\"tally_s\": %.6f, \"apply_s\": %.6f}\n",
                  st.iterations, steps, static_cast<unsigned long long>(g.exchanged),
-                 static_cast<unsigned long long>(g.checked), st.seconds_plan, st.seconds_store, kernel_seconds);
+                 static_cast<unsigned long long>(g.checked), st.seconds_plan, st.seconds_store, kernel_seconds,
+                 groups_s, tasks_s, tally_s, apply_s);
   }
-
- private:
-  std::FILE* out_ = nullptr;
 };
+
+// The slot arrays of g: site s's points at [s * cap, s * cap + n_s), the slots after them
+// zero. Sites in parallel: for millions of points the first touch of the pages costs more than
+// the copy, and one thread touching them all was a measurable part of the GPU path.
+template <int D>
+std::unique_ptr<Slot<D>[]> pack_slots(const Diagram<D>& g, std::uint32_t cap) {
+  const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+  bool moved_out = false;  // an id the slot arrays reserve (kMovedOut): checked before, not in, the parallel loop
+#pragma omp parallel for schedule(static) reduction(|| : moved_out)
+  for (std::ptrdiff_t s = 0; s < S; ++s)
+    for (const Slot<D>& x : g.pts[s]) moved_out = moved_out || x.id == kMovedOut;
+  require(!moved_out, "lccvd", "too many points for the GPU path");
+  for (std::ptrdiff_t s = 0; s < S; ++s)
+    require(g.pts[s].size() <= cap, "lccvd", "a site holds more than c_max points");
+  std::unique_ptr<Slot<D>[]> slots(new Slot<D>[std::size_t(S) * cap]);  // uninitialized: filled below
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t s = 0; s < S; ++s) {
+    Slot<D>* b = slots.get() + std::size_t(s) * cap;
+    const auto& v = g.pts[s];
+    std::copy(v.begin(), v.end(), b);
+    std::fill(b + v.size(), b + cap, Slot<D>{});
+  }
+  return slots;
+}
+
+// The inverse of pack_slots: site s's first count[s] slots become its points.
+template <int D>
+void unpack_slots(Diagram<D>& g, const Slot<D>* slots, std::uint32_t cap, const std::vector<std::uint32_t>& count) {
+  const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+#pragma omp parallel for schedule(static)
+  for (std::ptrdiff_t s = 0; s < S; ++s) {
+    const Slot<D>* b = slots + std::size_t(s) * cap;
+    g.pts[s].assign(b, b + count[s]);
+  }
+}
 
 }  // namespace
 
@@ -221,33 +257,35 @@ template <int D>
 void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store) {
   const std::uint32_t S = std::uint32_t(g.sites()), cap = g.cmax;
   refresh_sites(g);  // exact sums and radii to start from
-  std::vector<Slot<D>> slots(std::size_t(S) * cap);
-  SiteSummary sm;
-  sm.site.resize(std::size_t(S) * D);
-  sm.radius = g.radius;
-  sm.version = g.version;
-  sm.count.resize(S);
-  std::vector<double> sum(std::size_t(S) * D);
-  for (std::uint32_t s = 0; s < S; ++s) {
-    require(g.pts[s].size() <= cap, "lccvd", "a site holds more than c_max points");
-    for (std::size_t k = 0; k < g.pts[s].size(); ++k) {
-      require(g.pts[s][k].id != kMovedOut, "lccvd", "too many points for the GPU path");
-      slots[std::size_t(s) * cap + k] = g.pts[s][k];
+  {
+    SiteSummary sm;
+    sm.site.resize(std::size_t(S) * D);
+    sm.radius = g.radius;
+    sm.version = g.version;
+    sm.count.resize(S);
+    std::vector<double> sum(std::size_t(S) * D);
+    for (std::uint32_t s = 0; s < S; ++s) {
+      sm.count[s] = std::uint32_t(g.pts[s].size());
+      for (int a = 0; a < D; ++a) {
+        sm.site[std::size_t(s) * D + a] = g.site[s][a];
+        sum[std::size_t(s) * D + a] = g.sum[s][a];
+      }
     }
-    sm.count[s] = std::uint32_t(g.pts[s].size());
-    for (int a = 0; a < D; ++a) {
-      sm.site[std::size_t(s) * D + a] = g.site[s][a];
-      sum[std::size_t(s) * D + a] = g.sum[s][a];
+    std::unique_ptr<Slot<D>[]> slots;
+    {
+      PhaseTrace t("exchange_pack");
+      slots = pack_slots(g, cap);
     }
+    PhaseTrace t("exchange_upload");
+    store.upload(slots.get(), sm, sum);
+    // The store holds the points now; the host copies go until the download (peak host memory).
+    for (auto& v : g.pts) std::vector<Slot<D>>().swap(v);
   }
-  store.upload(slots, sm, sum);
-  // The store holds the points now; the host copies go until the download (peak host memory).
-  for (auto& v : g.pts) std::vector<Slot<D>>().swap(v);
-  std::vector<Slot<D>>().swap(slots);
 
   ExchangeLoop loop(p, D, st);
   IterationTrace trace;
   std::vector<std::uint32_t> count;
+  SiteSummary sm;
   store.refresh(&sm);
   loop.start(apply_summary(g, sm, &count));
   std::vector<Task> tasks;
@@ -256,11 +294,14 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
   while (loop.more(S)) {
     const auto t_plan = std::chrono::steady_clock::now();
     const auto groups = site_groups(g, p.group_size, int(st->iterations));
+    const auto t_tasks = std::chrono::steady_clock::now();
+    trace.groups_s += seconds_since(t_plan);
     std::vector<std::vector<Task>> per_group(groups.size());
     std::vector<GroupStats> gs(groups.size());
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k)
       per_group[k] = group_tasks(g, count, groups[k], &gs[k]);
+    trace.tasks_s += seconds_since(t_tasks);
     steps.assign(groups.size(), GroupSteps());
     std::size_t items = 0;
     std::uint32_t longest = 0;
@@ -279,6 +320,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     const auto t_run = std::chrono::steady_clock::now();
     store.run(tasks, steps, &results);
     st->seconds_store += seconds_since(t_run);
+    const auto t_tally = std::chrono::steady_clock::now();
     // A group's items name only its own sites, so the groups' records are disjoint: tallied in
     // parallel, the statistics summed in group order.
 #pragma omp parallel for schedule(dynamic, 4) if (std::ptrdiff_t(items) > kSmallLoop)
@@ -289,20 +331,33 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     GroupStats total;
     for (const GroupStats& s_k : gs) total += s_k;
     const auto t_refresh = std::chrono::steady_clock::now();
+    trace.tally_s += seconds_since(t_tally);
     store.refresh(&sm);
     st->seconds_store += seconds_since(t_refresh);
-    loop.finish(total, apply_summary(g, sm, &count));
+    const auto t_apply = std::chrono::steady_clock::now();
+    const double energy = apply_summary(g, sm, &count);
+    trace.apply_s += seconds_since(t_apply);
+    loop.finish(total, energy);
     trace.write(*st, total, longest, store.kernel_seconds());
   }
   st->device_bytes = std::max(st->device_bytes, store.peak_bytes());
   st->seconds_kernel += store.kernel_seconds();
 
-  store.download_slots(&slots, &count);
-  for (std::uint32_t s = 0; s < S; ++s) {
-    const Slot<D>* b = slots.data() + std::size_t(s) * cap;
-    g.pts[s].assign(b, b + count[s]);
+  {
+    // Zeroed in parallel before the download overwrites it: the download itself would touch
+    // every page on one thread.
+    const std::ptrdiff_t n = std::ptrdiff_t(S) * cap;
+    std::unique_ptr<Slot<D>[]> slots(new Slot<D>[std::size_t(n)]);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t k = 0; k < n; ++k) slots[k] = Slot<D>{};
+    {
+      PhaseTrace t("exchange_download");
+      store.download_slots(slots.get(), &count);
+    }
+    PhaseTrace t("exchange_unpack");
+    unpack_slots(g, slots.get(), cap, count);
   }
-  std::vector<Slot<D>>().swap(slots);
+  PhaseTrace t("exchange_refresh");
   refresh_sites(g);
 }
 

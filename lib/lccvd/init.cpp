@@ -9,11 +9,13 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <random>
 
 #include "core/error.h"
 #include "lccvd/diagram.h"
 #include "lccvd/kdtree.h"
+#include "lccvd/trace.h"
 
 namespace hpv::lccvd {
 
@@ -136,9 +138,12 @@ template <int D>
 void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
   const std::size_t S = g.sites();
   const std::vector<float> start = place_random_sites(g, pos, n, seed);
+  std::optional<PhaseTrace> phase(std::in_place, "init_point_tree");
   KdTree<D> points(pos, n);
   std::vector<std::uint32_t> near;
+  phase.emplace("init_nearest");
   take_nearest_points(g, points, pos);
+  phase.emplace("init_rest");
   if (points.alive_count() > 0) {
     KdTree<D> open_sites(start.data(), S);
     for (std::size_t s = 0; s < S; ++s)
@@ -153,6 +158,7 @@ void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t se
       if (g.pts[s].size() >= g.cmax) open_sites.remove(s);
     }
   }
+  phase.emplace("init_refresh");
   refresh_sites(g);
 }
 

@@ -26,9 +26,9 @@ template <int D>
 class SlotStore {
  public:
   virtual ~SlotStore() = default;
-  // Whole arrays in and out: slots (S * cap), count, sum, site, radius, version.
-  virtual void upload(const std::vector<Slot<D>>& slots, const SiteSummary& s, const std::vector<double>& sum) = 0;
-  virtual void download_slots(std::vector<Slot<D>>* slots, std::vector<std::uint32_t>* count) = 0;
+  // Whole arrays in and out: slots (S * cap of them), count, sum, site, radius, version.
+  virtual void upload(const Slot<D>* slots, const SiteSummary& s, const std::vector<double>& sum) = 0;
+  virtual void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) = 0;
   // Exact sums, positions, radii and energies of every site (refresh_slot_site), read back.
   virtual void refresh(SiteSummary* out) = 0;
   // Runs every group's steps; results[k] belongs to tasks[k].

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "lccvd/diagram.h"
 #include "lccvd/exchange_slots.h"
+#include "lccvd/trace.h"
 
 namespace hpv::lccvd {
 
@@ -130,11 +131,15 @@ struct Solver::Impl {
       }
     }
     r.stats.energy = refresh_sites(g);
-    r.sites.resize(g.sites() * D);
-    r.capacity.resize(g.sites());
+    PhaseTrace phase("result");
+    const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
+    r.sites.resize(std::size_t(S) * D);
+    r.capacity.resize(std::size_t(S));
     r.assignment.assign(n, 0);
-    for (std::size_t s = 0; s < g.sites(); ++s) {
-      for (int a = 0; a < D; ++a) r.sites[s * D + a] = geo.wrap(a, g.site[s][a]);
+    // Every point is in exactly one site: the sites write disjoint entries of the assignment.
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t s = 0; s < S; ++s) {
+      for (int a = 0; a < D; ++a) r.sites[std::size_t(s) * D + a] = geo.wrap(a, g.site[s][a]);
       r.capacity[s] = std::uint32_t(g.pts[s].size());
       for (const auto& x : g.pts[s]) r.assignment[x.id] = std::uint32_t(s);
     }
