@@ -1,6 +1,7 @@
 // Kernels and device storage of the lccvd slot arrays (lccvd_kernel.h).
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -74,10 +75,14 @@ __device__ void refresh_warp(const SlotArrays<D>& v, std::uint32_t s, int lane) 
   }
 }
 
+// The sites whose version changed since their last refresh (SlotStore::refresh).
 template <int D>
-__global__ void refresh_kernel(SlotArrays<D> v, std::uint32_t sites) {
+__global__ void refresh_kernel(SlotArrays<D> v, std::uint32_t* refreshed, std::uint32_t sites) {
   const std::uint32_t s = (blockIdx.x * blockDim.x + threadIdx.x) / kWarpLanes;
-  if (s < sites) refresh_warp(v, s, int(threadIdx.x % kWarpLanes));  // whole warps: uniform s
+  if (s >= sites || refreshed[s] == v.version[s]) return;  // whole warps: uniform s
+  const int lane = int(threadIdx.x % kWarpLanes);
+  refresh_warp(v, s, lane);
+  if (lane == 0) refreshed[s] = v.version[s];  // every lane read it before the shuffles above
 }
 
 // collect_slot_candidates across a team of T warps (this one is number q): the warps take
@@ -400,6 +405,42 @@ std::uint32_t refresh_blocks(std::uint32_t sites) {
   return std::uint32_t((std::size_t(sites) * kWarpLanes + kRefreshBlock - 1) / kRefreshBlock);
 }
 
+// Page-locked host memory (cudaMallocHost), grown on demand: copies to and from it are
+// asynchronous single DMAs, where pageable memory goes through a driver staging buffer with a
+// synchronization per copy (a dozen per iteration of the exchange, thousands of iterations).
+class PinnedBuffer {
+ public:
+  PinnedBuffer() = default;
+  ~PinnedBuffer() {
+    if (ptr_) cudaFreeHost(ptr_);
+  }
+  PinnedBuffer(const PinnedBuffer&) = delete;
+  PinnedBuffer& operator=(const PinnedBuffer&) = delete;
+  // At least `bytes` (grown by half again, contents not kept).
+  char* reserve(std::size_t bytes) {
+    if (bytes > bytes_) {
+      if (ptr_) HPV_CUDA_CHECK(cudaFreeHost(ptr_));
+      ptr_ = nullptr;
+      bytes_ = 0;
+      HPV_CUDA_CHECK(cudaMallocHost(&ptr_, bytes + bytes / 2));
+      bytes_ = bytes + bytes / 2;
+    }
+    return static_cast<char*>(ptr_);
+  }
+
+ private:
+  void* ptr_ = nullptr;
+  std::size_t bytes_ = 0;
+};
+
+// Asynchronous copies between device buffers and consecutive ranges of a pinned buffer.
+void copy_in(const DeviceBuffer& d, const char* host, std::size_t bytes) {
+  if (bytes) HPV_CUDA_CHECK(cudaMemcpyAsync(d.get(), host, bytes, cudaMemcpyHostToDevice));
+}
+void copy_out(char* host, const DeviceBuffer& d, std::size_t bytes) {
+  if (bytes) HPV_CUDA_CHECK(cudaMemcpyAsync(host, d.get(), bytes, cudaMemcpyDeviceToHost));
+}
+
 template <int D>
 class CudaSlotStore final : public lccvd::SlotStore<D> {
  public:
@@ -411,7 +452,8 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
         sum_(std::size_t(S) * D * sizeof(double), "the site sums"),
         site_(std::size_t(S) * D * sizeof(double), "the site positions"),
         radius_(S * sizeof(double), "the site radii"),
-        energy_(S * sizeof(double), "the site energies") {
+        energy_(S * sizeof(double), "the site energies"),
+        refreshed_(S * sizeof(std::uint32_t), "the refresh versions") {
     v_.slots = slots_.as<Slot<D>>();
     v_.count = count_.as<std::uint32_t>();
     v_.version = version_.as<std::uint32_t>();
@@ -433,6 +475,7 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
     site_.upload(s.site.data(), std::size_t(S_) * D * sizeof(double));
     radius_.upload(s.radius.data(), S_ * sizeof(double));
     sum_.upload(sum.data(), std::size_t(S_) * D * sizeof(double));
+    HPV_CUDA_CHECK(cudaMemset(refreshed_.get(), 0xff, refreshed_.size()));  // kNeverRefreshed
   }
 
   void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) override {
@@ -442,43 +485,67 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
   }
 
   void refresh(SiteSummary* out) override {
-    refresh_kernel<D><<<refresh_blocks(S_), kRefreshBlock>>>(v_, S_);
+    std::vector<TaskResult> none;
+    step({}, {}, &none, out);
+  }
+
+  // Uploads, the exchange kernel, the refresh and the read-back in the default stream, through
+  // pinned staging, with one synchronization.
+  void step(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups, std::vector<TaskResult>* results,
+            SiteSummary* out) override {
+    results->assign(tasks.size(), TaskResult());
+    const bool exchange = !tasks.empty() && !groups.empty();
+    const std::size_t task_b = tasks.size() * sizeof(Task), group_b = groups.size() * sizeof(GroupSteps);
+    if (exchange) {
+      reserve(&tasks_, task_b, "the task items");
+      reserve(&results_, tasks.size() * sizeof(TaskResult), "the task results");
+      reserve(&groups_, group_b, "the group steps");
+      reserve(&scratch_, groups.size() * kWarpLanes * 2 * std::size_t(v_.cap) * sizeof(SlotCandidate),
+              "the candidate scratch");
+      char* in = staged_in_.reserve(task_b + group_b);
+      std::memcpy(in, tasks.data(), task_b);
+      std::memcpy(in + task_b, groups.data(), group_b);
+      copy_in(tasks_, in, task_b);
+      copy_in(groups_, in + task_b, group_b);
+      HPV_CUDA_CHECK(cudaEventRecord(started_.e));
+      exchange_kernel<D><<<std::uint32_t(groups.size()), kGroupThreads>>>(
+          v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), results_.as<TaskResult>(), scratch_.as<SlotCandidate>(),
+          variant_);
+      HPV_CUDA_CHECK(cudaGetLastError());
+      HPV_CUDA_CHECK(cudaEventRecord(finished_.e));
+    }
+    refresh_kernel<D><<<refresh_blocks(S_), kRefreshBlock>>>(v_, refreshed_.as<std::uint32_t>(), S_);
     HPV_CUDA_CHECK(cudaGetLastError());
-    HPV_CUDA_CHECK(cudaDeviceSynchronize());
+    // Read back: the results, then the summary's arrays, one after the other in the pinned buffer.
+    const std::size_t result_b = exchange ? tasks.size() * sizeof(TaskResult) : 0;
+    const std::size_t site_b = std::size_t(S_) * D * sizeof(double), per_b = std::size_t(S_) * sizeof(double),
+                      u32_b = std::size_t(S_) * sizeof(std::uint32_t);
+    char* o = staged_out_.reserve(result_b + site_b + 2 * per_b + 2 * u32_b);
+    char* at = o;
+    copy_out(at, results_, result_b);
+    copy_out(at += result_b, site_, site_b);
+    copy_out(at += site_b, radius_, per_b);
+    copy_out(at += per_b, energy_, per_b);
+    copy_out(at += per_b, count_, u32_b);
+    copy_out(at += u32_b, version_, u32_b);
+    HPV_CUDA_CHECK(cudaStreamSynchronize(0));
+    if (exchange) {
+      float ms = 0;
+      HPV_CUDA_CHECK(cudaEventElapsedTime(&ms, started_.e, finished_.e));
+      kernel_seconds_ += double(ms) * 1e-3;
+    }
     out->site.resize(std::size_t(S_) * D);
     out->radius.resize(S_);
     out->energy.resize(S_);
     out->count.resize(S_);
     out->version.resize(S_);
-    site_.download(out->site.data(), out->site.size() * sizeof(double));
-    radius_.download(out->radius.data(), S_ * sizeof(double));
-    energy_.download(out->energy.data(), S_ * sizeof(double));
-    count_.download(out->count.data(), S_ * sizeof(std::uint32_t));
-    version_.download(out->version.data(), S_ * sizeof(std::uint32_t));
-  }
-
-  void run(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
-           std::vector<TaskResult>* results) override {
-    results->assign(tasks.size(), TaskResult());
-    if (tasks.empty() || groups.empty()) return;
-    reserve(&tasks_, tasks.size() * sizeof(Task), "the task items");
-    reserve(&results_, tasks.size() * sizeof(TaskResult), "the task results");
-    reserve(&groups_, groups.size() * sizeof(GroupSteps), "the group steps");
-    reserve(&scratch_, groups.size() * kWarpLanes * 2 * std::size_t(v_.cap) * sizeof(SlotCandidate),
-            "the candidate scratch");
-    tasks_.upload(tasks.data(), tasks.size() * sizeof(Task));
-    groups_.upload(groups.data(), groups.size() * sizeof(GroupSteps));
-    HPV_CUDA_CHECK(cudaEventRecord(started_.e));
-    exchange_kernel<D><<<std::uint32_t(groups.size()), kGroupThreads>>>(
-        v_, tasks_.as<Task>(), groups_.as<GroupSteps>(), results_.as<TaskResult>(), scratch_.as<SlotCandidate>(),
-        variant_);
-    HPV_CUDA_CHECK(cudaGetLastError());
-    HPV_CUDA_CHECK(cudaEventRecord(finished_.e));
-    HPV_CUDA_CHECK(cudaDeviceSynchronize());
-    float ms = 0;
-    HPV_CUDA_CHECK(cudaEventElapsedTime(&ms, started_.e, finished_.e));
-    kernel_seconds_ += double(ms) * 1e-3;
-    results_.download(results->data(), tasks.size() * sizeof(TaskResult));
+    at = o;
+    std::memcpy(results->data(), at, result_b);
+    std::memcpy(out->site.data(), at += result_b, site_b);
+    std::memcpy(out->radius.data(), at += site_b, per_b);
+    std::memcpy(out->energy.data(), at += per_b, per_b);
+    std::memcpy(out->count.data(), at += per_b, u32_b);
+    std::memcpy(out->version.data(), at += u32_b, u32_b);
   }
 
   std::uint64_t peak_bytes() const override { return peak_; }
@@ -494,14 +561,15 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
   }
   void note_bytes() {
     const std::uint64_t now = slots_.size() + count_.size() + version_.size() + sum_.size() + site_.size() +
-                              radius_.size() + energy_.size() + tasks_.size() + results_.size() + groups_.size() +
+                              radius_.size() + energy_.size() + refreshed_.size() + tasks_.size() + results_.size() + groups_.size() +
                               scratch_.size();
     peak_ = std::max(peak_, now);
   }
 
   std::uint32_t S_;
-  DeviceBuffer slots_, count_, version_, sum_, site_, radius_, energy_;
+  DeviceBuffer slots_, count_, version_, sum_, site_, radius_, energy_, refreshed_;
   DeviceBuffer tasks_, results_, groups_, scratch_;
+  PinnedBuffer staged_in_, staged_out_;
   SlotArrays<D> v_;
   KernelVariant variant_ = kernel_variant();
   CudaEvent started_, finished_;

@@ -39,7 +39,7 @@ class HostSlotStore final : public SlotStore<D> {
  public:
   HostSlotStore(std::uint32_t S, std::uint32_t cap, std::uint32_t cmin, std::uint32_t cmax, const Geometry& geo)
       : slots_(std::size_t(S) * cap), count_(S), version_(S), sum_(std::size_t(S) * D), site_(std::size_t(S) * D),
-        radius_(S), energy_(S), ci_(cap), cj_(cap) {
+        radius_(S), energy_(S), refreshed_(S, kNeverRefreshed), ci_(cap), cj_(cap) {
     v_.slots = slots_.data();
     v_.count = count_.data();
     v_.sum = sum_.data();
@@ -59,21 +59,26 @@ class HostSlotStore final : public SlotStore<D> {
     site_ = s.site;
     radius_ = s.radius;
     sum_ = sum;
+    std::fill(refreshed_.begin(), refreshed_.end(), kNeverRefreshed);
   }
   void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) override {
     std::copy(slots_.begin(), slots_.end(), slots);
     *count = count_;
   }
   void refresh(SiteSummary* out) override {
-    for (std::uint32_t s = 0; s < count_.size(); ++s) refresh_slot_site(v_, s);
+    for (std::uint32_t s = 0; s < count_.size(); ++s) {
+      if (refreshed_[s] == version_[s]) continue;
+      refresh_slot_site(v_, s);
+      refreshed_[s] = version_[s];
+    }
     out->site = site_;
     out->radius = radius_;
     out->energy = energy_;
     out->count = count_;
     out->version = version_;
   }
-  void run(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
-           std::vector<TaskResult>* results) override {
+  void step(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups, std::vector<TaskResult>* results,
+            SiteSummary* out) override {
     results->assign(tasks.size(), TaskResult());
     for (const GroupSteps& gs : groups)
       for (std::uint32_t k = 0; k < gs.steps; ++k)
@@ -81,6 +86,7 @@ class HostSlotStore final : public SlotStore<D> {
           const std::size_t t = (std::size_t(gs.first) + k) * kWarpLanes + lane;
           (*results)[t] = run_task(v_, tasks[t], ci_.data(), cj_.data());
         }
+    refresh(out);
   }
   std::uint64_t peak_bytes() const override { return 0; }
 
@@ -88,6 +94,7 @@ class HostSlotStore final : public SlotStore<D> {
   std::vector<Slot<D>> slots_;
   std::vector<std::uint32_t> count_, version_;
   std::vector<double> sum_, site_, radius_, energy_;
+  std::vector<std::uint32_t> refreshed_;  // version at the site's last refresh
   std::vector<SlotCandidate> ci_, cj_;
   SlotArrays<D> v_;
 };
@@ -318,7 +325,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
       std::copy(per_group[k].begin(), per_group[k].end(), tasks.begin() + std::ptrdiff_t(steps[k].first) * kWarpLanes);
     st->seconds_plan += seconds_since(t_plan);
     const auto t_run = std::chrono::steady_clock::now();
-    store.run(tasks, steps, &results);
+    store.step(tasks, steps, &results, &sm);  // the summary after the steps: tally_results does not read it
     st->seconds_store += seconds_since(t_run);
     const auto t_tally = std::chrono::steady_clock::now();
     // A group's items name only its own sites, so the groups' records are disjoint: tallied in
@@ -330,10 +337,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     }
     GroupStats total;
     for (const GroupStats& s_k : gs) total += s_k;
-    const auto t_refresh = std::chrono::steady_clock::now();
     trace.tally_s += seconds_since(t_tally);
-    store.refresh(&sm);
-    st->seconds_store += seconds_since(t_refresh);
     const auto t_apply = std::chrono::steady_clock::now();
     const double energy = apply_summary(g, sm, &count);
     trace.apply_s += seconds_since(t_apply);

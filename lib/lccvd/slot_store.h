@@ -15,6 +15,9 @@ struct SiteSummary {
   std::vector<std::uint32_t> count, version;
 };
 
+// The refresh version of a site never refreshed (versions count up from 0).
+constexpr std::uint32_t kNeverRefreshed = 0xffffffffu;
+
 // Steps of one group: tasks[first * kWarpLanes, (first + steps) * kWarpLanes).
 struct GroupSteps {
   std::uint32_t first = 0, steps = 0;
@@ -30,10 +33,14 @@ class SlotStore {
   virtual void upload(const Slot<D>* slots, const SiteSummary& s, const std::vector<double>& sum) = 0;
   virtual void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) = 0;
   // Exact sums, positions, radii and energies of every site (refresh_slot_site), read back.
+  // Only sites whose version changed since their last refresh are recomputed: the others'
+  // points, and so the refresh's values, are the same (their radii, which an exchange scan may
+  // rewrite, by the same formula).
   virtual void refresh(SiteSummary* out) = 0;
-  // Runs every group's steps; results[k] belongs to tasks[k].
-  virtual void run(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
-                   std::vector<TaskResult>* results) = 0;
+  // One iteration: every group's steps (results[k] belongs to tasks[k]), then refresh(out).
+  // On the GPU both go in one stream with one synchronization at the end.
+  virtual void step(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups,
+                    std::vector<TaskResult>* results, SiteSummary* out) = 0;
   virtual std::uint64_t peak_bytes() const = 0;
   // Seconds in the exchange kernels themselves so far (the GPU's own timing; 0 on the host):
   // the rest of the store's time is launches, transfers and the refreshes.

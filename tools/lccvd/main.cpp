@@ -13,6 +13,7 @@
 #include <string>
 
 #include "common/cli.h"
+#include "common/memory.h"
 #include "core/error.h"
 #include "core/version.h"
 #include "io/atomic_file.h"
@@ -217,6 +218,9 @@ int run_metrics(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Tens of millions of points in several arrays each (points, the k-d tree, slots, assignment).
+  hpv::use_huge_page_malloc(argv);
+  hpv::keep_freed_memory();
   if (argc > 1 && std::strcmp(argv[1], "metrics") == 0)
     return hpv::run_tool("lccvd", [&] { return run_metrics(argc - 1, argv + 1); });
   return hpv::run_tool("lccvd", [&] { return run_reduce(argc, argv); });

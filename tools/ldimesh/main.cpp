@@ -13,15 +13,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <limits>
 #include <sstream>
 #include <string>
 
-#if defined(__GLIBC__)  // defined by the C++ headers above
-#include <malloc.h>
-#endif
-
 #include "common/cli.h"
+#include "common/memory.h"
 #include "common/volume_options.h"
 #include "core/error.h"
 #include "core/version.h"
@@ -266,21 +262,13 @@ int run_compare(int argc, char** argv) {
   return 0;
 }
 
-// The pipeline's passes each build and drop tables of tens of megabytes. glibc serves blocks
-// that large with mmap and gives them back on free, so every pass faults its pages in afresh
-// (about a fifth of the run on a 2-core VM at --res 512); kept in the heap they are reused.
-// Costs peak RSS (freed memory is not returned), changes no result.
-void keep_freed_memory() {
-#if defined(__GLIBC__)
-  mallopt(M_MMAP_THRESHOLD, 1 << 30);
-  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
-#endif
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
-  keep_freed_memory();
+  hpv::use_huge_page_malloc(argv);
+  // The pipeline's passes each build and drop tables of tens of megabytes: kept in the heap
+  // they are reused instead of faulted in afresh (a fifth of the run at --res 512 on a 2-core VM).
+  hpv::keep_freed_memory();
   if (argc > 1 && std::strcmp(argv[1], "compare") == 0)
     return hpv::run_tool("ldimesh", [&] { return run_compare(argc, argv); });
   return hpv::run_tool("ldimesh", [&] { return run_mesh(argc, argv); });

@@ -1,0 +1,56 @@
+#include "common/memory.h"
+
+#include <unistd.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <string>
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+namespace hpv {
+
+void keep_freed_memory() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
+#endif
+}
+
+namespace {
+
+constexpr const char* kTunable = "glibc.malloc.hugetlb=1";
+
+// "always [madvise] never": the bracketed mode; huge pages by madvise need "always" or "madvise".
+bool kernel_has_huge_pages() {
+  std::ifstream f("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string line;
+  if (!std::getline(f, line)) return false;
+  return line.find("[never]") == std::string::npos;
+}
+
+}  // namespace
+
+void use_huge_page_malloc(char** argv) {
+#if defined(__GLIBC__) && defined(__linux__)
+  const char* off = std::getenv("HPV_HUGE_PAGES");
+  if (off && std::strcmp(off, "0") == 0) return;
+  const char* old = std::getenv("GLIBC_TUNABLES");
+  if (old && std::strstr(old, "glibc.malloc.hugetlb")) return;  // set already (by us or the user)
+  if (!kernel_has_huge_pages()) return;
+  const std::string value = old && *old ? std::string(old) + ":" + kTunable : std::string(kTunable);
+  if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
+  execv("/proc/self/exe", argv);
+  // The exec failed: go on with ordinary pages, leaving the environment as it was.
+  if (old) setenv("GLIBC_TUNABLES", old, 1);
+  else unsetenv("GLIBC_TUNABLES");
+#else
+  (void)argv;
+#endif
+}
+
+}  // namespace hpv
