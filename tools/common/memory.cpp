@@ -25,12 +25,12 @@ namespace {
 
 constexpr const char* kTunable = "glibc.malloc.hugetlb=1";
 
-// "always [madvise] never": the bracketed mode; huge pages by madvise need "always" or "madvise".
-bool kernel_has_huge_pages() {
+// "always [madvise] never": the bracketed mode. Only in "madvise" mode does the tunable change
+// anything ("always" gives huge pages without asking, "never" refuses them).
+bool huge_pages_on_request_only() {
   std::ifstream f("/sys/kernel/mm/transparent_hugepage/enabled");
   std::string line;
-  if (!std::getline(f, line)) return false;
-  return line.find("[never]") == std::string::npos;
+  return std::getline(f, line) && line.find("[madvise]") != std::string::npos;
 }
 
 }  // namespace
@@ -41,7 +41,7 @@ void use_huge_page_malloc(char** argv) {
   if (off && std::strcmp(off, "0") == 0) return;
   const char* old = std::getenv("GLIBC_TUNABLES");
   if (old && std::strstr(old, "glibc.malloc.hugetlb")) return;  // set already (by us or the user)
-  if (!kernel_has_huge_pages()) return;
+  if (!huge_pages_on_request_only()) return;
   const std::string value = old && *old ? std::string(old) + ":" + kTunable : std::string(kTunable);
   if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
   execv("/proc/self/exe", argv);

@@ -14,8 +14,9 @@ void keep_freed_memory();
 // Re-executes the process once (execv of /proc/self/exe, same arguments) with glibc's malloc
 // backing its memory by transparent huge pages (GLIBC_TUNABLES=glibc.malloc.hugetlb=1, read
 // only at startup): 2 MiB pages, 512 times fewer faults. Returns without re-executing when the
-// tunable is already set, when HPV_HUGE_PAGES=0, when the kernel has transparent huge pages
-// off, or when the exec fails (the run then goes on with ordinary pages).
+// tunable is already set, when HPV_HUGE_PAGES=0 (a same-run baseline), when the kernel does not
+// give huge pages on request only (transparent_hugepage "madvise" mode, as on these VMs), or when
+// the exec fails (the run then goes on with ordinary pages).
 void use_huge_page_malloc(char** argv);
 
 }  // namespace hpv
