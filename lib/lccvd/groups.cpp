@@ -11,6 +11,12 @@ int displacement_cycle(int dim) { return dim == 2 ? 5 : 8; }
 
 namespace {
 
+// Partitions of fewer sites run on one thread (the CPU target's 1024 sites among them: there a
+// team wake-up per iteration costs more than the partition); subtrees above kSpawnSites are
+// built as tasks.
+constexpr std::ptrdiff_t kParallelSites = 2048;
+constexpr std::size_t kSpawnSites = 512;
+
 // Unit direction number k of the cycle (k = 0: no displacement).
 template <int D>
 std::array<double, D> direction(int k) {
@@ -35,7 +41,7 @@ struct SiteTree {
   struct Node {
     int axis = -1;          // -1: leaf
     double split = 0;
-    int left = -1, right = -1;
+    int child[2] = {-1, -1};  // below, at or above the split
     std::array<double, D> extent{};  // leaves: bounding-box extent of their sites
   };
   // A site's position wrapped into periodic boxes (once: the selection compares positions many
@@ -82,10 +88,10 @@ struct SiteTree {
     Node& nd = nodes[id];
     nd.axis = axis;
     nd.split = items[mid].at[axis];
-    nd.left = id + 1;
-    nd.right = id + 1 + int(node_count(mid - b, group_size));
-    const int l = nd.left, r = nd.right;
-    const bool spawn = e - b > 4096;  // smaller subtrees: not worth a task
+    nd.child[0] = id + 1;
+    nd.child[1] = id + 1 + int(node_count(mid - b, group_size));
+    const int l = nd.child[0], r = nd.child[1];
+    const bool spawn = e - b > kSpawnSites;
     // shared: a task would otherwise copy the referenced items (firstprivate references).
 #pragma omp task if (spawn) shared(items)
     build(items, l, b, mid, group_size);
@@ -94,9 +100,14 @@ struct SiteTree {
 #pragma omp taskwait
   }
 
+  // The child taken as an index, not a branch: the comparisons are random, and mispredicted
+  // branches were most of the descent's cost.
   int descend(const std::array<double, D>& p) const {
     int n = 0;
-    while (nodes[n].axis >= 0) n = p[nodes[n].axis] < nodes[n].split ? nodes[n].left : nodes[n].right;
+    while (nodes[n].axis >= 0) {
+      const Node& nd = nodes[n];
+      n = nd.child[!(p[nd.axis] < nd.split)];
+    }
     return n;
   }
 };
@@ -104,29 +115,45 @@ struct SiteTree {
 }  // namespace
 
 template <int D>
-std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it) {
-  const std::size_t S = g.sites();
+std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it,
+                                                    std::vector<std::uint32_t>* order) {
+  using Item = typename SiteTree<D>::Item;
+  const std::size_t n = g.sites();
+  const std::ptrdiff_t S = std::ptrdiff_t(n);
+  std::vector<std::uint32_t> local;
+  if (!order) order = &local;
+  if (order->size() != n) {
+    order->resize(n);
+    std::iota(order->begin(), order->end(), 0u);
+  }
   SiteTree<D> tree;
-  tree.leaf_of_site.assign(S, 0);
-  std::vector<typename SiteTree<D>::Item> items(S);
-  for (std::size_t s = 0; s < S; ++s) {
-    for (int a = 0; a < D; ++a) items[s].at[a] = g.geo.wrap(a, g.site[s][a]);
-    items[s].site = std::uint32_t(s);
-  }
-  if (S > 0) {
-    tree.nodes.resize(SiteTree<D>::node_count(S, group_size));
-#pragma omp parallel if (S > 4096)
-#pragma omp single
-    tree.build(items, 0, 0, S, group_size);
-  }
+  tree.leaf_of_site.assign(n, 0);
+  tree.nodes.resize(n > 0 ? SiteTree<D>::node_count(n, group_size) : 0);
+  std::vector<std::array<double, D>> wrapped(n);  // site order
+  std::vector<Item> items(n);                        // the order the last call left
   const auto dir = direction<D>(it % displacement_cycle(D));
-  std::vector<int> leaf(S);
-#pragma omp parallel for schedule(static) if (S > 4096)
-  for (std::ptrdiff_t s = 0; s < std::ptrdiff_t(S); ++s) {
-    const auto& ext = tree.nodes[tree.leaf_of_site[s]].extent;
-    std::array<double, D> p;
-    for (int a = 0; a < D; ++a) p[a] = g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
-    leaf[s] = tree.descend(p);
+  std::vector<int> leaf(n);
+  // One team for the whole partition (a team wake-up per phase cost more than the phases).
+#pragma omp parallel if (S >= kParallelSites)
+  {
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < S; ++k) {
+      const std::uint32_t s = (*order)[k];  // a permutation: every s written once
+      for (int a = 0; a < D; ++a) wrapped[s][a] = g.geo.wrap(a, g.site[s][a]);
+      items[k] = Item{wrapped[s], s};
+    }
+#pragma omp single
+    if (n > 0) tree.build(items, 0, 0, n, group_size);  // its tasks end at the barrier
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t s = 0; s < S; ++s) {
+      const auto& ext = tree.nodes[tree.leaf_of_site[s]].extent;
+      std::array<double, D> p;
+      // An axis without displacement keeps the wrapped position (wrap(x + 0) is wrap(x)).
+      for (int a = 0; a < D; ++a) p[a] = dir[a] == 0 ? wrapped[s][a] : g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
+      leaf[s] = tree.descend(p);
+    }
+#pragma omp for schedule(static) nowait  // the descent above reads neither
+    for (std::ptrdiff_t k = 0; k < S; ++k) (*order)[k] = items[k].site;
   }
   // Leaves in node order; empty leaves (every site displaced away) drop out.
   std::vector<int> rank(tree.nodes.size(), -1);
@@ -134,7 +161,10 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
   for (std::size_t n = 0; n < tree.nodes.size(); ++n)
     if (tree.nodes[n].axis < 0) rank[n] = count++;
   std::vector<std::vector<std::uint32_t>> groups(count);
-  for (std::uint32_t s = 0; s < S; ++s) groups[rank[leaf[s]]].push_back(s);
+  std::vector<std::uint32_t> size(std::size_t(count), 0);
+  for (std::ptrdiff_t s = 0; s < S; ++s) ++size[std::size_t(rank[leaf[s]])];
+  for (int k = 0; k < count; ++k) groups[k].reserve(size[k]);
+  for (std::ptrdiff_t s = 0; s < S; ++s) groups[rank[leaf[s]]].push_back(std::uint32_t(s));
   groups.erase(std::remove_if(groups.begin(), groups.end(), [](const auto& v) { return v.empty(); }), groups.end());
   return groups;
 }
@@ -163,7 +193,9 @@ std::vector<std::vector<SitePair>> swap_network(const std::vector<SitePair>& pai
   return passes;
 }
 
-template std::vector<std::vector<std::uint32_t>> site_groups<2>(const Diagram<2>&, int, int);
-template std::vector<std::vector<std::uint32_t>> site_groups<3>(const Diagram<3>&, int, int);
+template std::vector<std::vector<std::uint32_t>> site_groups<2>(const Diagram<2>&, int, int,
+                                                                 std::vector<std::uint32_t>*);
+template std::vector<std::vector<std::uint32_t>> site_groups<3>(const Diagram<3>&, int, int,
+                                                                 std::vector<std::uint32_t>*);
 
 }  // namespace hpv::lccvd

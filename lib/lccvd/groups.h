@@ -22,8 +22,12 @@ int displacement_cycle(int dim);
 // tree, by half the extent of its own (undisplaced) leaf along direction it % cycle; the
 // displaced position picks its group. Groups list their sites in increasing index order and
 // come in leaf order, so the partition is a function of the positions and `it` only.
+// order (optional): the order of the sites the previous call left, updated. The median
+// selections start from it, which costs less when the sites moved little since (successive
+// iterations); the partition does not depend on it.
 template <int D>
-std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it);
+std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int group_size, int it,
+                                                    std::vector<std::uint32_t>* order = nullptr);
 
 using SitePair = std::pair<std::uint32_t, std::uint32_t>;
 
