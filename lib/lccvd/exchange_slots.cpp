@@ -33,6 +33,7 @@ namespace {
 // a parallel region costs a team wake-up per iteration of the exchange, which on a busy machine
 // is milliseconds.
 constexpr std::ptrdiff_t kSmallLoop = 1 << 16;
+constexpr std::ptrdiff_t kParallelSummary = 8192;
 
 template <int D>
 class HostSlotStore final : public SlotStore<D> {
@@ -100,16 +101,20 @@ class HostSlotStore final : public SlotStore<D> {
 };
 
 // The site state the host partitions and prunes with: positions, radii and versions into g,
-// counts into *count; stale stability records forgotten. Returns the energy (site order).
+// counts into *count; the stability records of sites whose version changed forgotten where
+// stale (a site whose version did not change has none: every record it holds was made or kept
+// at its current version), all sites' when `every` (the first summary of an exchange). Returns
+// the energy (site order).
 template <int D>
-double apply_summary(Diagram<D>& g, const SiteSummary& s, std::vector<std::uint32_t>* count) {
+double apply_summary(Diagram<D>& g, const SiteSummary& s, std::vector<std::uint32_t>* count, bool every) {
   const std::ptrdiff_t S = std::ptrdiff_t(g.sites());
-  // Threads only for many sites: the work per site is a few copies, and waking a team costs more
-  // than that below (kSmallLoop).
-#pragma omp parallel for schedule(static) if (S > kSmallLoop)
+  // Threads from kParallelSummary sites: the records are one heap block per site, so the loop
+  // waits on memory (1.2 ms per iteration for 24576 sites on one thread of the H200 host).
+#pragma omp parallel for schedule(static) if (S >= kParallelSummary)
   for (std::ptrdiff_t k = 0; k < S; ++k) {
     for (int a = 0; a < D; ++a) g.site[k][a] = s.site[std::size_t(k) * D + a];
     g.radius[k] = s.radius[k];
+    if (!every && g.version[k] == s.version[k]) continue;
     g.version[k] = s.version[k];
     forget_stale_records(&g.stable[k], g.version[k]);
   }
@@ -294,7 +299,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
   std::vector<std::uint32_t> count;
   SiteSummary sm;
   store.refresh(&sm);
-  loop.start(apply_summary(g, sm, &count));
+  loop.start(apply_summary(g, sm, &count, true));
   std::vector<Task> tasks;
   std::vector<GroupSteps> steps;
   std::vector<TaskResult> results;
@@ -340,7 +345,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     for (const GroupStats& s_k : gs) total += s_k;
     trace.tally_s += seconds_since(t_tally);
     const auto t_apply = std::chrono::steady_clock::now();
-    const double energy = apply_summary(g, sm, &count);
+    const double energy = apply_summary(g, sm, &count, false);
     trace.apply_s += seconds_since(t_apply);
     loop.finish(total, energy);
     trace.write(*st, total, longest, store.kernel_seconds());
