@@ -1,13 +1,12 @@
 // The faces at each undirected edge of a mesh that is edited one face at a time (the quad paths
-// and the quad flips). Each edge {a, b}, a < b, lives in the row of vertex a, a short list in one
-// array with a little room to grow: vertices of nearby indices lie near each other on the
-// surface, so passes in vertex or edge-key order read the table nearly sequentially, where a hash
-// table of millions of edges costs a cache and TLB miss per lookup.
+// and the quad flips), kept in the per-vertex rows of edge_rows.h.
 #pragma once
 #include <array>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
+
+#include "ldimesh/edge_rows.h"
 
 namespace hpv::ldi {
 
@@ -21,38 +20,28 @@ struct EdgeFaces {
 class EdgeFaceTable {
  public:
   // Rows for vertices 0 .. nv - 1, sized for the edges of `faces` (which are not linked yet).
-  EdgeFaceTable(std::size_t nv, const std::vector<std::array<int, 4>>& faces);
+  EdgeFaceTable(std::size_t nv, const std::vector<std::array<int, 4>>& faces) : rows_(nv, faces) {}
 
   // Counts face `id` (with corners q) at each of its edges; unlink removes it again, and an edge
   // that no face uses any more is dropped.
   void link(int id, const std::array<int, 4>& q);
   void unlink(int id, const std::array<int, 4>& q);
 
-  const EdgeFaces* find(int a, int b) const;
-  bool contains(int a, int b) const { return find(a, b) != nullptr; }
+  const EdgeFaces* find(int a, int b) const { return rows_.find(a, b); }
+  bool contains(int a, int b) const { return rows_.contains(a, b); }
   // Rows for the vertices appended to the mesh since (indices up to nv - 1).
-  void add_vertices(std::size_t nv);
+  void add_vertices(std::size_t nv) { rows_.add_vertices(nv); }
 
   // f(a, b, faces) for every edge, a < b, in no particular order.
   template <class F>
   void for_each(F&& f) const {
-    for (std::size_t a = 0; a < size_.size(); ++a)
-      for (std::uint32_t k = start_[a]; k < start_[a] + size_[a]; ++k) f(int(a), slots_[k].b, slots_[k].faces);
+    rows_.for_each(f);
   }
   // The keys ukey(a, b) of all edges, ascending.
-  std::vector<std::uint64_t> sorted_keys() const;
+  std::vector<std::uint64_t> sorted_keys() const { return rows_.sorted_keys(); }
 
  private:
-  struct Slot {
-    int b;
-    EdgeFaces faces;
-  };
-  EdgeFaces& at(int a, int b);  // inserted empty if absent
-  void erase(int a, int b);
-  void grow_row(int a);
-
-  std::vector<std::uint32_t> start_, size_, capacity_;
-  std::vector<Slot> slots_;
+  EdgeRows<EdgeFaces> rows_;
 };
 
 }  // namespace hpv::ldi

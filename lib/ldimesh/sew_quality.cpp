@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "ldimesh/distance.h"
+#include "ldimesh/edge_rows.h"
 #include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 #include "ldimesh/vertex_faces.h"
@@ -101,20 +102,29 @@ struct EdgeUse {
     if (t[0] == from) t[0] = to; else if (t[1] == from) t[1] = to;
   }
 };
-using EdgeMap = FlatMap<EdgeUse>;
+using EdgeMap = EdgeRows<EdgeUse>;
+
+// Whether quad q touches the region: its edges count toward the region edges' faces.
+bool touches_region(const Region& r, const Face& q) {
+  return r.in_region[q[0]] || r.in_region[q[1]] || r.in_region[q[2]] || r.in_region[q[3]];
+}
 
 EdgeMap region_edges(const Region& r) {
-  EdgeMap em(r.tris.size() * 2);
+  std::vector<Face> quads;
+  for (const Face& q : r.quads)
+    if (touches_region(r, q)) quads.push_back(q);
+  std::vector<std::uint32_t> sides(r.in_region.size(), 0);
+  EdgeMap::count_sides(r.tris, sides);
+  EdgeMap::count_sides(quads, sides);
+  EdgeMap em(sides);
   for (int t = 0; t < int(r.tris.size()); ++t)
     for (int c = 0; c < 3; ++c) {
-      EdgeUse& e = em[ukey(r.tris[t][c], r.tris[t][(c + 1) % 3])];
+      EdgeUse& e = em.at(r.tris[t][c], r.tris[t][(c + 1) % 3]);
       if (e.t[0] < 0) e.t[0] = t; else if (e.t[1] < 0) e.t[1] = t;
       ++e.faces;
     }
-  for (const Face& q : r.quads) {
-    if (!(r.in_region[q[0]] || r.in_region[q[1]] || r.in_region[q[2]] || r.in_region[q[3]])) continue;
-    for (int c = 0; c < 4; ++c) ++em[ukey(q[c], q[(c + 1) % 4])].faces;
-  }
+  for (const Face& q : quads)
+    for (int c = 0; c < 4; ++c) ++em.at(q[c], q[(c + 1) % 4]).faces;
   return em;
 }
 
@@ -155,9 +165,9 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
   cd.t[0] = t1;
   cd.t[1] = t2;
   cd.faces = 2;
-  em[ukey(c, d)] = cd;
-  em[ukey(a, d)].replace(t2, t1);
-  em[ukey(b, c)].replace(t1, t2);
+  em.at(c, d) = cd;
+  em.at(a, d).replace(t2, t1);
+  em.at(b, c).replace(t1, t2);
   *c_out = c;
   *d_out = d;
   return true;
@@ -167,14 +177,12 @@ bool try_flip(Region& r, EdgeMap& em, const Geometry& g, std::uint64_t k, int* c
 // (a worklist, so later rounds touch only where something changed).
 std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t max_flips) {
   std::deque<std::uint64_t> work;
-  em.for_each([&](std::uint64_t k, const EdgeUse& e) {
+  for (std::uint64_t k : em.sorted_keys()) {
+    const EdgeUse& e = *em.find(k);
     if (e.faces == 2 && e.t[1] >= 0) work.push_back(k);
-  });
-  std::sort(work.begin(), work.end());  // the table's order is not part of the result
+  }
   std::size_t flips = 0;
-  constexpr std::size_t kPrefetchAhead = 16;  // lookups announced to the cache this far ahead
   while (!work.empty() && flips < max_flips) {
-    if (work.size() > kPrefetchAhead) em.prefetch(work[kPrefetchAhead]);
     std::uint64_t k = work.front();
     work.pop_front();
     int a = int(k >> 32), b = int(k & 0xffffffffu);
@@ -242,20 +250,14 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     return u;
   };
   auto consider = [&](std::uint64_t k) {
-    const EdgeUse& e = em[k];
+    const EdgeUse& e = em.at(k);
     double u = urgency(k);
     if (e.faces == 2 && e.t[1] >= 0 && u > 1) {
       heap.emplace(u, k);
       pending.push_back(k);
     }
   };
-  {
-    std::vector<std::uint64_t> keys;
-    keys.reserve(em.size());
-    em.for_each([&](std::uint64_t k, const EdgeUse&) { keys.push_back(k); });
-    std::sort(keys.begin(), keys.end());
-    for (std::uint64_t k : keys) consider(k);
-  }
+  for (std::uint64_t k : em.sorted_keys()) consider(k);
   std::size_t splits = 0;
   while (!heap.empty() && splits < max_splits) {
     if (!points.contains(heap.top().second)) find_pending_points();
@@ -287,6 +289,7 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
       g.N.pop_back();
       continue;
     }
+    em.add_vertices(g.V.size());
     const int t3 = int(r.tris.size()), t4 = t3 + 1;
     r.tris[t1] = n1;
     r.tris[t2] = n2;
@@ -299,14 +302,14 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
       e.t[0] = x;
       e.t[1] = y;
       e.faces = 2;
-      em[ukey(u, v)] = e;
+      em.at(u, v) = e;
     };
     set(a, m, t1, t4);
     set(m, b, t3, t2);
     set(m, c, t1, t3);
     set(m, d, t2, t4);
-    em[ukey(b, c)].replace(t1, t3);
-    em[ukey(a, d)].replace(t2, t4);
+    em.at(b, c).replace(t1, t3);
+    em.at(a, d).replace(t2, t4);
     for (int x : {a, b, c, d}) consider(ukey(m, x));
     ++splits;
   }
@@ -346,13 +349,13 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
     int p0 = p[order[0]], p1 = p[order[1]], p2 = p[order[2]];
     int t0 = t[order[0]], t1 = t[order[1]], t2 = t[order[2]];
     bool interior = true;
-    for (int x : {p0, p1, p2}) interior &= em[ukey(v, x)].faces == 2;
+    for (int x : {p0, p1, p2}) interior &= em.at(v, x).faces == 2;
     if (!interior) continue;
     // The new triangle must not already exist on the other side (a closed tetrahedron).
     bool exists = false;
     const std::array<int, 4> sides[3] = {{p0, p1, p2, t0}, {p1, p2, p0, t1}, {p2, p0, p1, t2}};
     for (const auto& [x, y, z, own] : sides) {
-      const EdgeUse& e = em[ukey(x, y)];
+      const EdgeUse& e = em.at(x, y);
       for (int s : e.t)
         if (s >= 0 && s != own) {
           const Tri& o = r.tris[s];
@@ -369,8 +372,8 @@ std::size_t merge_triples(Region& r, EdgeMap& em, const Geometry& g, double tol)
     r.tris[t0] = merged;
     r.tris[t1] = r.tris[t2] = {-1, -1, -1};
     for (int x : {p0, p1, p2}) em.erase(ukey(v, x));
-    em[ukey(p1, p2)].replace(t1, t0);
-    em[ukey(p2, p0)].replace(t2, t0);
+    em.at(p1, p2).replace(t1, t0);
+    em.at(p2, p0).replace(t2, t0);
     drop(p0, t2);
     drop(p1, t1);
     drop(p2, t1);
