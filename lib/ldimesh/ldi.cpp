@@ -19,17 +19,28 @@ Vec3d Ldi::position(int i, int j, double depth) const {
 
 namespace {
 
+// A crossing's depth t, with the gradient there where the refinement's last evaluation was at t
+// itself (Newton's last step usually rounds to no change at all): the sample's normal then needs
+// no evaluation of its own.
+struct Crossing {
+  double t;
+  Vec3d grad;
+  bool grad_known = false;
+};
+
 // Refines a bracketed crossing t in [a, b] (fa, fb of opposite sign, relative to iso) by
 // safeguarded Newton steps (bisection where Newton leaves the bracket) to machine precision.
 // `line` holds the source's terms of the ray's line.
-double refine_crossing(const ScalarSource& src, const ScalarSource::LineTerms& line, Vec3d p, int axis, double a,
-                       double b, double fa, double iso) {
-  double t = 0.5 * (a + b);
+Crossing refine_crossing(const ScalarSource& src, const ScalarSource::LineTerms& line, Vec3d p, int axis, double a,
+                         double b, double fa, double iso) {
+  Crossing x;
+  x.t = 0.5 * (a + b);
   for (int it = 0; it < 60 && b - a > 1e-15 * (1 + std::fabs(a)); ++it) {
+    const double t = x.t;
     p[axis] = t;
     Vec3d grad;
     double f = src.value_and_gradient_on_line(line, p, axis, &grad) - iso;
-    if (f == 0) return t;
+    if (f == 0) return {t, grad, true};
     if ((f < 0) == (fa < 0)) {
       a = t;
       fa = f;
@@ -41,10 +52,16 @@ double refine_crossing(const ScalarSource& src, const ScalarSource::LineTerms& l
     if (!(tn > a && tn < b)) tn = 0.5 * (a + b);
     // Newton converges quadratically; stop once its step is negligible.
     bool done = std::fabs(tn - t) <= 1e-15 * (1 + std::fabs(t));
-    t = tn;
-    if (done) break;
+    x.t = tn;
+    if (done) {
+      if (tn == t) {
+        x.grad = grad;
+        x.grad_known = true;
+      }
+      break;
+    }
   }
-  return t;
+  return x;
 }
 
 // Every crossing on the segment of the ray through p (p's coordinate along axis a ignored) from
@@ -67,11 +84,13 @@ void march_segment(const ScalarSource& src, double iso, int a, Vec3d p, double l
     double f1 = src.value_on_line(line, p, a) - iso;
     // A crossing: the sign changes (a sample exactly at iso counts with the positive side).
     if ((f0 < 0) != (f1 < 0)) {
-      double t = refine_crossing(src, line, p, a, t0, t1, f0, iso);
-      Vec3d q = p, grad;
-      q[a] = t;
-      src.value_and_gradient_on_line(line, q, a, &grad);  // the gradient as gradient(q) gives it
-      out.push_back({t, normalize(grad)});
+      Crossing x = refine_crossing(src, line, p, a, t0, t1, f0, iso);
+      if (!x.grad_known) {
+        Vec3d q = p;
+        q[a] = x.t;
+        src.value_and_gradient_on_line(line, q, a, &x.grad);  // the gradient as gradient(q) gives it
+      }
+      out.push_back({x.t, normalize(x.grad)});
     }
     t0 = t1;
     f0 = f1;
