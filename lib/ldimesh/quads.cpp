@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "ldimesh/flat_map.h"
+#include "ldimesh/edge_rows.h"
 
 namespace hpv::ldi {
 
@@ -37,6 +37,14 @@ bool merged_quad(const Mesh& m, const std::array<int, 4>& t1, const std::array<i
   return true;
 }
 
+// The triangles tris of m (the rows' sizes of their edge table).
+std::vector<std::array<int, 3>> tri_faces(const Mesh& m, const std::vector<int>& tris) {
+  std::vector<std::array<int, 3>> t;
+  t.reserve(tris.size());
+  for (int f : tris) t.push_back({m.faces[f][0], m.faces[f][1], m.faces[f][2]});
+  return t;
+}
+
 }  // namespace
 
 Mesh pair_triangles(const Mesh& m, QuadStats* st) {
@@ -48,24 +56,35 @@ Mesh pair_triangles(const Mesh& m, QuadStats* st) {
     int f[2] = {-1, -1};
     int n = 0;
   };
-  FlatMap<Users> by_edge(3 * tris.size() / 2);
+  EdgeRows<Users> by_edge(m.vertices.size(), tri_faces(m, tris));
   for (int f : tris)
     for (int e = 0; e < 3; ++e) {
-      Users& u = by_edge[ukey(m.faces[f][e], m.faces[f][(e + 1) % 3])];
+      Users& u = by_edge.at(m.faces[f][e], m.faces[f][(e + 1) % 3]);
       if (u.n < 2) u.f[u.n] = f;
       ++u.n;
     }
+  // Each pair once, from its first triangle: the tests are independent (in parallel, up to three
+  // per triangle), the candidates kept in triangle and edge order.
   struct Cand { double quality; int f1, f2; std::array<int, 4> q; };
-  std::vector<Cand> cands;
-  for (int f : tris)
+  std::vector<Cand> slots(3 * tris.size());
+  std::vector<char> found(3 * tris.size(), 0);
+  const long nt = long(tris.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nt; ++i) {
+    const int f = tris[i];
     for (int e = 0; e < 3; ++e) {
-      const Users& users = *by_edge.find(ukey(m.faces[f][e], m.faces[f][(e + 1) % 3]));
+      const Users& users = *by_edge.find(m.faces[f][e], m.faces[f][(e + 1) % 3]);
       if (users.n != 2) continue;
       int g = users.f[0] == f ? users.f[1] : users.f[0];
-      if (g <= f) continue;  // each pair once
-      Cand c{0, f, g, {}};
-      if (merged_quad(m, m.faces[f], m.faces[g], e, c.q, c.quality)) cands.push_back(c);
+      if (g <= f) continue;
+      Cand& c = slots[3 * i + e];
+      c = Cand{0, f, g, {}};
+      found[3 * i + e] = merged_quad(m, m.faces[f], m.faces[g], e, c.q, c.quality);
     }
+  }
+  std::vector<Cand> cands;
+  for (std::size_t k = 0; k < slots.size(); ++k)
+    if (found[k]) cands.push_back(slots[k]);
   std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
     return x.quality != y.quality ? x.quality > y.quality : (x.f1 != y.f1 ? x.f1 < y.f1 : x.f2 < y.f2);
   });
