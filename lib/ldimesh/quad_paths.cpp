@@ -26,11 +26,14 @@ class Work {
  public:
   Work(const Mesh& m, const ScalarSource& src, double iso)
       : src_(src), iso_(iso), edges_(m.vertices.size(), m.faces) {
+    // Paths append a few percent of vertices and faces: room for them beside the input ones, so
+    // that neither regrows (a copy of the whole array, and its new pages) while paths convert.
+    const std::size_t nv = m.vertices.size() + m.vertices.size() / 8, nf = m.faces.size() + m.faces.size() / 8;
+    mesh.vertices.reserve(nv);
     mesh.vertices = m.vertices;
-    // Paths append a few percent of faces: room for the input ones, not regrown while copying.
-    mesh.faces.reserve(m.faces.size());
-    alive.reserve(m.faces.size());
-    centroids_.reserve(m.faces.size());
+    mesh.faces.reserve(nf);
+    alive.reserve(nf);
+    centroids_.reserve(nf);
     for (const Face& f : m.faces) add(f);
   }
 
@@ -91,7 +94,7 @@ class PathSearch {
  public:
   // The path s ... t (empty if none within max_path).
   Path shortest_path(const Work& w, int s, double max_path) {
-    grow(w.mesh.faces.size());
+    grow(w.mesh.faces.size(), w.mesh.faces.capacity());
     popped_.clear();
     Path p = search(w, s, max_path);
     for (int f : touched_) dist_[f] = kUnreached;
@@ -107,8 +110,11 @@ class PathSearch {
   static constexpr double kUnreached = std::numeric_limits<double>::infinity();
   using Item = std::pair<double, int>;
 
-  void grow(std::size_t faces) {
+  // Entries for `faces` faces, with room for `room` (the work mesh's: no copy as paths add faces).
+  void grow(std::size_t faces, std::size_t room) {
     if (dist_.size() < faces) {
+      dist_.reserve(room);
+      from_.reserve(room);
       dist_.resize(faces, kUnreached);
       from_.resize(faces);
     }
