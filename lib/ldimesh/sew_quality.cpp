@@ -5,7 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <atomic>
 #include <cstdint>
+#include <memory>
+#include <thread>
 #include <limits>
 #include <deque>
 #include <queue>
@@ -194,7 +197,12 @@ std::size_t flip_edges(Region& r, EdgeMap& em, const Geometry& g, std::size_t ma
   return flips;
 }
 
-// The new surface point of a split of edge k, with its normal: the crossing nearest to the
+// A vertex as a split reads it: its position and unit normal (no split moves one).
+struct Sample {
+  Vec3d p, n;
+};
+
+// The new surface point of a split of edge a-b, with its normal: the crossing nearest to the
 // midpoint along the mean of the end normals (across a crest the gradient at the chord's
 // midpoint points sideways, onto a flank; the mean normal toward the crest). A pure function of
 // the ends, which no split moves. ok = false where the surface is out of reach.
@@ -203,17 +211,94 @@ struct SplitPoint {
   bool ok = false;
 };
 
-SplitPoint split_point(const Geometry& g, const ScalarSource& src, double iso, std::uint64_t k) {
-  const int a = int(k >> 32), b = int(k & 0xffffffffu);
-  const double l = length(g.V[a] - g.V[b]);
-  const Vec3d dir = g.N[a] + g.N[b];
+SplitPoint split_point(const ScalarSource& src, double iso, const Sample& a, const Sample& b) {
+  const double l = length(a.p - b.p);
+  const Vec3d dir = a.n + b.n;
   SplitPoint sp;
-  if (!(length(dir) > 1e-6) || !snap_along(src, iso, (g.V[a] + g.V[b]) * 0.5, normalize(dir), 0.5 * l, &sp.q))
+  if (!(length(dir) > 1e-6) || !snap_along(src, iso, (a.p + b.p) * 0.5, normalize(dir), 0.5 * l, &sp.q))
     return sp;
   sp.n = normalize(src.gradient(sp.q));
   sp.ok = true;
   return sp;
 }
+
+// The split points of the queued edges, found by helper threads while the splits run one at a
+// time: a point depends only on its edge's ends (copied into the job), so whoever finds it finds
+// the same one. Helpers take jobs in queue order; the splitting thread takes the one it needs
+// next itself if no helper has yet, and waits for it otherwise. Same splits for any thread count.
+class PointJobs {
+ public:
+  PointJobs(const ScalarSource& src, double iso, std::size_t max_jobs)
+      : src_(src), iso_(iso), chunks_(new std::atomic<Chunk*>[max_jobs / kChunk + 1]), max_jobs_(max_jobs) {
+    for (std::size_t c = 0; c <= max_jobs / kChunk; ++c) chunks_[c].store(nullptr, std::memory_order_relaxed);
+  }
+  ~PointJobs() {
+    for (std::size_t c = 0; c * kChunk < queued_; ++c) delete chunks_[c].load(std::memory_order_relaxed);
+  }
+
+  // Queues the point of edge a-b (splitting thread only); returns the job's number, or -1 once
+  // max_jobs are queued (the point is then found where it is needed).
+  long queue(const Sample& a, const Sample& b) {
+    const std::size_t j = queued_.load(std::memory_order_relaxed);
+    if (j == max_jobs_) return -1;
+    if (j % kChunk == 0) chunks_[j / kChunk].store(new Chunk, std::memory_order_release);
+    Job& job = at(j);
+    job.a = a;
+    job.b = b;
+    queued_.store(j + 1, std::memory_order_release);  // publishes the job to the helpers
+    return long(j);
+  }
+  // The point of job j (splitting thread only).
+  SplitPoint take(std::size_t j) {
+    Job& job = at(j);
+    if (claim(job)) return split_point(src_, iso_, job.a, job.b);
+    while (job.state.load(std::memory_order_acquire) != kDone) pause();
+    return job.sp;
+  }
+  // Job j's point is not needed (its edge went away); a helper that has not started skips it.
+  void cancel(std::size_t j) { claim(at(j)); }
+  // A helper's loop: finds the points of queued jobs in order until stop().
+  void help() {
+    while (!stop_.load(std::memory_order_acquire)) {
+      std::size_t j = next_.load(std::memory_order_relaxed);
+      if (j >= queued_.load(std::memory_order_acquire)) {
+        pause();
+        continue;
+      }
+      if (!next_.compare_exchange_weak(j, j + 1, std::memory_order_relaxed)) continue;
+      Job& job = at(j);
+      if (!claim(job)) continue;
+      job.sp = split_point(src_, iso_, job.a, job.b);
+      job.state.store(kDone, std::memory_order_release);
+    }
+  }
+  void stop() { stop_.store(true, std::memory_order_release); }
+
+ private:
+  static constexpr std::size_t kChunk = 4096;
+  static constexpr int kQueued = 0, kTaken = 1, kDone = 2;
+  struct Job {
+    Sample a, b;
+    SplitPoint sp;
+    std::atomic<int> state{kQueued};
+  };
+  struct Chunk {
+    Job jobs[kChunk];
+  };
+  Job& at(std::size_t j) const { return chunks_[j / kChunk].load(std::memory_order_acquire)->jobs[j % kChunk]; }
+  static bool claim(Job& job) {
+    int expected = kQueued;
+    return job.state.compare_exchange_strong(expected, kTaken, std::memory_order_acq_rel);
+  }
+  static void pause() { std::this_thread::yield(); }
+
+  const ScalarSource& src_;
+  double iso_;
+  std::unique_ptr<std::atomic<Chunk*>[]> chunks_;  // fixed: helpers read it while jobs are queued
+  std::size_t max_jobs_;
+  std::atomic<std::size_t> queued_{0}, next_{0};
+  std::atomic<bool> stop_{false};
+};
 
 // Splits region edges longer than max_len, or longer than min_len and deviating more than
 // max_dev from the surface, most urgent first, at their midpoint projected onto the surface (a
@@ -226,19 +311,14 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
                              int threads) {
   using Item = std::pair<double, std::uint64_t>;
   std::priority_queue<Item> heap;
-  // The splits run one at a time, most urgent first, but their surface points depend on the
-  // edges' ends only. Points are found for all edges queued since the last time (`pending`)
-  // when an edge without its point is taken, in parallel where there are enough: the initial
-  // edges at once, then each generation of halves. Same splits for any thread count.
-  FlatMap<SplitPoint> points;
-  std::vector<std::uint64_t> pending;
-  auto find_pending_points = [&] {
-    std::vector<SplitPoint> found(pending.size());
-    const long n = long(pending.size());
-#pragma omp parallel for schedule(dynamic, 8) num_threads(threads) if (n >= 512)
-    for (long i = 0; i < n; ++i) found[i] = split_point(g, src, iso, pending[i]);
-    for (std::size_t i = 0; i < pending.size(); ++i) points[pending[i]] = found[i];
-    pending.clear();
+  // The splits run one at a time, most urgent first; the points of the queued edges are found
+  // ahead by the other threads (PointJobs). `job` maps a queued edge to its job.
+  const std::vector<std::uint64_t> initial = em.sorted_keys();
+  PointJobs jobs(src, iso, initial.size() + 4 * max_splits);  // every split queues at most 4
+  FlatMap<long> job;
+  auto ends = [&](std::uint64_t k) {
+    const int a = int(k >> 32), b = int(k & 0xffffffffu);
+    return std::pair{Sample{g.V[a], g.N[a]}, Sample{g.V[b], g.N[b]}};
   };
   // Urgency > 1: too long, or (longer than min_len) too far from the surface, the chord's
   // deviation estimated from the end normals as for a circular arc (l * angle / 8).
@@ -254,64 +334,88 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     double u = urgency(k);
     if (e.faces == 2 && e.t[1] >= 0 && u > 1) {
       heap.emplace(u, k);
-      pending.push_back(k);
+      const auto [a, b] = ends(k);
+      job[k] = jobs.queue(a, b);
     }
   };
-  for (std::uint64_t k : em.sorted_keys()) consider(k);
+  // The point of edge k, taken from its job (a key queued twice has the later job; one whose
+  // job is gone is found here).
+  auto point_of = [&](std::uint64_t k) {
+    const long* j = job.find(k);
+    const long n = j ? *j : -1;
+    job.erase(k);
+    if (n >= 0) return jobs.take(std::size_t(n));
+    const auto [a, b] = ends(k);
+    return split_point(src, iso, a, b);
+  };
+  auto forget = [&](std::uint64_t k) {
+    if (const long* j = job.find(k)) {
+      if (*j >= 0) jobs.cancel(std::size_t(*j));
+      job.erase(k);
+    }
+  };
   std::size_t splits = 0;
-  while (!heap.empty() && splits < max_splits) {
-    if (!points.contains(heap.top().second)) find_pending_points();
-    auto [u, k] = heap.top();
-    heap.pop();
-    // Every queued key went to `pending` once, so its point is there; found directly otherwise.
-    const SplitPoint* known = points.find(k);
-    const SplitPoint sp = known ? *known : split_point(g, src, iso, k);
-    points.erase(k);
-    const EdgeUse* e = em.find(k);
-    if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) continue;
-    int a = int(k >> 32), b = int(k & 0xffffffffu);
-    int t1 = e->t[0], t2 = e->t[1];
-    int c = third_corner(r.tris[t1], a, b);
-    if (c < 0) {
-      std::swap(t1, t2);
-      c = third_corner(r.tris[t1], a, b);
+  auto split_all = [&] {
+    for (std::uint64_t k : initial) consider(k);
+    while (!heap.empty() && splits < max_splits) {
+      auto [u, k] = heap.top();
+      heap.pop();
+      const EdgeUse* e = em.find(k);
+      if (!e || e->faces != 2 || e->t[1] < 0 || urgency(k) != u) {
+        forget(k);
+        continue;
+      }
+      const SplitPoint sp = point_of(k);
+      int a = int(k >> 32), b = int(k & 0xffffffffu);
+      int t1 = e->t[0], t2 = e->t[1];
+      int c = third_corner(r.tris[t1], a, b);
+      if (c < 0) {
+        std::swap(t1, t2);
+        c = third_corner(r.tris[t1], a, b);
+      }
+      int d = third_corner(r.tris[t2], b, a);
+      if (c < 0 || d < 0 || !sp.ok) continue;
+      const int m = int(g.V.size());
+      g.V.push_back(sp.q);
+      g.N.push_back(sp.n);
+      const Tri n1{a, m, c}, n3{m, b, c}, n2{b, m, d}, n4{m, a, d};
+      // A split adds a point of the surface, so only a fold is refused (at sharp features the
+      // corners' normals differ too much for kMinAgreement).
+      if (!(std::min({g.agree(n1), g.agree(n2), g.agree(n3), g.agree(n4)}) > 0)) {
+        g.V.pop_back();
+        g.N.pop_back();
+        continue;
+      }
+      em.add_vertices(g.V.size());
+      const int t3 = int(r.tris.size()), t4 = t3 + 1;
+      r.tris[t1] = n1;
+      r.tris[t2] = n2;
+      r.tris.push_back(n3);
+      r.tris.push_back(n4);
+      r.in_region.push_back(1);
+      em.erase(k);
+      auto set = [&](int u, int v, int x, int y) {
+        EdgeUse e;
+        e.t[0] = x;
+        e.t[1] = y;
+        e.faces = 2;
+        em.at(u, v) = e;
+      };
+      set(a, m, t1, t4);
+      set(m, b, t3, t2);
+      set(m, c, t1, t3);
+      set(m, d, t2, t4);
+      em.at(b, c).replace(t1, t3);
+      em.at(a, d).replace(t2, t4);
+      for (int x : {a, b, c, d}) consider(ukey(m, x));
+      ++splits;
     }
-    int d = third_corner(r.tris[t2], b, a);
-    if (c < 0 || d < 0 || !sp.ok) continue;
-    const int m = int(g.V.size());
-    g.V.push_back(sp.q);
-    g.N.push_back(sp.n);
-    const Tri n1{a, m, c}, n3{m, b, c}, n2{b, m, d}, n4{m, a, d};
-    // A split adds a point of the surface, so only a fold is refused (at sharp features the
-    // corners' normals differ too much for kMinAgreement).
-    if (!(std::min({g.agree(n1), g.agree(n2), g.agree(n3), g.agree(n4)}) > 0)) {
-      g.V.pop_back();
-      g.N.pop_back();
-      continue;
-    }
-    em.add_vertices(g.V.size());
-    const int t3 = int(r.tris.size()), t4 = t3 + 1;
-    r.tris[t1] = n1;
-    r.tris[t2] = n2;
-    r.tris.push_back(n3);
-    r.tris.push_back(n4);
-    r.in_region.push_back(1);
-    em.erase(k);
-    auto set = [&](int u, int v, int x, int y) {
-      EdgeUse e;
-      e.t[0] = x;
-      e.t[1] = y;
-      e.faces = 2;
-      em.at(u, v) = e;
-    };
-    set(a, m, t1, t4);
-    set(m, b, t3, t2);
-    set(m, c, t1, t3);
-    set(m, d, t2, t4);
-    em.at(b, c).replace(t1, t3);
-    em.at(a, d).replace(t2, t4);
-    for (int x : {a, b, c, d}) consider(ukey(m, x));
-    ++splits;
+    jobs.stop();
+  };
+  // Thread 0 splits; the others find points.
+#pragma omp parallel num_threads(threads)
+  {
+    if (omp_get_thread_num() == 0) split_all(); else jobs.help();
   }
   return splits;
 }
