@@ -1,5 +1,7 @@
 #include "ldimesh/topology.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <utility>
@@ -68,10 +70,18 @@ void count_components(const Mesh& m, Topology& t) {
 }  // namespace
 
 Topology topology(const Mesh& m) {
-  Topology t;
+  Topology t, c;
   t.faces = m.faces.size();
-  count_edges(m, t);
-  count_components(m, t);
+  // Independent counts (different fields): one thread each.
+#pragma omp parallel sections num_threads(std::min(2, omp_get_max_threads()))
+  {
+#pragma omp section
+    count_edges(m, t);
+#pragma omp section
+    count_components(m, c);
+  }
+  t.vertices = c.vertices;
+  t.components = c.components;
   t.euler = long(t.vertices) - long(t.edges) + long(t.faces);
   return t;
 }
