@@ -194,7 +194,15 @@ struct Conversion {
   const Vec3d& position(const Work& w, int v) const {
     return v < base ? w.mesh.vertices[v] : vertices[std::size_t(v - base)];
   }
-  Vec3d normal_at(const Work& w, int v) const { return normalize(w.source().gradient(position(w, v))); }
+  // The unit gradient at vertex v, evaluated once per conversion: its faces' tests ask for each
+  // corner's several times (vertices do not move while paths convert).
+  Vec3d normal_at(const Work& w, int v) {
+    for (const auto& [u, n] : normals)
+      if (u == v) return n;
+    normals.emplace_back(v, normalize(w.source().gradient(position(w, v))));
+    return normals.back().second;
+  }
+  std::vector<std::pair<int, Vec3d>> normals;  // the few vertices asked, in the order asked
   // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
   // surface is out of reach.
   int new_vertex(const Work& w, const Vec3d& p, const Vec3d& dir, double reach) {
@@ -235,7 +243,7 @@ std::vector<Face> split_face(const Work& w, Conversion& cv, const Face& f, const
 }
 
 // Faces that keep the mesh valid: no degenerate face, each oriented like the gradient.
-bool acceptable(const Work& w, const Conversion& cv) {
+bool acceptable(const Work& w, Conversion& cv) {
   auto pos = [&](int v) -> const Vec3d& { return cv.position(w, v); };
   for (const Face& f : cv.faces) {
     if (is_degenerate_at(f, pos)) return false;
