@@ -8,7 +8,7 @@
 #include <limits>
 
 #include "ldimesh/distance.h"
-#include "ldimesh/flat_map.h"
+#include "ldimesh/edge_rows.h"
 #include "ldimesh/mesh.h"
 
 namespace hpv::ldi {
@@ -115,11 +115,11 @@ SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::
   // Interior: every edge at the vertex has two faces (not on a hole or the surface's border).
   std::vector<char> movable(candidate.begin(), candidate.end());
   movable.resize(nv, 0);
-  FlatMap<int> uses(2 * faces.size());
+  EdgeRows<int> uses(nv, faces);
   for (const Face& f : faces)
-    for (int c = 0; c < corners(f); ++c) ++uses[ukey(f[c], f[(c + 1) % corners(f)])];
-  uses.for_each([&](std::uint64_t k, int n) {
-    if (n != 2) movable[k >> 32] = movable[k & 0xffffffffu] = 0;
+    for (int c = 0; c < corners(f); ++c) ++uses.at(f[c], f[(c + 1) % corners(f)]);
+  uses.for_each([&](int a, int b, int n) {
+    if (n != 2) movable[a] = movable[b] = 0;
   });
   std::vector<int> verts, local(nv, -1);
   for (int v = 0; v < int(nv); ++v)
