@@ -383,10 +383,14 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   Loops L = hole_loops(half, kept);
   s.loops = L.first.size();
   s.bridges = bridge_loops(L, m.vertices, max_len);
+  // Normals at the loops' vertices, the only ones the filling reads (a few percent of all).
   std::vector<Vec3d> normals(m.vertices.size());
+  std::vector<char> on_loop(m.vertices.size(), 0);
+  for (int v : L.vert) on_loop[v] = 1;
   const long nv = long(m.vertices.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
+  for (long v = 0; v < nv; ++v)
+    if (on_loop[v]) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;
   std::vector<double> limits;
