@@ -11,6 +11,7 @@
 
 #include "ldimesh/distance.h"
 #include "ldimesh/edge_faces.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 #include "ldimesh/vertex_faces.h"
 
@@ -88,16 +89,17 @@ struct Path {
 };
 
 // Dijkstra over faces from triangle s through quads to the nearest other triangle. A search
-// reaches a few hundred faces of a mesh of millions: the distance and predecessor arrays are
-// kept between searches, and only the entries a search set are reset after it.
+// reaches a few hundred faces of a mesh of millions: their distances and predecessors live in a
+// small hash table kept between searches (it stays in the cache, where arrays over all faces
+// cost a miss per face and tens of megabytes per thread), and only the entries a search set are
+// removed after it.
 class PathSearch {
  public:
   // The path s ... t (empty if none within max_path).
   Path shortest_path(const Work& w, int s, double max_path) {
-    grow(w.mesh.faces.size(), w.mesh.faces.capacity());
     popped_.clear();
     Path p = search(w, s, max_path);
-    for (int f : touched_) dist_[f] = kUnreached;
+    for (int f : touched_) reached_.erase(std::uint64_t(f));
     touched_.clear();
     heap_.clear();
     return p;
@@ -109,38 +111,39 @@ class PathSearch {
  private:
   static constexpr double kUnreached = std::numeric_limits<double>::infinity();
   using Item = std::pair<double, int>;
+  // A reached face: its distance from s, the face before it and the edge between them.
+  struct Reached {
+    double dist = kUnreached;
+    int prev = -1;
+    std::uint64_t edge = 0;
+  };
 
-  // Entries for `faces` faces, with room for `room` (the work mesh's: no copy as paths add faces).
-  void grow(std::size_t faces, std::size_t room) {
-    if (dist_.size() < faces) {
-      dist_.reserve(room);
-      from_.reserve(room);
-      dist_.resize(faces, kUnreached);
-      from_.resize(faces);
-    }
+  double dist(int f) const {
+    const Reached* r = reached_.find(std::uint64_t(f));
+    return r ? r->dist : kUnreached;
   }
   void reach(int f, double d, int prev, std::uint64_t edge) {
-    if (dist_[f] == kUnreached) touched_.push_back(f);
-    dist_[f] = d;
-    from_[f] = {prev, edge};
+    Reached& r = reached_[std::uint64_t(f)];
+    if (r.dist == kUnreached) touched_.push_back(f);
+    r = {d, prev, edge};
     // The queue of std::priority_queue<Item, vector, greater> (same order of pops).
     heap_.emplace_back(d, f);
     std::push_heap(heap_.begin(), heap_.end(), std::greater<Item>());
   }
   Path search(const Work& w, int s, double max_path) {
     touched_.push_back(s);
-    dist_[s] = 0;
+    reached_[std::uint64_t(s)].dist = 0;
     heap_.emplace_back(0, s);
     while (!heap_.empty()) {
       std::pop_heap(heap_.begin(), heap_.end(), std::greater<Item>());
       auto [d, f] = heap_.back();
       heap_.pop_back();
-      if (d > dist_[f]) continue;
+      if (d > dist(f)) continue;
       popped_.push_back(f);
       if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
         // A neighbour of s: the two would become two quads sharing two edges around a valence-2
         // vertex (pairing already refused them as one quad); look farther.
-        if (from_[f].first == s) continue;
+        if (reached_.find(std::uint64_t(f))->prev == s) continue;
         return path_to(s, f);
       }
       const Face& ff = w.mesh.faces[f];
@@ -149,7 +152,7 @@ class PathSearch {
         int g = w.across(f, c);
         if (g < 0 || !w.alive[g]) continue;
         double nd = d + length(w.centroid(g) - cf);
-        if (nd > max_path || dist_[g] <= nd) continue;
+        if (nd > max_path || dist(g) <= nd) continue;
         reach(g, nd, f, ukey(ff[c], ff[(c + 1) % corners(ff)]));
       }
     }
@@ -157,9 +160,11 @@ class PathSearch {
   }
   Path path_to(int s, int t) const {
     Path p;
-    for (int x = t; x != s; x = from_[x].first) {
+    for (int x = t; x != s;) {
+      const Reached& r = *reached_.find(std::uint64_t(x));
       p.faces.push_back(x);
-      p.crossed.push_back(from_[x].second);
+      p.crossed.push_back(r.edge);
+      x = r.prev;
     }
     p.faces.push_back(s);
     std::reverse(p.faces.begin(), p.faces.end());
@@ -167,8 +172,7 @@ class PathSearch {
     return p;
   }
 
-  std::vector<double> dist_;
-  std::vector<std::pair<int, std::uint64_t>> from_;
+  FlatMap<Reached> reached_;
   std::vector<int> touched_, popped_;
   std::vector<Item> heap_;
 };
