@@ -88,8 +88,12 @@ std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::v
   }
   std::unordered_map<std::uint64_t, std::vector<int>> grid;
   for (int v : border) grid[grid_cell(V[v], gap, 0, 0, 0)].push_back(v);
+  // Each border vertex's test only reads the grid: in parallel.
   std::vector<char> crowded(V.size(), 0);
-  for (int v : border)
+  const long nb = long(border.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nb; ++i) {
+    const int v = border[i];
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
@@ -98,6 +102,7 @@ std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::v
           for (int w : it->second)
             if (axis[w] != axis[v] && length(V[w] - V[v]) < gap) crowded[v] = 1;
         }
+  }
   std::vector<char> drop(faces.size(), 0);
   for (std::size_t i = 0; i < faces.size(); ++i)
     for (int c = 0; c < corners(faces[i]); ++c) drop[i] |= crowded[faces[i][c]];
