@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <memory>
 
 #include "ldimesh/marching_cubes.h"
@@ -139,36 +140,76 @@ double TriangleIndex::distance(const Vec3d& p) const {
   return best;
 }
 
-Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) {
+namespace {
+
+// Newton steps onto f = iso from p. The source is evaluated at every point but the last, unless
+// the last step left the point unchanged (converged to the last bit): then f - iso and the
+// gradient there are kept (`evaluated`), and a caller checking the result needs no evaluation.
+struct Projection {
+  Vec3d p;
+  bool evaluated = false;
+  double f = 0;  // value - iso at p, if evaluated
+  Vec3d grad;    // gradient at p, if evaluated
+};
+
+// Bit for bit equal (a signed zero counts as a change: a source may tell them apart).
+bool same_bits(const Vec3d& a, const Vec3d& b) {
+  const double x[3] = {a.x, a.y, a.z}, y[3] = {b.x, b.y, b.z};
+  return std::memcmp(x, y, sizeof x) == 0;
+}
+
+Projection newton_projection(const ScalarSource& src, double iso, Vec3d p) {
+  Projection r;
   for (int it = 0; it < 50; ++it) {
     Vec3d g;
     double f = src.value_and_gradient(p, &g) - iso;
     double g2 = dot(g, g);
-    if (!(g2 > 0)) break;
+    if (!(g2 > 0)) {
+      r = {p, true, f, g};
+      return r;
+    }
     Vec3d step = g * (f / g2);
-    p = p - step;
-    if (length(step) < 1e-14) break;
+    const Vec3d next = p - step;
+    const bool unchanged = same_bits(next, p);
+    p = next;
+    if (length(step) < 1e-14) {
+      r.p = p;
+      if (unchanged) {
+        r.evaluated = true;
+        r.f = f;
+        r.grad = g;
+      }
+      return r;
+    }
   }
-  return p;
+  r.p = p;
+  return r;
 }
 
-namespace {
+// Converged: the linearized distance |f| / |grad f| to the surface is below `tol`.
+bool converged(double f, const Vec3d& grad, double tol) {
+  double g = length(grad);
+  return std::isfinite(f) && (f == 0 || (g > 0 && std::fabs(f) / g <= tol));
+}
 
-// Converged: the linearized distance |f| / |grad f| to the surface is below `tol`; *grad
-// receives the gradient at p.
+// The same at p, evaluated there; *grad receives the gradient at p.
 bool on_surface(const ScalarSource& src, double iso, const Vec3d& p, double tol, Vec3d* grad) {
   double f = src.value_and_gradient(p, grad) - iso;
-  double g = length(*grad);
-  return std::isfinite(f) && (f == 0 || (g > 0 && std::fabs(f) / g <= tol));
+  return converged(f, *grad, tol);
 }
 
 }  // namespace
 
+Vec3d project_to_surface(const ScalarSource& src, double iso, Vec3d p) { return newton_projection(src, iso, p).p; }
+
 bool snap_to_surface(const ScalarSource& src, double iso, const Vec3d& p, double max_move, Vec3d* q,
                      Vec3d* grad_q) {
   const double tol = 1e-9 * max_move;
-  Vec3d n = project_to_surface(src, iso, p), grad_n;
-  if (length(n - p) <= max_move && on_surface(src, iso, n, tol, &grad_n)) {
+  const Projection proj = newton_projection(src, iso, p);
+  const Vec3d& n = proj.p;
+  Vec3d grad_n = proj.grad;
+  if (length(n - p) <= max_move &&
+      (proj.evaluated ? converged(proj.f, grad_n, tol) : on_surface(src, iso, n, tol, &grad_n))) {
     *q = n;
     if (grad_q) *grad_q = grad_n;
     return true;
