@@ -233,12 +233,23 @@ bool snap_along(const ScalarSource& src, double iso, const Vec3d& p, const Vec3d
     for (double sgn : {1.0, -1.0}) {
       double b = sgn * max_move * k / steps, a = sgn * max_move * (k - 1) / steps;
       if ((src.value(p + dir * b) - iso > 0) == pos) continue;
+      // The points at a and b, whose sides are known (at a = 0, p itself): once the halvings of
+      // t get finer than the points' coordinates, a midpoint is one of them bit for bit and has
+      // its side without an evaluation.
+      Vec3d pa = k == 1 ? p : p + dir * a, pb = p + dir * b;
       for (int it = 0; it < 60; ++it) {  // a on p's side, b beyond the crossing
         double m = 0.5 * (a + b);
         // a and b adjacent: further halvings cannot change 0.5 * (a + b), so stopping here
         // gives the same point as the full 60 rounds.
         if (m == a || m == b) break;
-        if ((src.value(p + dir * m) - iso > 0) == pos) a = m; else b = m;
+        const Vec3d pm = p + dir * m;
+        if (same_bits(pm, pa) || (!same_bits(pm, pb) && (src.value(pm) - iso > 0) == pos)) {
+          a = m;
+          pa = pm;
+        } else {
+          b = m;
+          pb = pm;
+        }
       }
       *q = p + dir * (0.5 * (a + b));
       return true;
