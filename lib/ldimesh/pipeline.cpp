@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <utility>
 
 #include "core/error.h"
 #include "ldimesh/combine.h"
@@ -216,7 +217,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     qpp.smooth_iterations = p.smooth_iterations;
     qpp.threads = p.threads;
     QuadPathStats ps2;
-    r.mesh = split_along_paths(r.mesh, src, iso, qpp, &ps2);
+    r.mesh = split_along_paths(std::move(r.mesh), src, iso, qpp, &ps2);
     st["seconds"]["quad_paths"] = since(t4);
     st["quad_paths"] = {{"triangles_in", ps2.triangles_in}, {"paths", ps2.paths},
                         {"triangles_left", ps2.triangles_left}, {"vertices_added", ps2.vertices_added},

@@ -25,13 +25,14 @@ using Face = std::array<int, 4>;
 // The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
 class Work {
  public:
-  Work(const Mesh& m, const ScalarSource& src, double iso)
+  // Takes the mesh's vertices over (the caller's copy would stay alive beside this one).
+  Work(Mesh m, const ScalarSource& src, double iso)
       : src_(src), iso_(iso), edges_(m.vertices.size(), m.faces) {
     // Paths append a few percent of vertices and faces: room for them beside the input ones, so
     // that neither regrows (a copy of the whole array, and its new pages) while paths convert.
     const std::size_t nv = m.vertices.size() + m.vertices.size() / 8, nf = m.faces.size() + m.faces.size() / 8;
+    mesh.vertices = std::move(m.vertices);
     mesh.vertices.reserve(nv);
-    mesh.vertices = m.vertices;
     mesh.faces.reserve(nf);
     alive.reserve(nf);
     centroids_.reserve(nf);
@@ -503,10 +504,9 @@ SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const
 
 }  // namespace
 
-Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
-                       QuadPathStats* st) {
+Mesh split_along_paths(Mesh m, const ScalarSource& src, double iso, const QuadPathParams& p, QuadPathStats* st) {
   QuadPathStats s;
-  Work w(m, src, iso);
+  Work w(std::move(m), src, iso);
   const std::size_t nf = w.mesh.faces.size();
   for (std::size_t f = 0; f < nf; ++f) s.triangles_in += Mesh::is_triangle(w.mesh.faces[f]);
   convert_paths(w, nf, p.max_path, p.threads > 0 ? p.threads : omp_get_max_threads(), s);

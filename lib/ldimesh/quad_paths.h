@@ -29,7 +29,8 @@ struct QuadPathStats {
   std::size_t merges = 0;  // quads sharing two edges merged
 };
 
-Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
+// Takes m by value: pass it with std::move where it is not needed after (its arrays are reused).
+Mesh split_along_paths(Mesh m, const ScalarSource& src, double iso, const QuadPathParams& p,
                        QuadPathStats* st = nullptr);
 
 }  // namespace hpv::ldi
