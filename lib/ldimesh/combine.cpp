@@ -350,27 +350,29 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
 
 }  // namespace
 
-Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
+Mesh combine_patches(Mesh quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
                      const ScalarSource& src, double iso, const CombineParams& p, CombineStats* st) {
   CombineStats s;
   Mesh m;
-  m.vertices = quads.vertices;
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
   // The r = 1 trim of each quad is independent: decided in parallel, kept in order.
   std::vector<char> pass(quads.faces.size());
   const long nq = long(quads.faces.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long f = 0; f < nq; ++f) pass[f] = quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0);
-  std::vector<std::array<int, 4>> kept;
+  // The quads kept in place, in order; the trim was the last use of quads' arrays.
+  std::vector<std::array<int, 4>> kept = std::move(quads.faces);
   std::vector<int> kept_axes;
-  kept.reserve(quads.faces.size());
-  kept_axes.reserve(quads.faces.size());
+  kept_axes.reserve(kept.size());
+  std::size_t w = 0;
   for (long f = 0; f < nq; ++f)
     if (pass[f]) {
-      kept.push_back(quads.faces[f]);
+      kept[w++] = kept[f];
       kept_axes.push_back(face_axes[f]);
     }
-  s.quads_trimmed = quads.faces.size() - kept.size();
+  kept.resize(w);
+  s.quads_trimmed = std::size_t(nq) - w;
+  m.vertices = std::move(quads.vertices);
   std::size_t before = kept.size();
   const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
   kept = drop_boundary_layer(m.vertices.size(), kept, kept_axes);

@@ -44,7 +44,8 @@ struct CombineStats {
 
 // `quads` are the preview quads (any trimming), `face_axes` their LDI axes, `axes` the LDI
 // directions. The source orients fill triangles (their normal must agree with the gradient).
-Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
+// Takes quads by value: pass it with std::move where it is not needed after (its arrays are reused).
+Mesh combine_patches(Mesh quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
                      const ScalarSource& src, double iso, const CombineParams& p, CombineStats* st);
 
 }  // namespace hpv::ldi

@@ -181,7 +181,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     cp.spacing = b.size() / p.res;
     cp.res = p.res;
     CombineStats cs;
-    r.mesh = combine_patches(r.mesh, face_axes, p.axes, src, iso, cp, &cs);
+    r.mesh = combine_patches(std::move(r.mesh), face_axes, p.axes, src, iso, cp, &cs);
     st["seconds"]["combine"] = since(t2);
     st["combine"] = {{"quads_trimmed_r1", cs.quads_trimmed}, {"quads_boundary_layer", cs.quads_boundary_layer},
                      {"faces_crowded", cs.faces_crowded},
@@ -194,7 +194,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     qp.smooth_iterations = p.smooth_iterations;
     qp.threads = p.threads;
     SewQualityStats qs;
-    r.mesh = improve_sewing(r.mesh, src, iso, qp, &qs);
+    r.mesh = improve_sewing(std::move(r.mesh), src, iso, qp, &qs);
     st["seconds"]["combine_quality"] = since(t2q);
     st["combine_quality"] = {{"quads_split", qs.quads_split}, {"flips", qs.flips}, {"splits", qs.splits},
                              {"merges", qs.merges},
@@ -207,7 +207,7 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
   if (std::find(p.stages.begin(), p.stages.end(), "quads") != p.stages.end()) {
     auto t3 = Clock::now();
     QuadStats qs;
-    r.mesh = pair_triangles(r.mesh, &qs);
+    r.mesh = pair_triangles(std::move(r.mesh), &qs);
     st["seconds"]["quads"] = since(t3);
     st["quads"] = {{"triangles_in", qs.triangles_in}, {"pairs", qs.pairs}, {"triangles_left", qs.triangles_left}};
     auto t4 = Clock::now();

@@ -47,7 +47,7 @@ std::vector<std::array<int, 3>> tri_faces(const Mesh& m, const std::vector<int>&
 
 }  // namespace
 
-Mesh pair_triangles(const Mesh& m, QuadStats* st) {
+Mesh pair_triangles(Mesh m, QuadStats* st) {
   std::vector<int> tris;
   for (int f = 0; f < int(m.faces.size()); ++f)
     if (Mesh::is_triangle(m.faces[f])) tris.push_back(f);
@@ -90,7 +90,7 @@ Mesh pair_triangles(const Mesh& m, QuadStats* st) {
   });
   std::vector<char> used(m.faces.size(), 0);
   Mesh out;
-  out.vertices = m.vertices;
+  out.vertices = std::move(m.vertices);  // read no more: only faces below
   QuadStats s;
   s.triangles_in = tris.size();
   std::vector<std::array<int, 4>> quads;

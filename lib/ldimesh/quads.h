@@ -13,6 +13,7 @@ struct QuadStats {
   std::size_t triangles_in = 0, pairs = 0, triangles_left = 0;
 };
 
-Mesh pair_triangles(const Mesh& m, QuadStats* st = nullptr);
+// Takes m by value: pass it with std::move where it is not needed after (its arrays are reused).
+Mesh pair_triangles(Mesh m, QuadStats* st = nullptr);
 
 }  // namespace hpv::ldi

@@ -519,18 +519,19 @@ SurfaceSmoothStats smooth_region(const Region& r, Geometry& g, const ScalarSourc
 
 }  // namespace
 
-Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const SewQualityParams& p,
-                    SewQualityStats* st) {
+Mesh improve_sewing(Mesh m, const ScalarSource& src, double iso, const SewQualityParams& p, SewQualityStats* st) {
   SewQualityStats s;
   auto t_part = std::chrono::steady_clock::now();
-  std::vector<Vec3d> V = m.vertices, N(V.size());
-  const long nv = long(V.size());
+  std::vector<Vec3d> N(m.vertices.size());
+  const long nv = long(N.size());
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (long v = 0; v < nv; ++v) N[v] = normalize(src.gradient(V[v]));
+  for (long v = 0; v < nv; ++v) N[v] = normalize(src.gradient(m.vertices[v]));
   const double max_dev = p.max_deviation_pixels * p.spacing;
   Region r = split_sewing_region(m, N, p.rings, p.split_pixels > 0 ? max_dev : HUGE_VAL, threads);
   s.quads_split = r.quads_split;
+  // The region holds its own faces: m's vertices become the ones the passes edit.
+  std::vector<Vec3d> V = std::move(m.vertices);
   Geometry g{V, N};
   EdgeMap em = region_edges(r);
   s.seconds_region = lap(t_part);

@@ -41,7 +41,8 @@ struct SewQualityStats {
 };
 
 // `m`: quads and fill triangles from combine_patches. Quads away from the fill stay as they are.
-Mesh improve_sewing(const Mesh& m, const ScalarSource& src, double iso, const SewQualityParams& p,
+// Takes m by value: pass it with std::move where it is not needed after (its arrays are reused).
+Mesh improve_sewing(Mesh m, const ScalarSource& src, double iso, const SewQualityParams& p,
                     SewQualityStats* st = nullptr);
 
 }  // namespace hpv::ldi

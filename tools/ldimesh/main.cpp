@@ -155,7 +155,7 @@ int run_mesh(int argc, char** argv) {
   }
   params["quads"] = quads;
   auto t_tri = Clock::now();
-  L::Mesh out = quads ? res.mesh : L::triangulate(res.mesh);
+  L::Mesh out = quads ? std::move(res.mesh) : L::triangulate(res.mesh);
   L::compact(out);
   res.stats["seconds"]["output_faces"] = seconds_since(t_tri);
   const std::string problem = L::validate_mesh(out);
