@@ -88,8 +88,12 @@ std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::v
   }
   std::unordered_map<std::uint64_t, std::vector<int>> grid;
   for (int v : border) grid[grid_cell(V[v], gap, 0, 0, 0)].push_back(v);
+  // Each border vertex's test only reads the grid: in parallel.
   std::vector<char> crowded(V.size(), 0);
-  for (int v : border)
+  const long nb = long(border.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nb; ++i) {
+    const int v = border[i];
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
@@ -98,6 +102,7 @@ std::vector<char> crowded_border_faces(const std::vector<Vec3d>& V, const std::v
           for (int w : it->second)
             if (axis[w] != axis[v] && length(V[w] - V[v]) < gap) crowded[v] = 1;
         }
+  }
   std::vector<char> drop(faces.size(), 0);
   for (std::size_t i = 0; i < faces.size(); ++i)
     for (int c = 0; c < corners(faces[i]); ++c) drop[i] |= crowded[faces[i][c]];
@@ -345,27 +350,29 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
 
 }  // namespace
 
-Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
+Mesh combine_patches(Mesh quads, const std::vector<int>& face_axes, const std::vector<int>& axes,
                      const ScalarSource& src, double iso, const CombineParams& p, CombineStats* st) {
   CombineStats s;
   Mesh m;
-  m.vertices = quads.vertices;
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
   // The r = 1 trim of each quad is independent: decided in parallel, kept in order.
   std::vector<char> pass(quads.faces.size());
   const long nq = long(quads.faces.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (long f = 0; f < nq; ++f) pass[f] = quad_passes_trim(quads, quads.faces[f], face_axes[f], axes, 1.0);
-  std::vector<std::array<int, 4>> kept;
+  // The quads kept in place, in order; the trim was the last use of quads' arrays.
+  std::vector<std::array<int, 4>> kept = std::move(quads.faces);
   std::vector<int> kept_axes;
-  kept.reserve(quads.faces.size());
-  kept_axes.reserve(quads.faces.size());
+  kept_axes.reserve(kept.size());
+  std::size_t w = 0;
   for (long f = 0; f < nq; ++f)
     if (pass[f]) {
-      kept.push_back(quads.faces[f]);
+      kept[w++] = kept[f];
       kept_axes.push_back(face_axes[f]);
     }
-  s.quads_trimmed = quads.faces.size() - kept.size();
+  kept.resize(w);
+  s.quads_trimmed = std::size_t(nq) - w;
+  m.vertices = std::move(quads.vertices);
   std::size_t before = kept.size();
   const Walls walls{src.domain(), src.domain().extent() * (p.wall_band / p.res)};
   kept = drop_boundary_layer(m.vertices.size(), kept, kept_axes);
@@ -383,10 +390,14 @@ Mesh combine_patches(const Mesh& quads, const std::vector<int>& face_axes, const
   Loops L = hole_loops(half, kept);
   s.loops = L.first.size();
   s.bridges = bridge_loops(L, m.vertices, max_len);
+  // Normals at the loops' vertices, the only ones the filling reads (a few percent of all).
   std::vector<Vec3d> normals(m.vertices.size());
+  std::vector<char> on_loop(m.vertices.size(), 0);
+  for (int v : L.vert) on_loop[v] = 1;
   const long nv = long(m.vertices.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (long v = 0; v < nv; ++v) normals[v] = normalize(src.gradient(m.vertices[v]));
+  for (long v = 0; v < nv; ++v)
+    if (on_loop[v]) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
   std::vector<std::array<int, 4>> fill;
   std::vector<double> limits;

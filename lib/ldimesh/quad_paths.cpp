@@ -11,6 +11,7 @@
 
 #include "ldimesh/distance.h"
 #include "ldimesh/edge_faces.h"
+#include "ldimesh/flat_map.h"
 #include "ldimesh/surface_smooth.h"
 #include "ldimesh/vertex_faces.h"
 
@@ -24,13 +25,17 @@ using Face = std::array<int, 4>;
 // The mesh being converted: faces are removed (alive = 0) and appended, never renumbered.
 class Work {
  public:
-  Work(const Mesh& m, const ScalarSource& src, double iso)
+  // Takes the mesh's vertices over (the caller's copy would stay alive beside this one).
+  Work(Mesh m, const ScalarSource& src, double iso)
       : src_(src), iso_(iso), edges_(m.vertices.size(), m.faces) {
-    mesh.vertices = m.vertices;
-    // Paths append a few percent of faces: room for the input ones, not regrown while copying.
-    mesh.faces.reserve(m.faces.size());
-    alive.reserve(m.faces.size());
-    centroids_.reserve(m.faces.size());
+    // Paths append a few percent of vertices and faces: room for them beside the input ones, so
+    // that neither regrows (a copy of the whole array, and its new pages) while paths convert.
+    const std::size_t nv = m.vertices.size() + m.vertices.size() / 8, nf = m.faces.size() + m.faces.size() / 8;
+    mesh.vertices = std::move(m.vertices);
+    mesh.vertices.reserve(nv);
+    mesh.faces.reserve(nf);
+    alive.reserve(nf);
+    centroids_.reserve(nf);
     for (const Face& f : m.faces) add(f);
   }
 
@@ -85,16 +90,17 @@ struct Path {
 };
 
 // Dijkstra over faces from triangle s through quads to the nearest other triangle. A search
-// reaches a few hundred faces of a mesh of millions: the distance and predecessor arrays are
-// kept between searches, and only the entries a search set are reset after it.
+// reaches a few hundred faces of a mesh of millions: their distances and predecessors live in a
+// small hash table kept between searches (it stays in the cache, where arrays over all faces
+// cost a miss per face and tens of megabytes per thread), and only the entries a search set are
+// removed after it.
 class PathSearch {
  public:
   // The path s ... t (empty if none within max_path).
   Path shortest_path(const Work& w, int s, double max_path) {
-    grow(w.mesh.faces.size());
     popped_.clear();
     Path p = search(w, s, max_path);
-    for (int f : touched_) dist_[f] = kUnreached;
+    for (int f : touched_) reached_.erase(std::uint64_t(f));
     touched_.clear();
     heap_.clear();
     return p;
@@ -106,35 +112,39 @@ class PathSearch {
  private:
   static constexpr double kUnreached = std::numeric_limits<double>::infinity();
   using Item = std::pair<double, int>;
+  // A reached face: its distance from s, the face before it and the edge between them.
+  struct Reached {
+    double dist = kUnreached;
+    int prev = -1;
+    std::uint64_t edge = 0;
+  };
 
-  void grow(std::size_t faces) {
-    if (dist_.size() < faces) {
-      dist_.resize(faces, kUnreached);
-      from_.resize(faces);
-    }
+  double dist(int f) const {
+    const Reached* r = reached_.find(std::uint64_t(f));
+    return r ? r->dist : kUnreached;
   }
   void reach(int f, double d, int prev, std::uint64_t edge) {
-    if (dist_[f] == kUnreached) touched_.push_back(f);
-    dist_[f] = d;
-    from_[f] = {prev, edge};
+    Reached& r = reached_[std::uint64_t(f)];
+    if (r.dist == kUnreached) touched_.push_back(f);
+    r = {d, prev, edge};
     // The queue of std::priority_queue<Item, vector, greater> (same order of pops).
     heap_.emplace_back(d, f);
     std::push_heap(heap_.begin(), heap_.end(), std::greater<Item>());
   }
   Path search(const Work& w, int s, double max_path) {
     touched_.push_back(s);
-    dist_[s] = 0;
+    reached_[std::uint64_t(s)].dist = 0;
     heap_.emplace_back(0, s);
     while (!heap_.empty()) {
       std::pop_heap(heap_.begin(), heap_.end(), std::greater<Item>());
       auto [d, f] = heap_.back();
       heap_.pop_back();
-      if (d > dist_[f]) continue;
+      if (d > dist(f)) continue;
       popped_.push_back(f);
       if (f != s && Mesh::is_triangle(w.mesh.faces[f])) {
         // A neighbour of s: the two would become two quads sharing two edges around a valence-2
         // vertex (pairing already refused them as one quad); look farther.
-        if (from_[f].first == s) continue;
+        if (reached_.find(std::uint64_t(f))->prev == s) continue;
         return path_to(s, f);
       }
       const Face& ff = w.mesh.faces[f];
@@ -143,7 +153,7 @@ class PathSearch {
         int g = w.across(f, c);
         if (g < 0 || !w.alive[g]) continue;
         double nd = d + length(w.centroid(g) - cf);
-        if (nd > max_path || dist_[g] <= nd) continue;
+        if (nd > max_path || dist(g) <= nd) continue;
         reach(g, nd, f, ukey(ff[c], ff[(c + 1) % corners(ff)]));
       }
     }
@@ -151,9 +161,11 @@ class PathSearch {
   }
   Path path_to(int s, int t) const {
     Path p;
-    for (int x = t; x != s; x = from_[x].first) {
+    for (int x = t; x != s;) {
+      const Reached& r = *reached_.find(std::uint64_t(x));
       p.faces.push_back(x);
-      p.crossed.push_back(from_[x].second);
+      p.crossed.push_back(r.edge);
+      x = r.prev;
     }
     p.faces.push_back(s);
     std::reverse(p.faces.begin(), p.faces.end());
@@ -161,8 +173,7 @@ class PathSearch {
     return p;
   }
 
-  std::vector<double> dist_;
-  std::vector<std::pair<int, std::uint64_t>> from_;
+  FlatMap<Reached> reached_;
   std::vector<int> touched_, popped_;
   std::vector<Item> heap_;
 };
@@ -188,7 +199,15 @@ struct Conversion {
   const Vec3d& position(const Work& w, int v) const {
     return v < base ? w.mesh.vertices[v] : vertices[std::size_t(v - base)];
   }
-  Vec3d normal_at(const Work& w, int v) const { return normalize(w.source().gradient(position(w, v))); }
+  // The unit gradient at vertex v, evaluated once per conversion: its faces' tests ask for each
+  // corner's several times (vertices do not move while paths convert).
+  Vec3d normal_at(const Work& w, int v) {
+    for (const auto& [u, n] : normals)
+      if (u == v) return n;
+    normals.emplace_back(v, normalize(w.source().gradient(position(w, v))));
+    return normals.back().second;
+  }
+  std::vector<std::pair<int, Vec3d>> normals;  // the few vertices asked, in the order asked
   // A new vertex on the surface near p, found along dir, else by Newton steps from p; -1 if the
   // surface is out of reach.
   int new_vertex(const Work& w, const Vec3d& p, const Vec3d& dir, double reach) {
@@ -229,7 +248,7 @@ std::vector<Face> split_face(const Work& w, Conversion& cv, const Face& f, const
 }
 
 // Faces that keep the mesh valid: no degenerate face, each oriented like the gradient.
-bool acceptable(const Work& w, const Conversion& cv) {
+bool acceptable(const Work& w, Conversion& cv) {
   auto pos = [&](int v) -> const Vec3d& { return cv.position(w, v); };
   for (const Face& f : cv.faces) {
     if (is_degenerate_at(f, pos)) return false;
@@ -485,10 +504,9 @@ SurfaceSmoothStats smooth_new_faces(Mesh& out, std::size_t original_faces, const
 
 }  // namespace
 
-Mesh split_along_paths(const Mesh& m, const ScalarSource& src, double iso, const QuadPathParams& p,
-                       QuadPathStats* st) {
+Mesh split_along_paths(Mesh m, const ScalarSource& src, double iso, const QuadPathParams& p, QuadPathStats* st) {
   QuadPathStats s;
-  Work w(m, src, iso);
+  Work w(std::move(m), src, iso);
   const std::size_t nf = w.mesh.faces.size();
   for (std::size_t f = 0; f < nf; ++f) s.triangles_in += Mesh::is_triangle(w.mesh.faces[f]);
   convert_paths(w, nf, p.max_path, p.threads > 0 ? p.threads : omp_get_max_threads(), s);
