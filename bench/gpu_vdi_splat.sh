@@ -19,10 +19,10 @@
 #      bench/vdi_bench.py) at 512^2, step 0.5, ert 0.99, generating orbit 30,20, gamma 1
 #      (vdigen --device cuda): the CUDA raycast, render --vdi --vdi-method march and splat
 #      (--device cuda) at rotations 0, 5, 10, 45, 90 deg, each run twice (the second kept: the
-#      first loads the modules), plus auto once (which method it picks), and the march without
-#      its empty-space pyramid (HPV_VDI_MARCH_SKIP=off: the same-run baseline of the skipping, which
-#      must give the same image). RMSE of each VDI image against the raycast of the new view, and
-#      of splat against march.
+#      first loads the modules), plus auto once (which method it picks), and the march with the
+#      empty-space pyramid the CPU uses (HPV_VDI_MARCH_SKIP=on; off by default on the GPU, where
+#      it was slower: the same-run comparison, which must give the same image). RMSE of each VDI
+#      image against the raycast of the new view, and of splat against march.
 # Environment: OUT, SCENES (ml512, sl512), SKIP_TESTS=1 (no test suite).
 set -uo pipefail
 OUT=${OUT:-/tmp/gpu_vdi_splat_out}
@@ -71,10 +71,10 @@ scene() {  # name volume tf-args...
           --vdi-method $m --device cuda -q -o "$IMG/${name}_${m}_$a.pfm" --stats "$OUT/${name}_${m}_$a.json"
       done
     done
-    # The march without its empty-space pyramid: the same-run baseline of the skipping.
+    # The march with the empty-space pyramid (off by default on the GPU): the same-run comparison.
     for rep in 1 2; do
-      HPV_VDI_MARCH_SKIP=off step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 \
-        --ert 0.99 --vdi-method march --device cuda -q -o "$IMG/${name}_noskip_$a.pfm" --stats "$OUT/${name}_noskip_$a.json"
+      HPV_VDI_MARCH_SKIP=on step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 \
+        --ert 0.99 --vdi-method march --device cuda -q -o "$IMG/${name}_skip_$a.pfm" --stats "$OUT/${name}_skip_$a.json"
     done
     step .bundle/run render --vdi "/tmp/${name}.vdi.h5" --orbit $((AZ0 + a)),$EL --size 512x512 --ert 0.99 \
       --vdi-method auto --device cuda -q -o /tmp/auto.pfm --stats "$OUT/${name}_auto_$a.json"
@@ -122,7 +122,7 @@ for name in ("ml512", "sl512"):
         continue  # not run (SCENES)
     print(f"{name}: device {(load(name + '_ray_0.json') or {}).get('device')}, "
           f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1)")
-    print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'steps/ray':>9} {'noskip ms':>9} {'max diff':>8} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
+    print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'steps/ray':>9} {'skip ms':>9} {'max diff':>8} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
           f"{'rmse splat':>10} {'splat-march rmse/max':>22} {'auto':>6}")
     for a in angles:
         ray, mar, spl, aut = (load(f"{name}_{k}_{a}.json") for k in ("ray", "march", "splat", "auto"))
@@ -134,13 +134,13 @@ for name in ("ml512", "sl512"):
         es, _ = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_ray_{a}.pfm")
         dr, dm = diff(f"{img}/{name}_splat_{a}.pfm", f"{img}/{name}_march_{a}.pfm")
         steps = mar.get("steps", float("nan")) / max(1, mar.get("rays", 1))  # march DDA steps and leaps per ray
-        nos = load(f"{name}_noskip_{a}.json")
-        n_ms = 1e3 * nos["seconds"]["render"] if nos else float("nan")
-        _, nx = diff(f"{img}/{name}_noskip_{a}.pfm", f"{img}/{name}_march_{a}.pfm")  # 0: the same image
+        sk = load(f"{name}_skip_{a}.json")
+        n_ms = 1e3 * sk["seconds"]["render"] if sk else float("nan")
+        _, nx = diff(f"{img}/{name}_skip_{a}.pfm", f"{img}/{name}_march_{a}.pfm")  # 0: the same image
         print(f"{a:5} {r_ms:8.3f} {m_ms:9.3f} {r_ms / m_ms:6.1f} {steps:9.1f} {n_ms:9.3f} {nx:8.1e} {s_ms:9.3f} {r_ms / s_ms:6.1f} {em:10.4f} {es:10.4f} "
               f"{dr:10.2e}/{dm:9.2e} {(aut or {}).get('method', '?'):>6}")
-        rows.append({"scene": name, "angle": a, "raycast_ms": r_ms, "march_ms": m_ms, "march_noskip_ms": n_ms,
-                     "noskip_vs_march_max": nx, "splat_ms": s_ms,
+        rows.append({"scene": name, "angle": a, "raycast_ms": r_ms, "march_ms": m_ms, "march_skip_ms": n_ms,
+                     "skip_vs_march_max": nx, "splat_ms": s_ms,
                      "rmse_march": em, "rmse_splat": es, "splat_vs_march_rmse": dr, "splat_vs_march_max": dm,
                      "splat_fragments": spl.get("fragments"), "splat_bin_entries": spl.get("bin_entries"),
                      "march_cells": mar.get("cells"), "march_steps": mar.get("steps"), "auto": (aut or {}).get("method"),

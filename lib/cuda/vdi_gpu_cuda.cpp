@@ -197,7 +197,7 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   const auto t0 = Clock::now();
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
   DeviceVdi d = upload_vdi(v);
-  st->skipping = vdi_march_skips();
+  st->skipping = vdi_march_skips(true);
   if (st->skipping) upload_skip_pyramid(v, &d);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
   gpu::DeviceBuffer d_counters(gpu::kCounterBytes, "the counters");

@@ -193,9 +193,11 @@ VdiSkip skip_view(const VdiSkipPyramid& p) {
   return s;
 }
 
-bool vdi_march_skips() {
+bool vdi_march_skips(bool gpu) {
   const char* e = std::getenv("HPV_VDI_MARCH_SKIP");
-  return !(e && std::string(e) == "off");
+  if (e && std::string(e) == "off") return false;
+  if (e && std::string(e) == "on") return true;
+  return !gpu;
 }
 
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts) {

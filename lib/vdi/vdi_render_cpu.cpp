@@ -49,7 +49,7 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   view.segs = v.segments.data();
   const std::vector<float> sigma = vdi_extinction(v);
   view.sigma = sigma.data();
-  st->skipping = vdi_march_skips();
+  st->skipping = vdi_march_skips(false);
   const VdiSkipPyramid pyramid = st->skipping ? vdi_skip_pyramid(v) : VdiSkipPyramid{};
   if (st->skipping) view.skip = skip_view(pyramid);
   view.gen = make_raygen<MarchReal>(v.camera);
