@@ -134,12 +134,18 @@ void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
   }
 }
 
+constexpr int kPointLeaf = 128;
+
 template <int D>
 void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t seed) {
   const std::size_t S = g.sites();
   const std::vector<float> start = place_random_sites(g, pos, n, seed);
   std::optional<PhaseTrace> phase(std::in_place, "init_point_tree");
-  KdTree<D> points(pos, n);
+  // Leaves of 128 points: the queries ask for c_min (tens to thousands) neighbours, and the
+  // build's selections are a level per halving (2-core VM, 4M points: 128 against 16 per leaf
+  // cut the tree 0.39 -> 0.34 s and the queries 0.54 -> 0.46 s at c_min 1024, 1.25 -> 1.14 s at
+  // 64; the same points, the tree only changes which leaves a query reads).
+  KdTree<D> points(pos, n, kPointLeaf);
   std::vector<std::uint32_t> near;
   phase.emplace("init_nearest");
   take_nearest_points(g, points, pos);
