@@ -10,9 +10,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <random>
 #include <string>
 
+#include "lccvd/diagram.h"
+#include "lccvd/exchange_slots.h"
 #include "lccvd/lccvd.h"
 #include "lccvd/metrics.h"
 #include "lccvd/particles.h"
@@ -203,6 +206,84 @@ TEST(LccvdSlots, HostSlotsMatchCpuInDistribution) {
     std::printf("[ LccvdSlots ] %s: energy cpu %.8g slots %.8g, q cpu %.4f slots %.4f, iterations cpu %u slots %u\n",
                 c.spec, cpu.stats.energy, slots.stats.energy, coverage_quality(cpu.sites, pts.dim, P),
                 coverage_quality(slots.sites, pts.dim, P), cpu.stats.iterations, slots.stats.iterations);
+  }
+}
+
+// A store that checks every summary of the host store against a full refresh of a fresh store
+// holding the same points: the refresh's skipping of sites whose version did not change must
+// not change a bit of it (positions, radii, energies; counts and versions as well).
+template <int D>
+class FullRefreshCheck final : public SlotStore<D> {
+ public:
+  FullRefreshCheck(std::uint32_t S, std::uint32_t cap, std::uint32_t cmin, std::uint32_t cmax, const Geometry& geo)
+      : S_(S), cap_(cap), cmin_(cmin), cmax_(cmax), geo_(geo),
+        inner_(make_host_slot_store<D>(S, cap, cmin, cmax, geo)) {}
+  void upload(const Slot<D>* slots, const SiteSummary& s, const std::vector<double>& sum) override {
+    inner_->upload(slots, s, sum);
+  }
+  void download_slots(Slot<D>* slots, std::vector<std::uint32_t>* count) override {
+    inner_->download_slots(slots, count);
+  }
+  void refresh(SiteSummary* out) override {
+    inner_->refresh(out);
+    check(*out);
+  }
+  void step(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups, std::vector<TaskResult>* results,
+            SiteSummary* out) override {
+    inner_->step(tasks, groups, results, out);
+    check(*out);
+  }
+  std::uint64_t peak_bytes() const override { return 0; }
+
+  int checks = 0;
+  std::uint64_t unchanged = 0;  // sites whose version a step left as it was (the skipped ones)
+
+ private:
+  void check(const SiteSummary& got) {
+    std::vector<Slot<D>> slots(std::size_t(S_) * cap_);
+    std::vector<std::uint32_t> count;
+    inner_->download_slots(slots.data(), &count);
+    auto fresh = make_host_slot_store<D>(S_, cap_, cmin_, cmax_, geo_);
+    fresh->upload(slots.data(), got, std::vector<double>(std::size_t(S_) * D, 0.0));
+    SiteSummary full;
+    fresh->refresh(&full);  // a fresh store has refreshed no site: all of them now
+    EXPECT_EQ(full.site, got.site) << "check " << checks;
+    EXPECT_EQ(full.radius, got.radius) << "check " << checks;
+    EXPECT_EQ(full.energy, got.energy) << "check " << checks;
+    EXPECT_EQ(full.count, got.count) << "check " << checks;
+    if (!last_version_.empty())
+      for (std::uint32_t k = 0; k < S_; ++k) unchanged += got.version[k] == last_version_[k];
+    last_version_ = got.version;
+    ++checks;
+  }
+  std::uint32_t S_, cap_, cmin_, cmax_;
+  Geometry geo_;
+  std::unique_ptr<SlotStore<D>> inner_;
+  std::vector<std::uint32_t> last_version_;
+};
+
+TEST(LccvdSlots, RefreshOfChangedSitesEqualsAFullRefresh) {
+  for (const double looseness : {0.0, 0.3}) {
+    const Particles pts = read_particles("synthetic:balzer-rho?n=6144&seed=5", ReadOptions{});
+    Params p;
+    p.points_per_site = 96;
+    p.looseness = looseness;
+    p.group_size = 16;
+    const std::size_t n = pts.count(0);
+    const Capacity cap = capacity_for(n, p);
+    Diagram<2> g;
+    g.geo = Geometry::from(pts);
+    g.cmin = cap.cmin;
+    g.cmax = cap.cmax;
+    g.resize(cap.sites);
+    initialize(g, pts.frames[0].pos.data(), n, p.seed);
+    FullRefreshCheck<2> store(cap.sites, cap.cmax, cap.cmin, cap.cmax, g.geo);
+    StepStats st;
+    exchange_slots(g, p, &st, store);
+    EXPECT_GT(store.checks, 5) << looseness;
+    EXPECT_GT(store.unchanged, 0u) << looseness << ": no step left a site unchanged, nothing was skipped";
+    std::printf("[ LccvdSlots ] L %.1f: %d summaries checked, %llu site refreshes skipped, %u iterations\n", looseness,
+                store.checks, static_cast<unsigned long long>(store.unchanged), st.iterations);
   }
 }
 
