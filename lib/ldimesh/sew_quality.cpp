@@ -11,6 +11,7 @@
 #include <thread>
 #include <limits>
 #include <deque>
+#include <exception>
 #include <queue>
 #include <vector>
 
@@ -412,11 +413,24 @@ std::size_t split_long_edges(Region& r, EdgeMap& em, Geometry& g, const ScalarSo
     }
     jobs.stop();
   };
-  // Thread 0 splits; the others find points.
+  // Thread 0 splits; the others find points. An exception of the splitting thread (out of
+  // memory) stops the helpers and leaves the region before it is rethrown: thrown across the
+  // region it would end the process, and the helpers would wait for jobs forever.
+  std::exception_ptr failure;
 #pragma omp parallel num_threads(threads)
   {
-    if (omp_get_thread_num() == 0) split_all(); else jobs.help();
+    if (omp_get_thread_num() == 0) {
+      try {
+        split_all();
+      } catch (...) {
+        failure = std::current_exception();
+        jobs.stop();
+      }
+    } else {
+      jobs.help();
+    }
   }
+  if (failure) std::rethrow_exception(failure);
   return splits;
 }
 
