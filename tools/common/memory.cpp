@@ -39,14 +39,16 @@ void use_huge_page_malloc(char** argv) {
 #if defined(__GLIBC__) && defined(__linux__)
   const char* off = std::getenv("HPV_HUGE_PAGES");
   if (off && std::strcmp(off, "0") == 0) return;
-  const char* old = std::getenv("GLIBC_TUNABLES");
-  if (old && std::strstr(old, "glibc.malloc.hugetlb")) return;  // set already (by us or the user)
+  const char* env = std::getenv("GLIBC_TUNABLES");
+  if (env && std::strstr(env, "glibc.malloc.hugetlb")) return;  // set already (by us or the user)
   if (!huge_pages_on_request_only()) return;
-  const std::string value = old && *old ? std::string(old) + ":" + kTunable : std::string(kTunable);
+  const bool had = env != nullptr;
+  const std::string old = had ? env : "";  // a copy: setenv may free the string env points to
+  const std::string value = old.empty() ? std::string(kTunable) : old + ":" + kTunable;
   if (setenv("GLIBC_TUNABLES", value.c_str(), 1) != 0) return;
   execv("/proc/self/exe", argv);
   // The exec failed: go on with ordinary pages, leaving the environment as it was.
-  if (old) setenv("GLIBC_TUNABLES", old, 1);
+  if (had) setenv("GLIBC_TUNABLES", old.c_str(), 1);
   else unsetenv("GLIBC_TUNABLES");
 #else
   (void)argv;
