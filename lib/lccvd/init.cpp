@@ -7,7 +7,9 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <optional>
 #include <random>
@@ -21,16 +23,19 @@ namespace hpv::lccvd {
 
 namespace {
 
-// Point k's coordinates, imaged nearest to `near` on periodic axes.
+// Point k at coordinates x, imaged nearest to `near` on periodic axes.
 template <int D>
-Slot<D> slot_near(const Geometry& geo, const float* pos, std::uint32_t k, const double* near) {
+Slot<D> slot_at(const Geometry& geo, const float* x, std::uint32_t k, const double* near) {
   Slot<D> s;
   s.id = k;
-  for (int a = 0; a < D; ++a) {
-    const double x = pos[std::size_t(k) * D + a];
-    s.x[a] = float(near[a] + geo.delta(a, near[a], x));
-  }
+  for (int a = 0; a < D; ++a) s.x[a] = float(near[a] + geo.delta(a, near[a], double(x[a])));
   return s;
+}
+
+// Point k of `pos`, imaged nearest to `near` on periodic axes.
+template <int D>
+Slot<D> slot_near(const Geometry& geo, const float* pos, std::uint32_t k, const double* near) {
+  return slot_at<D>(geo, pos + std::size_t(k) * D, k, near);
 }
 
 }  // namespace
@@ -83,54 +88,102 @@ bool balls_may_touch(const std::array<double, D>& a, double ra, const std::array
   return d2 <= reach * reach;
 }
 
-// (A)'s first phase: in site order, each site takes its c_min nearest unassigned points. Run in
-// rounds: the queries of the next sites run in parallel on the tree as it stands, then the
-// longest prefix of them whose balls (site, distance to its c_min-th point) are pairwise
-// disjoint is taken in order, and the first site of a touching pair starts the next round.
-// A site's nearest points can only change through a removal inside its ball, and an earlier
-// site of the prefix removes points inside its own ball only, so every taken result is the one
-// the sequential loop gets: the same assignment for any thread count.
+// Whether some point of `mine` (tree positions) may lie in the ball (centre c, squared radius
+// r2) of another site, computed as the tree's queries compute distances (with a margin far
+// above their rounding). False means that none of `mine` is among that site's points.
 template <int D>
-void take_nearest_points(Diagram<D>& g, KdTree<D>& points, const float* pos) {
+bool shares_ball(const KdTree<D>& points, const std::vector<std::uint32_t>& mine, const double* c, double r2) {
+  const double reach = r2 * (1 + 1e-9) + 1e-300;
+  for (std::uint32_t p : mine)
+    if (points.distance2(p, c) <= reach) return true;
+  return false;
+}
+
+// (A)'s first phase: in site order, each site takes its c_min nearest unassigned points.
+// A query's result stays the sequential loop's answer as long as none of its points is taken
+// (removals only shrink the set it was the nearest of), so results are kept across rounds:
+// - a round's window of sites first brings each result up to date in parallel: a site whose
+//   result is missing, or shares a point with the ball of a site taken since its query
+//   (`checked`), queries the tree as it stands;
+// - then the longest prefix of the window whose results share no point with the balls of the
+//   earlier sites of the prefix is taken, in order, and its point sets (disjoint) leave the
+//   tree in parallel; the first site of a sharing pair starts the next round.
+// Every taken result is the one the sequential loop gets: the same assignment for any thread
+// count (test LccvdKdTree.ParallelInitializationRoundsMatchOneThread).
+template <int D>
+void take_nearest_points(Diagram<D>& g, KdTree<D>& points) {
   const std::size_t S = g.sites();
   // Below kParallelQueryPoints a query costs less than waking the other threads for it (and
   // their spinning afterwards slows the serial part on a loaded machine): rounds of one.
   constexpr std::uint32_t kParallelQueryPoints = 256;
   const std::size_t threads =
       g.cmin >= kParallelQueryPoints ? std::size_t(std::max(1, omp_get_max_threads())) : std::size_t(1);
-  std::vector<std::vector<std::uint32_t>> near;
-  std::vector<double> r;
+  std::vector<std::vector<std::uint32_t>> near(S);  // tree positions; filled in a window only
+  std::vector<double> r2(S, 0);                      // squared radius of a site's ball
+  std::vector<std::size_t> checked(S, 0);            // result valid against sites [0, checked)
+  std::vector<std::uint8_t> queried(S, 0);
+  auto may_share = [&](std::size_t u, std::size_t t) {
+    return balls_may_touch<D>(g.site[u], std::sqrt(r2[u]), g.site[t], std::sqrt(r2[t])) &&
+           shares_ball(points, near[u], g.site[t].data(), r2[t]);
+  };
   std::size_t next = 0, batch = threads;
+  // HPV_LCCVD_TRACE only: rounds, queries run, and the seconds of the query, prefix and removal
+  // steps (whether the rounds or the queries themselves bound this phase on many cores).
+  std::FILE* const trace = trace_file();
+  std::size_t rounds = 0, queries = 0;
+  double query_s = 0, prefix_s = 0, remove_s = 0;
+  auto lap_start = std::chrono::steady_clock::now();
+  auto lap = [&](double* acc) {
+    if (!trace) return;
+    const auto now = std::chrono::steady_clock::now();
+    *acc += std::chrono::duration<double>(now - lap_start).count();
+    lap_start = now;
+  };
   while (next < S) {
     const std::size_t B = std::min(batch, S - next);
-    if (near.size() < B) near.resize(B);
-    r.assign(B, 0);
-#pragma omp parallel for schedule(dynamic, 1) if (threads > 1)
+    ++rounds;
+#pragma omp parallel for schedule(dynamic, 1) if (threads > 1) reduction(+ : queries)
     for (std::ptrdiff_t b = 0; b < std::ptrdiff_t(B); ++b) {
-      double kth_d2 = 0;
-      points.nearest(g.site[next + b].data(), g.cmin, &near[b], &kth_d2);
-      r[b] = std::sqrt(kth_d2);
+      const std::size_t u = next + std::size_t(b);
+      bool valid = queried[u] != 0;
+      for (std::size_t t = checked[u]; t < next && valid; ++t) valid = !may_share(u, t);
+      if (!valid) {
+        points.nearest_positions(g.site[u].data(), g.cmin, &near[u], &r2[u]);
+        queried[u] = 1;
+        ++queries;
+      }
+      checked[u] = next;
     }
-    std::size_t take = 1;  // the first query of a round is exact
+    lap(&query_s);
+    std::size_t take = 1;  // the first site of a round is up to date
     for (; take < B; ++take) {
-      if (near[take].size() < g.cmin) break;  // it saw every point left: any removal changes it
-      bool touches = false;
-      for (std::size_t t = 0; t < take && !touches; ++t)
-        touches = balls_may_touch<D>(g.site[next + take], r[take], g.site[next + t], r[t]);
-      if (touches) break;
+      bool shares = false;
+      for (std::size_t t = next; t < next + take && !shares; ++t) shares = may_share(next + take, t);
+      if (shares) break;
     }
+    lap(&prefix_s);
     // The prefix's point sets are disjoint: each site takes its own in parallel.
 #pragma omp parallel for schedule(dynamic, 1) if (threads > 1 && take > 1)
     for (std::ptrdiff_t t = 0; t < std::ptrdiff_t(take); ++t) {
       const std::size_t s = next + std::size_t(t);
-      for (std::uint32_t k : near[t]) g.pts[s].push_back(slot_near<D>(g.geo, pos, k, g.site[s].data()));
-      points.remove_all(near[t]);
+      for (std::uint32_t p : near[s])
+        g.pts[s].push_back(slot_at<D>(g.geo, points.x_at(p), points.id_at(p), g.site[s].data()));
+      points.remove_positions(near[s]);
+      std::vector<std::uint32_t>().swap(near[s]);
     }
+    lap(&remove_s);
     next += take;
-    // Rounds grow while whole rounds are taken and shrink to what was taken (plus a margin);
-    // the size only affects the time, never the result.
+    // Windows grow while whole windows are taken and shrink to twice what was taken; the size
+    // only affects the time, never the result (results beyond a cut are kept).
     if (threads > 1)
-      batch = take == B ? std::min<std::size_t>(2 * B, 64 * threads) : std::max(threads, take + take / 2 + 1);
+      batch = take == B ? std::min<std::size_t>(2 * B, 64 * threads) : std::max(threads, 2 * take + 1);
+  }
+  if (trace) {
+    std::fprintf(trace,
+                 "{\"phase\": \"init_nearest_rounds\", \"rounds\": %zu, \"queries\": %zu, \"sites\": %zu, "
+                 "\"threads\": %zu, \"query_s\": %.6f, \"prefix_s\": %.6f, \"remove_s\": %.6f}\n",
+                 rounds, queries, S, threads, query_s, prefix_s, remove_s);
+    std::fflush(trace);
   }
 }
 
@@ -148,7 +201,7 @@ void initialize(Diagram<D>& g, const float* pos, std::size_t n, std::uint64_t se
   KdTree<D> points(pos, n, kPointLeaf);
   std::vector<std::uint32_t> near;
   phase.emplace("init_nearest");
-  take_nearest_points(g, points, pos);
+  take_nearest_points(g, points);
   phase.emplace("init_rest");
   if (points.alive_count() > 0) {
     KdTree<D> open_sites(start.data(), S);

@@ -16,10 +16,14 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <memory>
 #include <numeric>
+#include <optional>
 #include <parallel/algorithm>
 #include <queue>
 #include <vector>
+
+#include "lccvd/trace.h"
 
 namespace hpv::lccvd {
 
@@ -28,22 +32,30 @@ class KdTree {
  public:
   // pts: n points of D floats (copied).
   KdTree(const float* pts, std::size_t n, int leaf_size = 16) : n_(n), leaf_size_(std::max(1, leaf_size)) {
-    items_.resize(n);
+    // Sub-phases for HPV_LCCVD_TRACE (the GPU host has no profiler): copy, top levels, subtrees.
+    std::optional<PhaseTrace> phase(std::in_place, "kdtree_copy");
+    // The arrays are left uninitialized and first written by the threads (a serial zero fill
+    // of n * 21 bytes would fault every page in on one core): leaf_of_ by the leaves of the
+    // build, pos_of_ after it.
+    items_.reset(new Item[n]);
+    alive_.reset(new std::uint8_t[n]);
+    pos_of_.reset(new std::uint32_t[n]);
+    leaf_of_.reset(new int[n]);
     const std::ptrdiff_t N = std::ptrdiff_t(n);
 #pragma omp parallel for schedule(static) if (n > kParallelBuild)
     for (std::ptrdiff_t i = 0; i < N; ++i) {
       for (int a = 0; a < D; ++a) items_[i].x[a] = pts[std::size_t(i) * D + a];
       items_[i].id = std::uint32_t(i);
+      alive_[i] = 1;
     }
-    alive_.assign(n, 1);
-    pos_of_.assign(n, 0);
-    leaf_of_.assign(n, 0);
     if (n == 0) return;
     nodes_.resize(node_count(n));
     // The top levels split with a parallel selection (outside any parallel region: nested
     // regions would run on one thread); below, each subtree is an OpenMP task.
     std::vector<Subtree> below;
+    phase.emplace("kdtree_top");
     build_top(Subtree{0, 0, std::uint32_t(n), -1}, &below);
+    phase.emplace("kdtree_subtrees");
 #pragma omp parallel
 #pragma omp single
     for (const Subtree& t : below) {
@@ -64,15 +76,21 @@ class KdTree {
     for (int nd = leaf_of_[s]; nd >= 0; nd = nodes_[nd].parent) --nodes_[nd].alive;
   }
 
-  // Removes the points `ids` (alive, distinct): one walk up per leaf they touch, not per point
-  // (a site's points are few leaves). Calls for disjoint id sets may run concurrently (no query
-  // at the same time): the counts are decremented atomically, and integer sums do not depend
-  // on the order.
+  // Removes the points `ids` (alive, distinct); see remove_positions.
   void remove_all(const std::vector<std::uint32_t>& ids) {
+    std::vector<std::uint32_t> at(ids.size());
+    for (std::size_t r = 0; r < ids.size(); ++r) at[r] = pos_of_[ids[r]];
+    remove_positions(at);
+  }
+
+  // Removes the points at tree positions `at` (distinct): one walk up per leaf they touch, not
+  // per point (a site's points are few leaves). Calls for disjoint sets may run concurrently
+  // (no query at the same time): the counts are decremented atomically, and integer sums do
+  // not depend on the order.
+  void remove_positions(const std::vector<std::uint32_t>& at) {
     std::vector<int> leaves;
-    leaves.reserve(ids.size());
-    for (std::uint32_t i : ids) {
-      const std::uint32_t s = pos_of_[i];
+    leaves.reserve(at.size());
+    for (std::uint32_t s : at) {
       if (!alive_[s]) continue;
       alive_[s] = 0;
       leaves.push_back(leaf_of_[s]);
@@ -87,22 +105,29 @@ class KdTree {
     }
   }
 
-  // Up to k nearest alive points to q, nearest first (ties: lower index first); *kth_d2: the
-  // squared distance of the last one returned (0 when none). The candidates go into a buffer
-  // that is cut back to the k best whenever it holds 2k (nth_element), which costs O(1) per
-  // candidate instead of a heap's O(log k) at k in the thousands.
+  // Up to k nearest alive points to q, nearest first (ties: lower index first), as point
+  // indices; *kth_d2: the squared distance of the last one returned (0 when none).
   void nearest(const double* q, std::size_t k, std::vector<std::uint32_t>* out, double* kth_d2 = nullptr) const {
+    nearest_positions(q, k, out, kth_d2);
+    for (std::uint32_t& s : *out) s = items_[s].id;
+  }
+
+  // The same points as nearest(), as tree positions (id_at, x_at, alive_at and
+  // remove_positions read them without the index's random accesses). The candidates go into a
+  // buffer that is cut back to the k best whenever it holds 2k (nth_element), which costs O(1)
+  // per candidate instead of a heap's O(log k) at k in the thousands.
+  void nearest_positions(const double* q, std::size_t k, std::vector<std::uint32_t>* out,
+                         double* kth_d2 = nullptr) const {
     out->clear();
     if (kth_d2) *kth_d2 = 0;
     if (k == 0 || alive_count() == 0) return;
-    using Cand = std::pair<double, std::uint32_t>;  // (squared distance, index): a total order
     std::vector<Cand> cand;
     cand.reserve(2 * std::min(k, alive_count()) + leaf_size_);
     double worst = std::numeric_limits<double>::infinity();  // k-th best so far, once cut
     auto cut = [&] {
       std::nth_element(cand.begin(), cand.begin() + std::ptrdiff_t(k - 1), cand.end());
       cand.resize(k);
-      worst = cand[k - 1].first;
+      worst = cand[k - 1].d2;
     };
     std::priority_queue<std::pair<double, int>, std::vector<std::pair<double, int>>, std::greater<>> todo;
     todo.push({0.0, 0});
@@ -115,18 +140,14 @@ class KdTree {
       if (node.left < 0) {
         for (std::uint32_t s = node.begin; s < node.end; ++s) {
           if (!alive_[s]) continue;
-          double d2 = 0;
-          for (int a = 0; a < D; ++a) {
-            const double d = double(items_[s].x[a]) - q[a];
-            d2 += d * d;
-          }
-          if (d2 <= worst) cand.push_back({d2, items_[s].id});  // ties kept: the sort decides
+          const double d2 = distance2(s, q);
+          if (d2 <= worst) cand.push_back({d2, items_[s].id, s});  // ties kept: the sort decides
         }
         if (cand.size() >= 2 * k) {
           cut();
         } else if (worst == std::numeric_limits<double>::infinity() && cand.size() >= k) {
           // The first k candidates bound the k-th distance already: prune from here on.
-          worst = std::max_element(cand.begin(), cand.end())->first;
+          worst = std::max_element(cand.begin(), cand.end())->d2;
         }
         continue;
       }
@@ -136,14 +157,33 @@ class KdTree {
     if (cand.size() > k) cut();
     std::sort(cand.begin(), cand.end());
     out->resize(cand.size());
-    for (std::size_t r = 0; r < cand.size(); ++r) (*out)[r] = cand[r].second;
-    if (kth_d2) *kth_d2 = cand.back().first;
+    for (std::size_t r = 0; r < cand.size(); ++r) (*out)[r] = cand[r].at;
+    if (kth_d2) *kth_d2 = cand.back().d2;
   }
+
+  // The squared distance from q to the point at tree position s, computed as nearest() does.
+  double distance2(std::uint32_t s, const double* q) const {
+    double d2 = 0;
+    for (int a = 0; a < D; ++a) {
+      const double d = double(items_[s].x[a]) - q[a];
+      d2 += d * d;
+    }
+    return d2;
+  }
+  std::uint32_t id_at(std::uint32_t s) const { return items_[s].id; }
+  const float* x_at(std::uint32_t s) const { return items_[s].x; }
+  bool alive_at(std::uint32_t s) const { return alive_[s] != 0; }
 
  private:
   struct Item {
     float x[D];
     std::uint32_t id;
+  };
+  // A query's candidate: ordered by (squared distance, point index), a total order.
+  struct Cand {
+    double d2;
+    std::uint32_t id, at;
+    bool operator<(const Cand& o) const { return d2 < o.d2 || (d2 == o.d2 && id < o.id); }
   };
   struct Node {
     float lo[D], hi[D];
@@ -188,6 +228,28 @@ class KdTree {
     }
   };
 
+  // The box of items_[b, e). The top levels' nodes (tens of millions of points, outside any
+  // parallel region) reduce over threads; min and max do not depend on the order.
+  void bounding_box(std::uint32_t b, std::uint32_t e, float* lo_out, float* hi_out) const {
+    float lo[D], hi[D];
+    for (int a = 0; a < D; ++a) { lo[a] = std::numeric_limits<float>::max(); hi[a] = -lo[a]; }
+    // lo and hi are passed, not captured: inside the region they name the threads' copies.
+    auto extend = [this](std::ptrdiff_t s, float* l, float* h) {
+      for (int a = 0; a < D; ++a) {
+        l[a] = std::min(l[a], items_[s].x[a]);
+        h[a] = std::max(h[a], items_[s].x[a]);
+      }
+    };
+    const std::ptrdiff_t B = b, E = e;
+    if (e - b > kParallelSelect) {  // not as an if clause: an inactive region per node costs
+#pragma omp parallel for schedule(static) reduction(min : lo[:D]) reduction(max : hi[:D])
+      for (std::ptrdiff_t s = B; s < E; ++s) extend(s, lo, hi);
+    } else {
+      for (std::ptrdiff_t s = B; s < E; ++s) extend(s, lo, hi);
+    }
+    for (int a = 0; a < D; ++a) { lo_out[a] = lo[a]; hi_out[a] = hi[a]; }
+  }
+
   // Node t's box and counts; false for a leaf (its points then name it), else *axis (the
   // widest) and the children's ids: id + 1 and id + 1 + (nodes of the left half).
   bool make_node(const Subtree& t, int* axis) {
@@ -196,12 +258,7 @@ class KdTree {
     nd.end = t.e;
     nd.alive = t.e - t.b;
     nd.parent = t.parent;
-    for (int a = 0; a < D; ++a) { nd.lo[a] = std::numeric_limits<float>::max(); nd.hi[a] = -nd.lo[a]; }
-    for (std::uint32_t s = t.b; s < t.e; ++s)
-      for (int a = 0; a < D; ++a) {
-        nd.lo[a] = std::min(nd.lo[a], items_[s].x[a]);
-        nd.hi[a] = std::max(nd.hi[a], items_[s].x[a]);
-      }
+    bounding_box(t.b, t.e, nd.lo, nd.hi);
     if (t.e - t.b <= std::uint32_t(leaf_size_)) {
       for (std::uint32_t s = t.b; s < t.e; ++s) leaf_of_[s] = t.id;
       nodes_[t.id] = nd;
@@ -226,7 +283,7 @@ class KdTree {
     int axis = 0;
     if (!make_node(t, &axis)) return;
     const std::uint32_t mid = t.b + (t.e - t.b) / 2;
-    __gnu_parallel::nth_element(items_.begin() + t.b, items_.begin() + mid, items_.begin() + t.e, AxisLess{axis});
+    __gnu_parallel::nth_element(items_.get() + t.b, items_.get() + mid, items_.get() + t.e, AxisLess{axis});
     build_top(Subtree{nodes_[t.id].left, t.b, mid, t.id}, below);
     build_top(Subtree{nodes_[t.id].right, mid, t.e, t.id}, below);
   }
@@ -236,7 +293,7 @@ class KdTree {
     int axis = 0;
     if (!make_node(Subtree{id, b, e, parent}, &axis)) return;
     const std::uint32_t mid = b + (e - b) / 2;
-    std::nth_element(items_.begin() + b, items_.begin() + mid, items_.begin() + e, AxisLess{axis});
+    std::nth_element(items_.get() + b, items_.get() + mid, items_.get() + e, AxisLess{axis});
     const int left = nodes_[id].left, right = nodes_[id].right;
     const bool spawn = e - b > kParallelBuild;
 #pragma omp task if (spawn)
@@ -256,10 +313,10 @@ class KdTree {
 
   std::size_t n_;
   int leaf_size_;
-  std::vector<Item> items_;           // tree order
-  std::vector<std::uint8_t> alive_;   // tree order
-  std::vector<std::uint32_t> pos_of_; // point index -> tree position
-  std::vector<int> leaf_of_;          // tree position -> leaf node
+  std::unique_ptr<Item[]> items_;           // tree order
+  std::unique_ptr<std::uint8_t[]> alive_;   // tree order
+  std::unique_ptr<std::uint32_t[]> pos_of_; // point index -> tree position
+  std::unique_ptr<int[]> leaf_of_;          // tree position -> leaf node
   std::vector<Node> nodes_;
   std::map<std::size_t, std::size_t> count_memo_;
 };
