@@ -287,6 +287,57 @@ TEST(LccvdSlots, RefreshOfChangedSitesEqualsAFullRefresh) {
   }
 }
 
+// Groups not planned again (plan_cache.h) change nothing: the same points per site, the same
+// sites and the same statistics as planning every group in every iteration, strict and loose,
+// on a torus and in a box; and some groups were reused.
+TEST(LccvdSlots, KeptCleanPlansChangeNothing) {
+  struct Run {
+    const char* spec;
+    std::uint32_t m;
+    double looseness;
+  };
+  for (const Run& run : {Run{"balzer-constant?n=16384&seed=4&grid=1&periodic=1", 64, 0.0},
+                         Run{"balzer-rho?n=12288&seed=6", 48, 0.2}}) {
+    const Particles pts = read_particles(std::string("synthetic:") + run.spec, ReadOptions{});
+    Params p;
+    p.points_per_site = run.m;
+    p.looseness = run.looseness;
+    p.group_size = 16;
+    const std::size_t n = pts.count(0);
+    const Capacity cap = capacity_for(n, p);
+    std::vector<Diagram<2>> g(2);
+    std::vector<StepStats> st(2);
+    for (int keep = 0; keep < 2; ++keep) {
+      g[keep].geo = Geometry::from(pts);
+      g[keep].cmin = cap.cmin;
+      g[keep].cmax = cap.cmax;
+      g[keep].resize(cap.sites);
+      initialize(g[keep], pts.frames[0].pos.data(), n, p.seed);
+      auto store = make_host_slot_store<2>(cap.sites, cap.cmax, cap.cmin, cap.cmax, g[keep].geo);
+      SlotExchangeOptions o;
+      o.keep_clean_plans = keep == 1;
+      exchange_slots(g[keep], p, &st[keep], *store, o);
+    }
+    EXPECT_EQ(st[0].plans_reused, 0u) << run.spec;
+    EXPECT_GT(st[1].plans_reused, 0u) << run.spec << ": no group plan was reused";
+    EXPECT_EQ(st[0].iterations, st[1].iterations) << run.spec;
+    EXPECT_EQ(st[0].exchanged, st[1].exchanged) << run.spec;
+    EXPECT_EQ(st[0].pairs_checked, st[1].pairs_checked) << run.spec;
+    EXPECT_EQ(st[0].pairs_pruned, st[1].pairs_pruned) << run.spec;
+    EXPECT_EQ(st[0].pairs_stable, st[1].pairs_stable) << run.spec;
+    EXPECT_EQ(st[0].energy_history, st[1].energy_history) << run.spec;
+    EXPECT_EQ(g[0].site, g[1].site) << run.spec;
+    bool same_points = true;
+    for (std::size_t s = 0; s < cap.sites && same_points; ++s) {
+      same_points = g[0].pts[s].size() == g[1].pts[s].size();
+      for (std::size_t k = 0; k < g[0].pts[s].size() && same_points; ++k) same_points = g[0].pts[s][k].id == g[1].pts[s][k].id;
+    }
+    EXPECT_TRUE(same_points) << run.spec;
+    std::printf("[ LccvdSlots ] %s: %u iterations, %llu group plans reused\n", run.spec, st[1].iterations,
+                static_cast<unsigned long long>(st[1].plans_reused));
+  }
+}
+
 // Without a usable GPU --device cuda is a clear error, not a silent CPU run; auto takes the CPU.
 TEST(LccvdSlots, DeviceCudaWithoutGpuIsAClearError) {
   std::string why;

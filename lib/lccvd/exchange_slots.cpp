@@ -12,6 +12,7 @@
 #include "core/timing.h"
 #include "lccvd/exchange_loop.h"
 #include "lccvd/groups.h"
+#include "lccvd/plan_cache.h"
 #include "lccvd/trace.h"
 
 
@@ -145,10 +146,11 @@ bool pair_may_exchange(const Diagram<D>& g, const std::vector<std::uint32_t>& co
 //   the CPU runs the passes), in fewer lockstep steps than one per pass.
 template <int D>
 std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& count,
-                              const std::vector<std::uint32_t>& sites, GroupStats* st) {
+                              const std::vector<std::uint32_t>& sites, GroupStats* st, std::uint64_t* candidates) {
   const auto pairs = candidate_pairs(
       g, sites, [&](std::uint32_t i, std::uint32_t j) { return pair_may_exchange(g, count, i, j); },
       &st->pruned);  // local indices into `sites`
+  *candidates = pairs.size();
   std::vector<Task> tasks;
   std::vector<std::uint8_t> touched(sites.size(), 0);  // in a kept item of this iteration
   std::vector<std::uint32_t> step_of(sites.size(), 0);  // last step (1-based) naming the site
@@ -176,6 +178,14 @@ std::vector<Task> group_tasks(Diagram<D>& g, const std::vector<std::uint32_t>& c
       step_of[a] = step_of[b] = step;
     }
   return tasks;
+}
+
+// Whether every item of a group's results came back stable, unchanged or empty: then its
+// pairs' records match the versions (plan_cache.h).
+inline bool all_stable_or_unchanged(const TaskResult* results, std::size_t n) {
+  for (std::size_t k = 0; k < n; ++k)
+    if (results[k].status == kTaskPruned || results[k].status == kTaskChanged) return false;
+  return true;
 }
 
 // Statistics and stability records of one group's results, in item order.
@@ -266,7 +276,7 @@ std::unique_ptr<SlotStore<D>> make_host_slot_store(std::uint32_t sites, std::uin
 }
 
 template <int D>
-void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store) {
+void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store, const SlotExchangeOptions& o) {
   const std::uint32_t S = std::uint32_t(g.sites()), cap = g.cmax;
   refresh_sites(g);  // exact sums and radii to start from
   {
@@ -304,6 +314,7 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
   std::vector<GroupSteps> steps;
   std::vector<TaskResult> results;
   std::vector<std::uint32_t> site_order;  // site_groups' scratch between iterations
+  GroupPlanCache kept(displacement_cycle(D));
   while (loop.more(S)) {
     const auto t_plan = std::chrono::steady_clock::now();
     const auto groups = site_groups(g, p.group_size, int(st->iterations), &site_order);
@@ -311,9 +322,22 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
     trace.groups_s += seconds_since(t_plan);
     std::vector<std::vector<Task>> per_group(groups.size());
     std::vector<GroupStats> gs(groups.size());
-#pragma omp parallel for schedule(dynamic, 1)
-    for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k)
-      per_group[k] = group_tasks(g, count, groups[k], &gs[k]);
+    const int dir = int(st->iterations % std::uint32_t(displacement_cycle(D)));  // site_groups' direction
+    if (o.keep_clean_plans) kept.prepare(dir, groups.size());
+    std::uint64_t reused = 0;
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : reused)
+    for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(groups.size()); ++k) {
+      std::uint64_t candidates = 0, pruned = 0;
+      if (o.keep_clean_plans && kept.clean(dir, std::size_t(k), groups[k], g.version, g.radius, &candidates, &pruned)) {
+        gs[k].stable = candidates;  // what planning it again would count: every pair surely stable
+        gs[k].pruned = pruned;
+        ++reused;
+        continue;
+      }
+      per_group[k] = group_tasks(g, count, groups[k], &gs[k], &candidates);
+      if (o.keep_clean_plans) kept.remember(dir, std::size_t(k), groups[k], g.version, g.radius, candidates, gs[k].pruned);
+    }
+    st->plans_reused += reused;
     trace.tasks_s += seconds_since(t_tasks);
     steps.assign(groups.size(), GroupSteps());
     std::size_t items = 0;
@@ -339,7 +363,9 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
 #pragma omp parallel for schedule(dynamic, 4) if (std::ptrdiff_t(items) > kSmallLoop)
     for (std::ptrdiff_t k = 0; k < G; ++k) {
       const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
-      tally_results(g, tasks.data() + first, results.data() + first, std::size_t(steps[k].steps) * kWarpLanes, &gs[k]);
+      const std::size_t n = std::size_t(steps[k].steps) * kWarpLanes;
+      tally_results(g, tasks.data() + first, results.data() + first, n, &gs[k]);
+      if (o.keep_clean_plans && !all_stable_or_unchanged(results.data() + first, n)) kept.mark_dirty(dir, std::size_t(k));
     }
     GroupStats total;
     for (const GroupStats& s_k : gs) total += s_k;
@@ -375,7 +401,7 @@ template std::unique_ptr<SlotStore<2>> make_host_slot_store<2>(std::uint32_t, st
                                                                std::uint32_t, const Geometry&);
 template std::unique_ptr<SlotStore<3>> make_host_slot_store<3>(std::uint32_t, std::uint32_t, std::uint32_t,
                                                                std::uint32_t, const Geometry&);
-template void exchange_slots<2>(Diagram<2>&, const Params&, StepStats*, SlotStore<2>&);
-template void exchange_slots<3>(Diagram<3>&, const Params&, StepStats*, SlotStore<3>&);
+template void exchange_slots<2>(Diagram<2>&, const Params&, StepStats*, SlotStore<2>&, const SlotExchangeOptions&);
+template void exchange_slots<3>(Diagram<3>&, const Params&, StepStats*, SlotStore<3>&, const SlotExchangeOptions&);
 
 }  // namespace hpv::lccvd

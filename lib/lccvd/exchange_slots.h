@@ -14,10 +14,17 @@
 
 namespace hpv::lccvd {
 
+struct SlotExchangeOptions {
+  // Groups whose sites and versions are those of their last clean plan are not planned again
+  // (plan_cache.h; the same result). Off only to test that.
+  bool keep_clean_plans = true;
+};
+
 // (B) with a SlotStore made for g (g.sites() sites, cap = g.cmax): uploads g, iterates as
 // exchange() does (ExchangeLoop), downloads the points into g.
 template <int D>
-void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store);
+void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>& store,
+                    const SlotExchangeOptions& o = SlotExchangeOptions());
 
 // Bytes of the slot arrays and of the candidate scratch of `groups` groups (kWarpLanes lanes of
 // 2 * cap candidates each), for the memory check of the GPU path.

@@ -86,6 +86,9 @@ struct StepStats {
   // kCuda, kHostSlots: the steps of the slowest group, summed over the iterations (the kernel's
   // lockstep length: its time is about this many steps of one pair exchange each).
   std::uint64_t lockstep_steps = 0;
+  // kCuda, kHostSlots: groups not planned again because their last plan was clean and nothing
+  // in them changed since (plan_cache.h), summed over the iterations.
+  std::uint64_t plans_reused = 0;
   nlohmann::json to_json() const;
 };
 

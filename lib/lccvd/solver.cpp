@@ -59,7 +59,7 @@ nlohmann::json StepStats::to_json() const {
   return {{"iterations", iterations}, {"exchanged", exchanged}, {"pairs_checked", pairs_checked},
           {"pairs_pruned", pairs_pruned}, {"pairs_stable", pairs_stable}, {"relax_rounds", relax_rounds},
           {"bad_sites", bad_sites}, {"stop_reason", stop_reason}, {"energy_initial", energy_initial},
-          {"energy", energy}, {"device_bytes", device_bytes}, {"lockstep_steps", lockstep_steps},
+          {"energy", energy}, {"device_bytes", device_bytes}, {"lockstep_steps", lockstep_steps}, {"plans_reused", plans_reused},
           {"seconds",
            {{"init", seconds_init}, {"exchange", seconds_exchange}, {"exchange_store", seconds_store},
             {"exchange_plan", seconds_plan}, {"exchange_kernel", seconds_kernel},
