@@ -11,10 +11,12 @@ file(GLOB HPV_TOOL_SOURCES CONFIGURE_DEPENDS simmat/*.cpp lccvd/*.cpp vdi/*.cpp 
 foreach(_dir IN LISTS HPV_EXCLUDE_DIRS)
   list(FILTER HPV_TOOL_SOURCES EXCLUDE REGEX "/${_dir}/")
 endforeach()
-# Files that need an optional library are named *_vdb.cpp, *_oiio.cpp, *_nifti.cpp and are
-# left out (and replaced by a *_missing stub that names the library) when it is absent.
+# Files that need an optional library are named *_vdb.cpp, *_oiio.cpp, *_nifti.cpp (in io/ and
+# ldimesh/) and are left out (and replaced by a *_missing stub that names the library) when it
+# is absent.
 foreach(opt vdb oiio nifti)
   list(FILTER HPV_IO_SOURCES EXCLUDE REGEX "_${opt}(_missing)?\\.cpp$")
+  list(FILTER HPV_TOOL_SOURCES EXCLUDE REGEX "_${opt}(_missing)?\\.cpp$")
 endforeach()
 
 add_library(hpv STATIC ${HPV_CORE_SOURCES} ${HPV_IO_SOURCES} ${HPV_RENDER_SOURCES} ${HPV_SYNTH_SOURCES}
@@ -30,9 +32,9 @@ target_compile_definitions(hpv PUBLIC ${HDF5_DEFINITIONS})
 
 macro(hpv_optional_sources flag suffix)
   if(${flag})
-    file(GLOB _src CONFIGURE_DEPENDS io/*_${suffix}.cpp)
+    file(GLOB _src CONFIGURE_DEPENDS io/*_${suffix}.cpp ldimesh/*_${suffix}.cpp)
   else()
-    file(GLOB _src CONFIGURE_DEPENDS io/*_${suffix}_missing.cpp)
+    file(GLOB _src CONFIGURE_DEPENDS io/*_${suffix}_missing.cpp ldimesh/*_${suffix}_missing.cpp)
   endif()
   target_sources(hpv PRIVATE ${_src})
 endmacro()

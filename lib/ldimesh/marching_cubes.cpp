@@ -6,6 +6,8 @@
 #include <cmath>
 #include <vector>
 
+#include "ldimesh/vdb_mesh.h"
+
 namespace hpv::ldi {
 
 namespace {
@@ -90,21 +92,15 @@ const CubeTables& tables() {
   return t;
 }
 
-struct Lattice {
-  std::array<int, 3> n;  // cells per axis
-  Vec3d lo, h;
-  Vec3d point(int i, int j, int k) const { return {lo.x + i * h.x, lo.y + j * h.y, lo.z + k * h.z}; }
-};
+}  // namespace
 
-void sample_slice(const ScalarSource& src, const Lattice& L, int k, std::vector<double>& out, int threads) {
+void sample_mc_slice(const ScalarSource& src, const McLattice& L, int k, std::vector<double>& out, int threads) {
   const int px = L.n[0] + 1, py = L.n[1] + 1;
   out.resize(std::size_t(px) * py);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int j = 0; j < py; ++j)
     for (int i = 0; i < px; ++i) out[std::size_t(j) * px + i] = src.value(L.point(i, j, k));
 }
-
-}  // namespace
 
 std::array<int, 3> mc_lattice(const Box& b, int cells) {
   Vec3d e = b.extent();
@@ -114,13 +110,18 @@ std::array<int, 3> mc_lattice(const Box& b, int cells) {
   return n;
 }
 
+McLattice make_mc_lattice(const Box& b, int cells) {
+  McLattice L;
+  L.n = mc_lattice(b, cells);
+  L.lo = b.lo;
+  for (int a = 0; a < 3; ++a) L.h[a] = b.extent()[a] / L.n[a];
+  return L;
+}
+
 Mesh marching_cubes(const ScalarSource& src, double iso, const McParams& p) {
   const CubeTables& T = tables();
   const Box b = src.domain();
-  Lattice L;
-  L.n = mc_lattice(b, p.cells);
-  L.lo = b.lo;
-  for (int a = 0; a < 3; ++a) L.h[a] = b.extent()[a] / L.n[a];
+  const McLattice L = make_mc_lattice(b, p.cells);
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
   const int px = L.n[0] + 1, py = L.n[1] + 1;
   const std::size_t slice = std::size_t(px) * py;
@@ -132,9 +133,9 @@ Mesh marching_cubes(const ScalarSource& src, double iso, const McParams& p) {
   // Vertices at lattice points whose value is exactly iso, shared by all edges ending there, so
   // the triangles that collapse there are dropped without opening cracks.
   std::vector<int> cv0(slice, -1), cv1(slice, -1);
-  sample_slice(src, L, 0, f0, threads);
+  sample_mc_slice(src, L, 0, f0, threads);
   for (int k = 0; k < L.n[2]; ++k) {
-    sample_slice(src, L, k + 1, f1, threads);
+    sample_mc_slice(src, L, k + 1, f1, threads);
     std::fill(ex1.begin(), ex1.end(), -1);
     std::fill(ey1.begin(), ey1.end(), -1);
     std::fill(ez.begin(), ez.end(), -1);
@@ -195,8 +196,12 @@ Mesh marching_cubes(const ScalarSource& src, double iso, const McParams& p) {
   return m;
 }
 
+Mesh lattice_mesh(const ScalarSource& src, double iso, const McParams& p, LatticeMethod method) {
+  return method == LatticeMethod::vdb ? vdb_volume_to_mesh(src, iso, p) : marching_cubes(src, iso, p);
+}
+
 Mesh marching_cubes_matching(const ScalarSource& src, double iso, std::size_t target, double tolerance,
-                             int threads, int* cells_used) {
+                             int threads, int* cells_used, LatticeMethod method) {
   McParams p;
   p.threads = threads;
   p.cells = std::max(2, int(std::sqrt(double(target) / 6.0)));
@@ -204,7 +209,7 @@ Mesh marching_cubes_matching(const ScalarSource& src, double iso, std::size_t ta
   double best_err = 1e300;
   int best_cells = p.cells;
   for (int it = 0; it < 6; ++it) {
-    Mesh m = marching_cubes(src, iso, p);
+    Mesh m = lattice_mesh(src, iso, p, method);
     double count = double(m.triangle_count());
     double err = std::fabs(count - double(target)) / std::max(1.0, double(target));
     if (err < best_err) {
