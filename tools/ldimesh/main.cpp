@@ -2,7 +2,7 @@
 // (thesis Sec. 5.2, README-ldimesh).
 //   ldimesh SOURCE -o mesh.ply [--iso V] [--res N] [--dirs x,y,z] [--trim R] [--stages preview]
 //           [--refine-levels L] [--refine-tol T] [--refine-no-grow] [--refine-templates tri|quad]
-//           [--quads] [--ascii] [--step S] [--method ldi|mc] [--mc-cells N] [--threads N]
+//           [--quads] [--ascii] [--step S] [--method ldi|mc|vdb] [--mc-cells N] [--threads N]
 //           [--stats FILE.json] [-q] [reader options]
 //   ldimesh compare MESH --against SOURCE [--iso V] [--ref-cells N] [--threads N] [--stats FILE.json]
 // SOURCE is implicit:NAME or any volume load_volume reads.
@@ -27,6 +27,7 @@
 #include "ldimesh/mesh_io.h"
 #include "ldimesh/pipeline.h"
 #include "ldimesh/topology.h"
+#include "ldimesh/vdb_mesh.h"
 #include "core/timing.h"
 
 namespace {
@@ -89,10 +90,11 @@ int run_mesh(int argc, char** argv) {
                  "combine, quads: Laplacian smoothing iterations of the new faces, projected onto the surface (default 5)");
   app.add_flag("--quads", quads, "write quads (default: triangles, each quad split along its shorter diagonal)");
   app.add_flag("--ascii", ascii, "ASCII PLY (default binary little-endian)");
-  app.add_option("--method", method, "ldi (default) or mc (Marching Cubes baseline)");
-  app.add_option("--mc-cells", mc_cells, "mc: lattice cells along the longest axis (default 64)");
+  app.add_option("--method", method,
+                 "ldi (default), mc (our Marching Cubes baseline) or vdb (OpenVDB's volumeToMesh on the same lattice)");
+  app.add_option("--mc-cells", mc_cells, "mc, vdb: lattice cells along the longest axis (default 64)");
   app.add_option("--mc-triangles", mc_triangles,
-                 "mc: choose the lattice so the mesh has about this many triangles (within 5% where possible)");
+                 "mc, vdb: choose the lattice so the mesh has about this many triangles (within 5% where possible)");
   app.add_option("--threads", pp.threads, "CPU threads (default: all)");
   app.add_option("--stats", stats_path, "write timings, counts, topology and peak memory as JSON");
   app.add_flag("-q,--quiet", quiet, "no summary line");
@@ -104,7 +106,10 @@ int run_mesh(int argc, char** argv) {
   check_threads(app, pp.threads);
   // The mesh helpers without a thread parameter (the output's triangulation) use OpenMP's default.
   if (pp.threads > 0) omp_set_num_threads(pp.threads);
-  hpv::require(method == "ldi" || method == "mc", "--method", "must be ldi or mc (got '" + method + "')");
+  hpv::require(method == "ldi" || method == "mc" || method == "vdb", "--method",
+               "must be ldi, mc or vdb (got '" + method + "')");
+  hpv::require(method != "vdb" || L::vdb_mesh_available(), "--method vdb",
+               "needs OpenVDB, which this build lacks (rebuild with libopenvdb-dev installed)");
   pp.stages = L::parse_stages(stages);
   pp.refine_grow = !no_grow;
   hpv::require(templates.empty() || templates == "tri" || templates == "quad", "--refine-templates",
@@ -125,16 +130,18 @@ int run_mesh(int argc, char** argv) {
 
   nlohmann::json params = {{"source", input}, {"iso", iso}, {"method", method}};
   L::PipelineResult res;
-  if (method == "mc") {
+  if (method == "mc" || method == "vdb") {
     auto t1 = Clock::now();
     L::McParams mp;
     mp.cells = mc_cells;
     mp.threads = pp.threads;
+    const L::LatticeMethod lm = method == "vdb" ? L::LatticeMethod::vdb : L::LatticeMethod::mc;
     if (mc_triangles > 0) {
-      res.mesh = L::marching_cubes_matching(*src, iso, std::size_t(mc_triangles), 0.05, pp.threads, &mc_cells);
+      res.mesh = L::marching_cubes_matching(*src, iso, std::size_t(mc_triangles), 0.05, pp.threads, &mc_cells, lm);
     } else {
-      res.mesh = L::marching_cubes(*src, iso, mp);
+      res.mesh = L::lattice_mesh(*src, iso, mp, lm);
     }
+    // Both lattice methods report under "mc" (the benchmark reads one key for either).
     res.stats["seconds"]["mc"] = seconds_since(t1);
     if (res.mesh.faces.empty()) res.message = "no crossing of --iso " + num(iso) + " on the lattice; the mesh is empty";
     params["mc_cells"] = mc_cells;
