@@ -2,6 +2,7 @@
 """ldimesh benchmark: LDI meshes against Marching Cubes (thesis Sec. 5.2.4, Table 5.3, Fig. 5.12/5.13).
 
     /usr/bin/python3 bench/ldimesh_bench.py --build build --out bench/out [--quick] [--only NAMES] [--res NS] [--data DIR]
+                                            [--name BASE]
 
 For each data set and LDI resolution N (64, 128, 256, and 512 for Marschner-Lobb), runs
 `ldimesh SOURCE --res N --stats` (LDI generation and the preview mesh), `--quads`, and
@@ -11,10 +12,12 @@ seconds from `--stats`)
 and records the seconds per stage, triangle and quad counts, peak RSS; then Marching Cubes on the
 same source with lattices chosen for the preview's, the combined mesh's and the refined+combined
 mesh's triangle counts
-(`--method mc --mc-triangles T`, within 5%); then `ldimesh compare` on both against the same dense reference (forward: candidate
+(`--method mc --mc-triangles T`, within 5%), and OpenVDB's volumeToMesh on our MC's lattice at the preview's and the
+combined mesh's counts (`--method vdb`, keys vdb and vdb_comb; skipped with a message when the binary lacks OpenVDB);
+then `ldimesh compare` on all against the same dense reference (forward: candidate
 vertices, and separately triangle centroids, to the true surface; backward: reference surface points to the candidate mesh; units of
-the domain size). Writes OUT/ldimesh.json and OUT/ldimesh_error.png (error against triangle count,
-both methods) and copies both to bench/results/.
+the domain size). Writes OUT/BASE.json and OUT/BASE_error.png (BASE: --name, default ldimesh; error against
+triangle count, all methods) and copies both to bench/results/.
 """
 import argparse
 import json
@@ -79,7 +82,18 @@ def compare(tool, mesh, ds, tmp, ref_cells):
     return {k: j[k] for k in ("forward", "forward_centroids", "backward", "topology", "reference", "triangles")}
 
 
-def bench_one(tool, ds, n, tmp, ref_cells):
+def lattice_row(tool, ds, method, count, tmp, ref_cells):
+    """A lattice baseline (--method mc or vdb) at about `count` triangles, with its compare report."""
+    mesh, path = os.path.join(tmp, method + ".ply"), os.path.join(tmp, method + ".json")
+    j = stats_of([tool, ds["source"], "--method", method, "--mc-triangles", str(count), "-q", "-o", mesh,
+                  "--stats", path], path)
+    row = {"seconds": j["seconds"], "triangles": j["triangles"], "cells": j["parameters"]["mc_cells"],
+           "peak_rss_bytes": j["peak_rss_bytes"], "wall": j["wall"]}
+    row.update(compare(tool, mesh, ds, tmp, ref_cells))
+    return row
+
+
+def bench_one(tool, ds, n, tmp, ref_cells, with_vdb):
     ours_mesh, ours_stats = os.path.join(tmp, "ours.ply"), os.path.join(tmp, "ours.json")
     ours = stats_of([tool, ds["source"], "--res", str(n), "-q", "-o", ours_mesh, "--stats", ours_stats], ours_stats)
     quads_stats = os.path.join(tmp, "quads.json")
@@ -118,12 +132,11 @@ def bench_one(tool, ds, n, tmp, ref_cells):
         row[key].update(compare(tool, mesh, ds, tmp, ref_cells))
     # Marching Cubes at the preview's and at the combined mesh's triangle count.
     for key, count in (("mc", tri), ("mc_comb", comb["triangles"]), ("mc_refcomb", row["refined_combined"]["triangles"])):
-        mc_mesh, mc_stats = os.path.join(tmp, "mc.ply"), os.path.join(tmp, "mc.json")
-        mc = stats_of([tool, ds["source"], "--method", "mc", "--mc-triangles", str(count), "-q", "-o", mc_mesh,
-                       "--stats", mc_stats], mc_stats)
-        row[key] = {"seconds": mc["seconds"], "triangles": mc["triangles"], "cells": mc["parameters"]["mc_cells"],
-                    "peak_rss_bytes": mc["peak_rss_bytes"], "wall": mc["wall"]}
-        row[key].update(compare(tool, mc_mesh, ds, tmp, ref_cells))
+        row[key] = lattice_row(tool, ds, "mc", count, tmp, ref_cells)
+    # OpenVDB's volumeToMesh on the same lattices (the issue's second Marching Cubes baseline).
+    if with_vdb:
+        for key, count in (("vdb", tri), ("vdb_comb", comb["triangles"])):
+            row[key] = lattice_row(tool, ds, "vdb", count, tmp, ref_cells)
     return row
 
 
@@ -139,13 +152,16 @@ def plot(rows, path):
             ax = axes[row_i][c]
             labels = {"ours": "LDI preview", "combined": "LDI preview+combine (with quality pass)",
                       "refined": "LDI preview+refine", "refined_combined": "LDI preview+refine+combine",
-                      "mc": "Marching Cubes"}
+                      "mc": "Marching Cubes", "vdb": "OpenVDB volumeToMesh"}
+            # The lattice baselines' curves run through all of their lattices per row (preview,
+            # combined, refined+combined counts).
+            lattice_keys = {"mc": ("mc", "mc_comb", "mc_refcomb"), "vdb": ("vdb", "vdb_comb")}
             for method, marker in (("ours", "o"), ("combined", "^"), ("refined", "v"), ("refined_combined", "D"),
-                                   ("mc", "s")):
-                # MC's curve through all of its lattices per row (preview, combined, refined+combined counts).
-                keys = lambda r: ([method] if method in r else []) if method != "mc" else [
-                    k for k in ("mc", "mc_comb", "mc_refcomb") if k in r]
+                                   ("mc", "s"), ("vdb", "x")):
+                keys = lambda r: [k for k in lattice_keys.get(method, (method,)) if k in r]
                 pts = sorted([(r[m]["triangles"], r[m]) for r in rs for m in keys(r)], key=lambda t: t[0])
+                if not pts:
+                    continue
                 xs = [t for t, _ in pts]
                 ys = [max(x[kind]["mean"], 1e-18) for _, x in pts]
                 ax.loglog(xs, ys, marker=marker, linestyle="-", label=labels[method])
@@ -169,10 +185,11 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default="", help="comma-separated data set names (default: all)")
     ap.add_argument("--res", default="", help="comma-separated resolutions N (default: each data set's list)")
-    ap.add_argument("--replot", action="store_true", help="only redraw the PNG from OUT/ldimesh.json")
+    ap.add_argument("--replot", action="store_true", help="only redraw the PNG from OUT/BASE.json")
+    ap.add_argument("--name", default="ldimesh", help="base name BASE of OUT/BASE.json, OUT/BASE_error.png (default ldimesh)")
     args = ap.parse_args()
     if args.replot:
-        jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
+        jpath, ppath = output_paths(args)
         with open(jpath) as f:
             plot(json.load(f)["runs"], ppath)
         return copy_results([jpath, ppath])
@@ -180,13 +197,17 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     info = host_info()
     info["ldimesh_version"] = run([tool, "--version"])["output"].strip()
+    # "ldimesh (hpvkit V) features: cuda openvdb ..."
+    with_vdb = "openvdb" in info["ldimesh_version"].split("features:")[-1].split()
+    if not with_vdb:
+        log(f"skipping the OpenVDB columns (vdb, vdb_comb): {tool} was built without OpenVDB")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for ds in datasets(args):
             ref = REF_CELLS_IMPLICIT if ds["source"].startswith("implicit:") else 0
             for n in ds["res"]:
                 log(f"{ds['name']} N={n}")
-                rows.append(bench_one(tool, ds, n, tmp, ref))
+                rows.append(bench_one(tool, ds, n, tmp, ref, with_vdb))
                 write_doc(args, info, rows)  # after each row: a long run interrupted keeps its rows
     jpath, ppath = write_doc(args, info, rows)
     plot(rows, ppath)
@@ -196,10 +217,14 @@ def main():
 def write_doc(args, info, rows):
     doc = {"machine": info, "quick": args.quick, "only": args.only, "res": args.res, "ref_cells_implicit": REF_CELLS_IMPLICIT,
            "note": "timings on a shared 2-core machine: noisy", "runs": rows}
-    jpath, ppath = os.path.join(args.out, "ldimesh.json"), os.path.join(args.out, "ldimesh_error.png")
+    jpath, ppath = output_paths(args)
     with open(jpath, "w") as f:
         json.dump(doc, f, indent=1)
     return jpath, ppath
+
+
+def output_paths(args):
+    return os.path.join(args.out, args.name + ".json"), os.path.join(args.out, args.name + "_error.png")
 
 
 def copy_results(paths):
