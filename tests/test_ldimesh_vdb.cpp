@@ -132,26 +132,26 @@ TEST(LdimeshVdb, CliMatchesTriangleCountAndReportsLikeMc) {
   EXPECT_EQ(j["topology"]["boundary_edges"], 0);
 }
 
+// ldimesh refuses `args` (exit 2, as every input error) with a message containing `message`,
+// and writes no mesh.
+void expect_refused(const std::string& args, const std::string& message) {
+  TempDir t;
+  auto r = run_tool("ldimesh", args + " -o " + t.file("m.ply"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find(message), std::string::npos) << r.output;
+  EXPECT_FALSE(test::file_exists(t.file("m.ply")));
+}
+
 TEST(LdimeshVdb, AbsurdLatticesAreRefused) {
   SKIP_WITHOUT_OPENVDB();
-  TempDir t;
-  const std::string o = " -o " + t.file("m.ply");
   // Within --mc-cells' range for our two-slice MC, but a dense grid of 4097^3 points.
-  auto r = run_tool("ldimesh", "implicit:sphere --method vdb --mc-cells 4096" + o);
-  EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("--method vdb: a lattice of 4096x4096x4096 cells"), std::string::npos) << r.output;
-  r = run_tool("ldimesh", "implicit:sphere --method vdb --mc-cells 100000" + o);
-  EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("--mc-cells"), std::string::npos) << r.output;
-  EXPECT_FALSE(test::file_exists(t.file("m.ply")));
+  expect_refused("implicit:sphere --method vdb --mc-cells 4096", "--method vdb: a lattice of 4096x4096x4096 cells");
+  expect_refused("implicit:sphere --method vdb --mc-cells 100000", "--mc-cells");
 }
 
 TEST(LdimeshVdb, RefusedWithoutOpenVdb) {
   if (L::vdb_mesh_available()) GTEST_SKIP() << "this build has OpenVDB: the refusal is not reachable";
-  TempDir t;
-  auto r = run_tool("ldimesh", "implicit:sphere --method vdb -o " + t.file("m.ply"));
-  EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("OpenVDB"), std::string::npos) << r.output;
+  expect_refused("implicit:sphere --method vdb", "needs OpenVDB");
 }
 
 }  // namespace
