@@ -13,7 +13,8 @@ and records the seconds per stage, triangle and quad counts, peak RSS; then Marc
 same source with lattices chosen for the preview's, the combined mesh's and the refined+combined
 mesh's triangle counts
 (`--method mc --mc-triangles T`, within 5%), and OpenVDB's volumeToMesh on our MC's lattice at the preview's and the
-combined mesh's counts (`--method vdb`, keys vdb and vdb_comb; skipped with a message when the binary lacks OpenVDB);
+combined mesh's counts (`--method vdb`, keys vdb and vdb_comb; skipped with a message when the binary lacks OpenVDB;
+each lattice baseline is also timed alone at the lattice its search found, key single_lattice);
 then `ldimesh compare` on all against the same dense reference (forward: candidate
 vertices, and separately triangle centroids, to the true surface; backward: reference surface points to the candidate mesh; units of
 the domain size). Writes OUT/BASE.json and OUT/BASE_error.png (BASE: --name, default ldimesh; error against
@@ -90,6 +91,11 @@ def lattice_row(tool, ds, method, count, tmp, ref_cells):
     row = {"seconds": j["seconds"], "triangles": j["triangles"], "cells": j["parameters"]["mc_cells"],
            "peak_rss_bytes": j["peak_rss_bytes"], "wall": j["wall"]}
     row.update(compare(tool, mesh, ds, tmp, ref_cells))
+    # seconds["mc"] covers the search's lattices (up to 6); one run at the lattice found times the
+    # method alone.
+    j = stats_of([tool, ds["source"], "--method", method, "--mc-cells", str(row["cells"]), "-q", "-o", mesh,
+                  "--stats", path], path)
+    row["single_lattice"] = {"seconds": j["seconds"]["mc"], "wall": j["wall"], "peak_rss_bytes": j["peak_rss_bytes"]}
     return row
 
 
