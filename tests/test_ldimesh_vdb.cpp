@@ -116,6 +116,21 @@ TEST(LdimeshVdb, MarschnerLobbAgreesWithOurMcOnTheSameLattice) {
   EXPECT_GT(fraction_along_gradient(mc, *src), 0.9);
 }
 
+TEST(LdimeshVdb, CoincidentVerticesOfSymmetricDataLeaveNoHole) {
+  SKIP_WITHOUT_OPENVDB();
+  const std::string path = test::shared_data("volumes/nucleon.nrrd");
+  if (!test::file_exists(path)) GTEST_SKIP() << path << " missing";
+  auto src = L::make_source(path);
+  // At 116 cells volumeToMesh puts two vertices of one cell at the same point (the data's
+  // symmetry); unwelded, the two quads between them have no area and leave a hole of 6 edges.
+  const L::Topology tv = L::topology(lattice_mesh_at(*src, src->default_iso(), 116, L::LatticeMethod::vdb));
+  const L::Topology tm = L::topology(lattice_mesh_at(*src, src->default_iso(), 116, L::LatticeMethod::mc));
+  EXPECT_EQ(tv.boundary_edges, 0u);
+  EXPECT_EQ(tv.non_manifold_edges, 0u);
+  EXPECT_EQ(tv.components, tm.components);
+  EXPECT_EQ(tv.euler, tm.euler);
+}
+
 TEST(LdimeshVdb, CliMatchesTriangleCountAndReportsLikeMc) {
   SKIP_WITHOUT_OPENVDB();
   TempDir t;

@@ -4,9 +4,12 @@
 #include <openvdb/tools/VolumeToMesh.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <mutex>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "core/error.h"
@@ -76,6 +79,37 @@ bool outside_lattice(const McLattice& L, const openvdb::Vec3s& p) {
   return false;
 }
 
+// volumeToMesh can place two vertices of one cell (two edge groups of an ambiguous cell) at the
+// same point where the data are symmetric (nucleon at 116 cells: a pair at a cell's centre
+// plane). The quads between the two then have no area, and dropping them would open a hole:
+// welded into one vertex, each becomes the triangle of its three distinct corners (the mesh is
+// pinched there, as two cones meeting at a point). Returns each vertex's representative.
+bool same_point(const Vec3d& a, const Vec3d& b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+
+std::vector<int> weld_coincident(const std::vector<Vec3d>& v) {
+  std::vector<int> order(v.size()), rep(v.size());
+  for (std::size_t i = 0; i < v.size(); ++i) order[i] = int(i);
+  auto less = [&](int a, int b) {
+    return std::tie(v[a].x, v[a].y, v[a].z, a) < std::tie(v[b].x, v[b].y, v[b].z, b);
+  };
+  std::sort(order.begin(), order.end(), less);
+  for (std::size_t i = 0; i < order.size(); ++i)
+    rep[order[i]] = i > 0 && same_point(v[order[i]], v[order[i - 1]]) ? rep[order[i - 1]] : order[i];
+  return rep;
+}
+
+// The face of quad q's distinct corners after welding: a quad, a triangle, or none (false).
+bool welded_face(const openvdb::Vec4I& q, const std::vector<int>& rep, std::array<int, 4>* f) {
+  int c[4], n = 0;
+  for (int i = 0; i < 4; ++i) {
+    const int r = rep[q[i]];
+    if (n == 0 || (r != c[n - 1] && (i < 3 || r != c[0]))) c[n++] = r;
+  }
+  if (n < 3) return false;
+  *f = {c[0], c[1], c[2], n == 4 ? c[3] : -1};
+  return true;
+}
+
 // volumeToMesh winds its quads counter-clockwise seen from the values above iso (its "outside"):
 // already our convention (mesh.h, marching_cubes), so the corners keep their order. Checked
 // against the field's gradient by the tests LdimeshVdb.* (reversed corners fail them).
@@ -88,10 +122,12 @@ Mesh quads_to_mesh(const McLattice& L, const std::vector<openvdb::Vec3s>& points
     m.vertices.push_back(to_world(L, points[v]));
     outside[v] = outside_lattice(L, points[v]);
   }
+  const std::vector<int> rep = weld_coincident(m.vertices);
   m.faces.reserve(quads.size());
+  std::array<int, 4> f;
   for (const auto& q : quads) {
     if (outside[q[0]] || outside[q[1]] || outside[q[2]] || outside[q[3]]) continue;
-    m.faces.push_back({int(q[0]), int(q[1]), int(q[2]), int(q[3])});
+    if (welded_face(q, rep, &f)) m.faces.push_back(f);
   }
   return m;
 }
