@@ -5,8 +5,6 @@
 #include <limits>
 #include <numeric>
 
-#include <omp.h>
-
 namespace hpv::lccvd {
 
 int displacement_cycle(int dim) { return dim == 2 ? 5 : 8; }
@@ -134,17 +132,8 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
   std::vector<std::array<double, D>> wrapped(n);  // site order
   std::vector<Item> items(n);                        // the order the last call left
   const auto dir = direction<D>(it % displacement_cycle(D));
-  std::vector<int> rank;      // leaf node -> leaf number in node order; -1 for inner nodes
-  std::vector<int> group_of(n);
-  // The groups are filled by a counting sort over the sites in index order: each thread counts
-  // its static chunk per leaf, then works out from all counts where its chunk goes in a flat
-  // array (leaf by leaf, chunks in thread order, so sites stay in increasing order within a
-  // group) and writes it there; no barrier between the counts' use and the writes.
-  std::vector<std::uint32_t> chunk_count;  // [thread][leaf]
-  std::vector<std::uint32_t> flat(n), leaf_begin;
-  std::size_t leaves = 0;
-  // One team for the whole partition (a team wake-up per phase cost more than the phases, and
-  // every barrier costs a descheduled thread's time slice on a loaded machine).
+  std::vector<int> leaf(n);
+  // One team for the whole partition (a team wake-up per phase cost more than the phases).
 #pragma omp parallel if (S >= kParallelSites)
   {
 #pragma omp for schedule(static)
@@ -154,47 +143,28 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
       items[k] = Item{wrapped[s], s};
     }
 #pragma omp single
-    {
-      if (n > 0) tree.build(items, 0, 0, n, group_size);  // its tasks end here
-      rank.assign(tree.nodes.size(), -1);
-      for (std::size_t nd = 0; nd < tree.nodes.size(); ++nd)
-        if (tree.nodes[nd].axis < 0) rank[nd] = int(leaves++);
-      chunk_count.assign(std::size_t(omp_get_num_threads()) * leaves, 0);
-      leaf_begin.assign(leaves + 1, 0);
-    }
-    const int threads = omp_get_num_threads(), me = omp_get_thread_num();
-    std::uint32_t* mine = chunk_count.data() + std::size_t(me) * leaves;
-#pragma omp for schedule(static)
+    if (n > 0) tree.build(items, 0, 0, n, group_size);  // its tasks end at the barrier
+#pragma omp for schedule(static) nowait
     for (std::ptrdiff_t s = 0; s < S; ++s) {
       const auto& ext = tree.nodes[tree.leaf_of_site[s]].extent;
       std::array<double, D> p;
       // An axis without displacement keeps the wrapped position (wrap(x + 0) is wrap(x)).
       for (int a = 0; a < D; ++a) p[a] = dir[a] == 0 ? wrapped[s][a] : g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
-      group_of[s] = rank[tree.descend(p)];
-      ++mine[group_of[s]];
-      (*order)[s] = items[s].site;  // the descent reads the tree and `wrapped`, not the items
+      leaf[s] = tree.descend(p);
     }
-    // Where this thread's chunk goes: the leaves before, then the earlier chunks of its leaf.
-    std::vector<std::uint32_t> at(leaves);
-    std::uint32_t before = 0;
-    for (std::size_t r = 0; r < leaves; ++r) {
-      std::uint32_t earlier = 0, total = 0;
-      for (int t = 0; t < threads; ++t) {
-        const std::uint32_t c = chunk_count[std::size_t(t) * leaves + r];
-        if (t < me) earlier += c;
-        total += c;
-      }
-      at[r] = before + earlier;
-      if (me == 0) leaf_begin[r] = before;
-      before += total;
-    }
-    if (me == 0) leaf_begin[leaves] = before;
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t s = 0; s < S; ++s) flat[at[std::size_t(group_of[s])]++] = std::uint32_t(s);
+#pragma omp for schedule(static) nowait  // the descent above reads neither
+    for (std::ptrdiff_t k = 0; k < S; ++k) (*order)[k] = items[k].site;
   }
-  std::vector<std::vector<std::uint32_t>> groups(leaves);
-  for (std::size_t r = 0; r < leaves; ++r) groups[r].assign(flat.begin() + leaf_begin[r], flat.begin() + leaf_begin[r + 1]);
-  // Empty leaves (every site displaced away) drop out.
+  // Leaves in node order; empty leaves (every site displaced away) drop out.
+  std::vector<int> rank(tree.nodes.size(), -1);
+  int count = 0;
+  for (std::size_t n = 0; n < tree.nodes.size(); ++n)
+    if (tree.nodes[n].axis < 0) rank[n] = count++;
+  std::vector<std::vector<std::uint32_t>> groups(count);
+  std::vector<std::uint32_t> size(std::size_t(count), 0);
+  for (std::ptrdiff_t s = 0; s < S; ++s) ++size[std::size_t(rank[leaf[s]])];
+  for (int k = 0; k < count; ++k) groups[k].reserve(size[k]);
+  for (std::ptrdiff_t s = 0; s < S; ++s) groups[rank[leaf[s]]].push_back(std::uint32_t(s));
   groups.erase(std::remove_if(groups.begin(), groups.end(), [](const auto& v) { return v.empty(); }), groups.end());
   return groups;
 }
