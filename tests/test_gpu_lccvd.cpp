@@ -330,7 +330,8 @@ TEST(LccvdSlots, KeptCleanPlansChangeNothing) {
     bool same_points = true;
     for (std::size_t s = 0; s < cap.sites && same_points; ++s) {
       same_points = g[0].pts[s].size() == g[1].pts[s].size();
-      for (std::size_t k = 0; k < g[0].pts[s].size() && same_points; ++k) same_points = g[0].pts[s][k].id == g[1].pts[s][k].id;
+      for (std::size_t k = 0; k < g[0].pts[s].size() && same_points; ++k)
+        same_points = g[0].pts[s][k].id == g[1].pts[s][k].id;
     }
     EXPECT_TRUE(same_points) << run.spec;
     std::printf("[ LccvdSlots ] %s: %u iterations, %llu group plans reused\n", run.spec, st[1].iterations,

@@ -335,7 +335,8 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
         continue;
       }
       per_group[k] = group_tasks(g, count, groups[k], &gs[k], &candidates);
-      if (o.keep_clean_plans) kept.remember(dir, std::size_t(k), groups[k], g.version, g.radius, candidates, gs[k].pruned);
+      if (o.keep_clean_plans)
+        kept.remember(dir, std::size_t(k), groups[k], g.version, g.radius, candidates, gs[k].pruned);
     }
     st->plans_reused += reused;
     trace.tasks_s += seconds_since(t_tasks);
@@ -365,7 +366,8 @@ void exchange_slots(Diagram<D>& g, const Params& p, StepStats* st, SlotStore<D>&
       const std::size_t first = std::size_t(steps[k].first) * kWarpLanes;
       const std::size_t n = std::size_t(steps[k].steps) * kWarpLanes;
       tally_results(g, tasks.data() + first, results.data() + first, n, &gs[k]);
-      if (o.keep_clean_plans && !all_stable_or_unchanged(results.data() + first, n)) kept.mark_dirty(dir, std::size_t(k));
+      if (o.keep_clean_plans && !all_stable_or_unchanged(results.data() + first, n))
+        kept.mark_dirty(dir, std::size_t(k));
     }
     GroupStats total;
     for (const GroupStats& s_k : gs) total += s_k;

@@ -7,8 +7,9 @@
 // still tightens its sites' radii). So when a group of direction d has the same sites at the
 // same versions and radii as when it was last planned, and that plan's items all came back
 // stable or unchanged (their records then match the versions), planning it again would find
-// every candidate pair surely stable: no items, the same counts. Such a group is not planned again; the result is the one
-// a fresh plan gives, bit for bit (test LccvdSlots.KeptCleanPlansChangeNothing).
+// every candidate pair surely stable: no items, the same counts. Such a group is not planned
+// again; the result is the one a fresh plan gives, bit for bit (test
+// LccvdSlots.KeptCleanPlansChangeNothing).
 #pragma once
 #include <cstdint>
 #include <vector>
