@@ -66,6 +66,9 @@ void ldi_quads(const Ldi& l, int base, double max_match_pixels, int threads,
         rows[j].push_back(q);
       }
     }
+  std::size_t total = quads.size();
+  for (const auto& r : rows) total += r.size();
+  quads.reserve(total);  // one allocation: no regrowth copies
   for (const auto& r : rows) quads.insert(quads.end(), r.begin(), r.end());
 }
 
@@ -94,6 +97,10 @@ Mesh preview_mesh(const std::vector<Ldi>& ldis, const PreviewParams& p, PreviewS
   std::size_t samples = 0;
   for (const Ldi& l : ldis) samples += l.samples.size();
   m.vertices.reserve(samples);
+  // Each quad starts at a sample of its LDI, one at most per sample: no regrowth copies (pages
+  // reserved but never written cost nothing).
+  m.faces.reserve(samples);
+  axes_of.reserve(samples);
   for (const Ldi& l : ldis) {
     axes.push_back(l.axis);
     base.push_back(int(m.vertices.size()));
