@@ -44,17 +44,12 @@ class QuadMesh {
   // An edge whose last try failed is tried again only if a flip since then may have changed
   // its test (changed_ below): few edges flip after the first pass, and the rest would fail
   // exactly as before.
-  // An edge the screen (screen_edges) found unable to turn, and whose test no flip of this pass
-  // has changed since, fails its try as it did there.
   std::size_t pass() {
     list_edges();
-    const std::vector<char> may_turn = screen_edges();
-    const std::uint64_t screened = clock_ + 1;  // the screen saw the mesh as the first try does
     std::size_t done = 0;
     for (std::size_t i = 0; i < keys_.size(); ++i) {
       ++clock_;
-      const bool unchanged = unchanged_since(keys_[i], tried_[i]) ||
-                             (!may_turn[i] && unchanged_since(keys_[i], screened));
+      const bool unchanged = unchanged_since(keys_[i], tried_[i]);
       tried_[i] = clock_;
       if (!unchanged) done += try_flip(keys_[i]);
     }
@@ -73,19 +68,6 @@ class QuadMesh {
     }
     keys_.swap(keys);
     tried_.swap(tried);
-  }
-
-  // Per listed edge, 0 where its valences and shape cannot turn it on the mesh as it is now (the
-  // test up to the quads' validity, which reads the lazily cached normals), found in parallel:
-  // most edges never turn, and their tests are then skipped in the pass's ordered loop. Edges
-  // whose last try is still valid are not screened (1: no knowledge).
-  std::vector<char> screen_edges() const {
-    std::vector<char> may_turn(keys_.size(), 1);
-    const long n = long(keys_.size());
-#pragma omp parallel for schedule(dynamic, 4096)
-    for (long i = 0; i < n; ++i)
-      if (!unchanged_since(keys_[i], tried_[i])) may_turn[i] = best_turn(keys_[i]).s >= 0;
-    return may_turn;
   }
 
   // Whether edge k's test still fails as at its last try (at clock `tried`). The test reads
@@ -140,36 +122,27 @@ class QuadMesh {
     return true;
   }
 
-  // The quads fa, fb at an edge, their hexagon h, and the diagonal h[s]-h[s + 3] (s = 1 or 2)
-  // the edge would turn to; s = -1 where no turn improves the valences within the shape limit.
-  struct Turn {
-    int fa = -1, fb = -1;
-    int h[6] = {};
-    int s = -1;
-  };
-
-  // The turn of edge k, before the new quads' validity is checked; reads the mesh only.
-  Turn best_turn(std::uint64_t k) const {
-    Turn t;
+  // Turns edge k if that improves the valences; returns whether it did.
+  bool try_flip(std::uint64_t k) {
     const int u = int(k >> 32), v = int(k & 0xffffffffu);
     const EdgeFaces* e = edges_.find(u, v);
-    if (!e || e->n != 2) return t;
+    if (!e || e->n != 2) return false;
     int fa = e->f[0], fb = e->f[1];
-    if (Mesh::is_triangle(m_.faces[fa]) || Mesh::is_triangle(m_.faces[fb])) return t;
+    if (Mesh::is_triangle(m_.faces[fa]) || Mesh::is_triangle(m_.faces[fb])) return false;
     Face A = from_edge(m_.faces[fa], u, v), B = from_edge(m_.faces[fb], v, u);
     if (A[0] < 0) {  // the edge runs v -> u in fa
       std::swap(fa, fb);
       A = from_edge(m_.faces[fa], u, v);
       B = from_edge(m_.faces[fb], v, u);
     }
-    if (A[0] < 0 || B[0] < 0) return t;
+    if (A[0] < 0 || B[0] < 0) return false;
     // Hexagon v, a1, a2, u, b1, b2 (A = u v a1 a2, B = v u b1 b2).
     const int h[6] = {v, A[2], A[3], u, B[2], B[3]};
     for (int x : h)
-      if (border_[x]) return t;
+      if (border_[x]) return false;
     for (int i = 0; i < 6; ++i)
       for (int j = i + 1; j < 6; ++j)
-        if (h[i] == h[j]) return t;
+        if (h[i] == h[j]) return false;
     auto energy = [&](const int* dv) {
       int e = 0;
       for (int i = 0; i < 6; ++i) e += (valence_[h[i]] + dv[i] - 4) * (valence_[h[i]] + dv[i] - 4);
@@ -190,20 +163,8 @@ class QuadMesh {
         best_e = e;
       }
     }
-    t.fa = fa;
-    t.fb = fb;
-    std::copy(h, h + 6, t.h);
-    t.s = best;
-    return t;
-  }
-
-  // Turns edge k if that improves the valences; returns whether it did.
-  bool try_flip(std::uint64_t k) {
-    const Turn t = best_turn(k);
-    if (t.s < 0) return false;
-    const int u = int(k >> 32), v = int(k & 0xffffffffu);
-    const int fa = t.fa, fb = t.fb, s = t.s;
-    const int(&h)[6] = t.h;
+    if (best < 0) return false;
+    const int s = best;
     Face qa{h[s], h[s + 1], h[s + 2], h[s + 3]}, qb{h[s + 3], h[(s + 4) % 6], h[(s + 5) % 6], h[s]};
     if (!valid(qa) || !valid(qb)) return false;
     edges_.unlink(fa, m_.faces[fa]);
