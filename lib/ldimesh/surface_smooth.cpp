@@ -98,15 +98,6 @@ Groups face_connected_groups(const std::vector<Face>& faces, const std::vector<i
 
 }  // namespace
 
-double triangle_agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na, const Vec3d& nb,
-                          const Vec3d& nc) {
-  Vec3d n = cross(b - a, c - a);
-  double len = length(n);
-  if (!(len > 0)) return -std::numeric_limits<double>::infinity();
-  n = n * (1 / len);
-  return std::min({dot(n, na), dot(n, nb), dot(n, nc)});
-}
-
 SurfaceSmoothStats smooth_on_surface(const std::vector<Face>& faces, const std::vector<char>& candidate,
                                      std::vector<Vec3d>& V, std::vector<Vec3d>& N, const ScalarSource& src,
                                      double iso, const SurfaceSmoothParams& p) {

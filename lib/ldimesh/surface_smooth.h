@@ -3,8 +3,10 @@
 // a face would turn against the surface. Used by the combination's quality pass and after the
 // quad conversion (thesis Sec. 5.2.3 (iii), (iv)).
 #pragma once
+#include <algorithm>
 #include <array>
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 #include "core/vec.h"
@@ -13,9 +15,16 @@
 namespace hpv::ldi {
 
 // How well triangle (a, b, c) agrees with the surface: the smallest cosine between its normal
-// and the gradient normals at its corners (-inf without area).
-double triangle_agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na, const Vec3d& nb,
-                          const Vec3d& nc);
+// and the gradient normals at its corners (-inf without area). Inline: the smoothing's move
+// tests and the flips call it tens of millions of times at --res 512, a fifth of their time.
+inline double triangle_agreement(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& na,
+                                 const Vec3d& nb, const Vec3d& nc) {
+  Vec3d n = cross(b - a, c - a);
+  double len = length(n);
+  if (!(len > 0)) return -std::numeric_limits<double>::infinity();
+  n = n * (1 / len);
+  return std::min({dot(n, na), dot(n, nb), dot(n, nc)});
+}
 
 // Flips, merges and smoothing leave faces at least this close to the surface's orientation
 // (about 75 degrees at most between a triangle and the gradient), or no worse than they were.
