@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "core/fast_trig.h"
 #include "core/sampler.h"
 
 namespace hpv::ldi {
@@ -54,6 +55,12 @@ class Sphere : public ScalarSource {
 };
 
 // Marschner & Lobb (1994) test signal on [-1,1]^3, f_M = 6, alpha = 0.25.
+// Sines and cosines by core/fast_trig.h (inline, <= 1 ulp; the arguments here stay below 40):
+// libm's calls were about 28% of an N = 512 mesh. Not those of pi r / 2, which stay with libm:
+// cos(pi r / 2) is amplified 12 pi-fold in the phase, and with fast_cos there (rounded like libm
+// in 97% of cases) the combine stage left larger holes at N = 512 in each of 10 perturbed
+// builds (open edges median ~3750 against ~1990 in 9 builds with libm there, backward mean
+// +8%), which random 1-ulp noise on libm's results does not do. The reason is not known.
 class MarschnerLobb : public ScalarSource {
   static constexpr double kF = 6, kA = 0.25;
   static constexpr double kC = 1 / (2 * (1 + kA));
@@ -67,24 +74,36 @@ class MarschnerLobb : public ScalarSource {
   template <bool kValue = true>
   static Radial radial(double x, double y) {
     const double r = std::sqrt(x * x + y * y);
-    const double cos_r = std::cos(kPi * r / 2), sin_r = std::sin(kPi * r / 2);
+    const double cos_r = std::cos(kPi * r / 2), sin_r = std::sin(kPi * r / 2);  // libm: see above
     const double phase = 2 * kPi * kF * cos_r;
-    const double rho_r = kValue ? std::cos(phase) : 0, sin_phase = std::sin(phase);
+    double rho_r = 0, sin_phase;
+    if (kValue)
+      fast_sincos(phase, &sin_phase, &rho_r);
+    else
+      sin_phase = fast_sin(phase);
     const double dr = kC * kA * sin_phase * 2 * kPi * kF * sin_r * (kPi / 2);
     if (r < 1e-300) return {rho_r, 0, 0};
-    return {rho_r, dr * x / r, dr * y / r};
+    // x / r and y / r do not wait for the sines: the divisions run beside them.
+    return {rho_r, dr * (x / r), dr * (y / r)};
   }
   static double radial_value(double x, double y) {
     const double r = std::sqrt(x * x + y * y);
-    return std::cos(2 * kPi * kF * std::cos(kPi * r / 2));
+    return fast_cos(2 * kPi * kF * std::cos(kPi * r / 2));
   }
   // sin(pi z / 2) (0 unless kValue) and the gradient's z.
   struct Axial {
     double sin_z, dz;
   };
   template <bool kValue = true>
-  static Axial axial(double z) { return {kValue ? axial_value(z) : 0, -kC * (kPi / 2) * std::cos(kPi * z / 2)}; }
-  static double axial_value(double z) { return std::sin(kPi * z / 2); }
+  static Axial axial(double z) {
+    double sin_z = 0, cos_z;
+    if (kValue)
+      fast_sincos(kPi * z / 2, &sin_z, &cos_z);  // the same bits as axial_value()'s fast_sin
+    else
+      cos_z = fast_cos(kPi * z / 2);
+    return {sin_z, -kC * (kPi / 2) * cos_z};
+  }
+  static double axial_value(double z) { return fast_sin(kPi * z / 2); }
   static double combine(double sin_z, double rho_r) { return (1 - sin_z + kA * (1 + rho_r)) / (2 * (1 + kA)); }
 
  public:
@@ -137,7 +156,7 @@ class MarschnerLobb : public ScalarSource {
   // rounding of value(). Along z no bound is given (those rays are cheap: the z slope is small).
   std::pair<double, double> line_range(const Vec3d& p, int axis) const override {
     if (axis == 2) return ScalarSource::line_range(p, axis);
-    const double base = 1 - std::sin(kPi * p.z / 2), scale = 2 * (1 + kA), margin = 1e-9;
+    const double base = 1 - axial_value(p.z), scale = 2 * (1 + kA), margin = 1e-9;
     return {base / scale - margin, (base + 2 * kA) / scale + margin};
   }
 };
@@ -146,11 +165,18 @@ class MarschnerLobb : public ScalarSource {
 class Slices : public ScalarSource {
  public:
   double value(const Vec3d& p) const override {
-    return dot(p, p) + std::sin(5 * p.x + 15 * p.y + 6 * p.z) - 1;
+    return dot(p, p) + fast_sin(5 * p.x + 15 * p.y + 6 * p.z) - 1;
   }
   Vec3d gradient(const Vec3d& p) const override {
-    double c = std::cos(5 * p.x + 15 * p.y + 6 * p.z);
+    double c = fast_cos(5 * p.x + 15 * p.y + 6 * p.z);
     return {2 * p.x + 5 * c, 2 * p.y + 15 * c, 2 * p.z + 6 * c};
+  }
+  // One reduction for both (the same bits as value() and gradient()).
+  double value_and_gradient(const Vec3d& p, Vec3d* g) const override {
+    double sn, c;
+    fast_sincos(5 * p.x + 15 * p.y + 6 * p.z, &sn, &c);
+    *g = {2 * p.x + 5 * c, 2 * p.y + 15 * c, 2 * p.z + 6 * c};
+    return dot(p, p) + sn - 1;
   }
   Box domain() const override { return cube(1.5); }
   bool analytic() const override { return true; }
