@@ -162,18 +162,20 @@ def plot(rows, path):
             # The lattice baselines' curves run through all of their lattices per row (preview,
             # combined, refined+combined counts).
             lattice_keys = {"mc": ("mc", "mc_comb", "mc_refcomb"), "vdb": ("vdb", "vdb_comb")}
-            for method, marker in (("ours", "o"), ("combined", "^"), ("refined", "v"), ("refined_combined", "D"),
-                                   ("mc", "s"), ("vdb", "x")):
+            # One colour per method in both panels (a centroid curve shares its method's colour).
+            for colour, (method, marker) in enumerate((("ours", "o"), ("combined", "^"), ("refined", "v"),
+                                                       ("refined_combined", "D"), ("mc", "s"), ("vdb", "x"))):
                 keys = lambda r: [k for k in lattice_keys.get(method, (method,)) if k in r]
                 pts = sorted([(r[m]["triangles"], r[m]) for r in rs for m in keys(r)], key=lambda t: t[0])
                 if not pts:
                     continue
                 xs = [t for t, _ in pts]
                 ys = [max(x[kind]["mean"], 1e-18) for _, x in pts]
-                ax.loglog(xs, ys, marker=marker, linestyle="-", label=labels[method])
+                ax.loglog(xs, ys, marker=marker, linestyle="-", color=f"C{colour}", label=labels[method])
                 if kind == "forward":
                     ys = [max(x["forward_centroids"]["mean"], 1e-18) for _, x in pts]
-                    ax.loglog(xs, ys, marker=marker, linestyle=":", alpha=0.6, label=labels[method] + " (centroids)")
+                    ax.loglog(xs, ys, marker=marker, linestyle=":", alpha=0.6, color=f"C{colour}",
+                              label=labels[method] + " (centroids)")
             ax.set_title(f"{name}: {kind} mean")
             ax.set_xlabel("triangles")
             ax.set_ylabel("distance / domain size")
