@@ -100,28 +100,24 @@ inline double cos_kernel(double x, double y) {
 
 }  // namespace fast_trig_detail
 
-// |x| < pi/4 needs no reduction (n = 0, and the reduction would give hi = x, lo = 0 exactly:
-// the shortcut changes no bit). The kernel and the sign are chosen by branches: along the
-// rays the quadrant changes slowly and they predict well.
-inline double fast_sin(double x) {
+// sin(x) (kCos false) or cos(x) (kCos true): cos(x) = sin(x + pi/2), so cos takes sin's kernel
+// and sign at the quadrant n + 1. |x| < pi/4 needs no reduction (n = 0, and the reduction would
+// give hi = x, lo = 0 exactly: the shortcut changes no bit). The kernel and the sign are chosen
+// by branches: along the rays the quadrant changes slowly and they predict well.
+template <bool kCos>
+inline double fast_sin_or_cos(double x) {
   using namespace fast_trig_detail;
   const double ax = std::fabs(x);
-  if (ax < 0x1.921fb54442d18p-1) return sin_kernel(x, 0);
-  if (!(ax <= kFastTrigMaxArg)) return std::sin(x);
+  if (ax < 0x1.921fb54442d18p-1) return kCos ? cos_kernel(x, 0) : sin_kernel(x, 0);
+  if (!(ax <= kFastTrigMaxArg)) return kCos ? std::cos(x) : std::sin(x);
   const Reduced a = reduce_pio2(x);
-  const double s = (a.n & 1) ? cos_kernel(a.hi, a.lo) : sin_kernel(a.hi, a.lo);
-  return (a.n & 2) ? -s : s;
+  const int q = a.n + (kCos ? 1 : 0);
+  const double v = (q & 1) ? cos_kernel(a.hi, a.lo) : sin_kernel(a.hi, a.lo);
+  return (q & 2) ? -v : v;
 }
 
-inline double fast_cos(double x) {
-  using namespace fast_trig_detail;
-  const double ax = std::fabs(x);
-  if (ax < 0x1.921fb54442d18p-1) return cos_kernel(x, 0);
-  if (!(ax <= kFastTrigMaxArg)) return std::cos(x);
-  const Reduced a = reduce_pio2(x);
-  const double c = (a.n & 1) ? sin_kernel(a.hi, a.lo) : cos_kernel(a.hi, a.lo);
-  return ((a.n + 1) & 2) ? -c : c;
-}
+inline double fast_sin(double x) { return fast_sin_or_cos<false>(x); }
+inline double fast_cos(double x) { return fast_sin_or_cos<true>(x); }
 
 inline void fast_sincos(double x, double* s, double* c) {
   using namespace fast_trig_detail;
