@@ -272,11 +272,27 @@ bool agrees_with_surface(const Surface& s, const Vec3d& a, const Vec3d& b, const
 // wall edges) and is at most the round's length limit. The limit grows over the rounds
 // (`limits`): seams between patches are a few pixels wide, somewhat more where two patches
 // meet at 45 degrees, and the shortest edges first keeps the wide ones for where they are needed.
+// No ear repeats a half-edge (see repeats_half_edge; `uses` holds the fill's half-edges, ears
+// refused for it are counted in `refused`), so no edge gets a third face.
 // Returns `wall` if only wall edges are left open, `open` if other edges are (both counted).
 FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std::vector<Vec3d>& N,
                      const Surface& surf, const std::vector<double>& limits, const Walls& walls, const HalfEdges& half,
-                     std::unordered_set<std::uint64_t>& edges, std::vector<std::array<int, 4>>& out,
-                     std::size_t* wall_edges, std::size_t* open_edges) {
+                     std::unordered_set<std::uint64_t>& edges, std::unordered_set<std::uint64_t>& uses,
+                     std::vector<std::array<int, 4>>& out, std::size_t* wall_edges, std::size_t* open_edges,
+                     std::size_t* refused) {
+  // A fill triangle must not repeat a half-edge of a patch face or of an earlier fill triangle:
+  // on an edge that has its two faces it would be a third (a bridge between two vertices of an
+  // edge, or two bridges between the same two vertices, leave such edges in the loops), and
+  // where only the patch face is there, one stacked on it (whose diagonal the quality pass's
+  // quad split then gives three faces). Such ears are refused; the hole stays open there.
+  auto taken = [&](int u, int v) { return half.has(u, v) || uses.count(key(u, v)); };
+  auto repeats_half_edge = [&](int a, int b, int c) { return taken(a, b) || taken(b, c) || taken(c, a); };
+  auto add = [&](int a, int b, int c) {
+    out.push_back({a, b, c, -1});
+    uses.insert(key(a, b));
+    uses.insert(key(b, c));
+    uses.insert(key(c, a));
+  };
   int count = 0;
   {
     int k = start;
@@ -321,8 +337,12 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
           edges.count(ukey(va, vc)))
         continue;
       if (walls.edge(V[va], V[vb]) && walls.edge(V[vb], V[vc])) continue;
+      if (repeats_half_edge(va, vb, vc)) {
+        ++*refused;
+        continue;
+      }
       if (!agrees_with_surface(surf, V[va], V[vb], V[vc], N[va], N[vb], N[vc], max_len)) continue;
-      out.push_back({va, vb, vc, -1});
+      add(va, vb, vc);
       edges.insert(ukey(va, vc));
       L.next[a] = c;
       L.prev[c] = a;
@@ -336,8 +356,12 @@ FillResult fill_loop(Loops& L, int start, const std::vector<Vec3d>& V, const std
   if (count == 3) {
     int a = any, b = L.next[a], c = L.next[b];
     Vec3d n = cross(V[L.vert[b]] - V[L.vert[a]], V[L.vert[c]] - V[L.vert[a]]);
-    if (length(n) > 0) out.push_back({L.vert[a], L.vert[b], L.vert[c], -1});
-    return FillResult::closed;
+    if (!(length(n) > 0)) return FillResult::closed;
+    if (!repeats_half_edge(L.vert[a], L.vert[b], L.vert[c])) {
+      add(L.vert[a], L.vert[b], L.vert[c]);
+      return FillResult::closed;
+    }
+    ++*refused;
   }
   if (count < 3) return FillResult::closed;
   std::size_t inner = 0;
@@ -399,12 +423,13 @@ Mesh combine_patches(Mesh quads, const std::vector<int>& face_axes, const std::v
   for (long v = 0; v < nv; ++v)
     if (on_loop[v]) normals[v] = normalize(src.gradient(m.vertices[v]));
   std::unordered_set<std::uint64_t> edges;  // edges the filling adds
+  std::unordered_set<std::uint64_t> uses;  // half-edges of the fill triangles
   std::vector<std::array<int, 4>> fill;
   std::vector<double> limits;
   for (double w : p.widen) limits.push_back(w * max_len);
   for (int first : L.first) {
-    FillResult r = fill_loop(L, first, m.vertices, normals, Surface{src, iso}, limits, walls, half, edges, fill, &s.wall_edges,
-                             &s.open_edges);
+    FillResult r = fill_loop(L, first, m.vertices, normals, Surface{src, iso}, limits, walls, half, edges, uses, fill,
+                             &s.wall_edges, &s.open_edges, &s.ears_refused_nonmanifold);
     if (r == FillResult::open) ++s.open_loops;
     if (r == FillResult::wall) ++s.wall_loops;
   }

@@ -40,6 +40,10 @@ struct CombineStats {
   std::size_t open_loops = 0;  // loops the filling could not close
   std::size_t wall_loops = 0;  // loops left open only along the domain walls (the surface's border)
   std::size_t wall_edges = 0, open_edges = 0;  // edges left open along the walls / elsewhere
+  // Ears refused (attempts; an ear can be tried again) because the triangle would repeat a
+  // half-edge of a patch face or an earlier fill triangle: a third face on that edge, or a face
+  // stacked on a patch face (combine.cpp fill_loop). The hole stays open there.
+  std::size_t ears_refused_nonmanifold = 0;
 };
 
 // `quads` are the preview quads (any trimming), `face_axes` their LDI axes, `axes` the LDI

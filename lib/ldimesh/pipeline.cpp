@@ -187,7 +187,8 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
                      {"faces_crowded", cs.faces_crowded},
                      {"loops", cs.loops}, {"bridges", cs.bridges}, {"fill_triangles", cs.fill_triangles},
                      {"open_loops", cs.open_loops}, {"wall_loops", cs.wall_loops},
-                     {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges}};
+                     {"wall_edges", cs.wall_edges}, {"open_edges", cs.open_edges},
+                     {"ears_refused_nonmanifold", cs.ears_refused_nonmanifold}};
     auto t2q = Clock::now();
     SewQualityParams qp;
     qp.spacing = cp.spacing;
