@@ -108,6 +108,15 @@ void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<s
   out.push_back(t[1]);
 }
 
+void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out,
+                       const HalfEdges& half) {
+  auto edge = [&](int a, int b) { return half.has(a, b) || half.has(b, a); };
+  const bool diag02_exists = edge(f[0], f[2]), diag13_exists = edge(f[1], f[3]);
+  const auto t = split_quad(f, diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f));
+  out.push_back(t[0]);
+  out.push_back(t[1]);
+}
+
 void compact(Mesh& m) {
   std::vector<int> map(m.vertices.size(), -1);
   std::vector<Vec3d> kept;

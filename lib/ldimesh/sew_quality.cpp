@@ -79,12 +79,15 @@ Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings
     }
   }
   std::vector<Face> tris;
+  // A diagonal that is already an edge (either way round; e.g. a fill triangle's across two
+  // opposite corners of the quad) would get a third face: such quads are split along the other.
+  const HalfEdges half(nv, m.faces);
   for (std::size_t f = 0; f < m.faces.size(); ++f) {
     const Face& q = m.faces[f];
     if (Mesh::is_triangle(q)) {
       tris.push_back(q);
     } else if (split[f]) {
-      append_quad_split(m, q, tris);
+      append_quad_split(m, q, tris, half);
       ++r.quads_split;
     } else {
       r.quads.push_back(q);
