@@ -353,6 +353,28 @@ TEST(LdimeshCombine, MarschnerLobbStaysValidAndManifold) {
   EXPECT_LT(t.components, L::topology(L::run_pipeline(*src, 0.5, q).mesh).components);
 }
 
+// Cases that had non-manifold edges on the combine stage's output: slices 16 (4: hole filling
+// gave a fill triangle a third face's edge, and a quad's split diagonal was a fill triangle's
+// edge), barth 32 (8: bridges across a patch edge whose loop edges the ears gave a third face).
+TEST(LdimeshCombine, HoleFillingAndQuadSplitsAddNoThirdFace) {
+  for (const char* name : {"slices", "barth"}) {
+    auto src = L::make_source(std::string("implicit:") + name);
+    L::PipelineParams p;
+    p.res = std::string(name) == "slices" ? 16 : 32;
+    p.stages = {"preview", "combine"};
+    for (int threads : {1, 2}) {
+      p.threads = threads;
+      L::PipelineResult r = L::run_pipeline(*src, src->default_iso(), p);
+      EXPECT_EQ(L::validate_mesh(r.mesh), "") << name;
+      L::Topology t = L::topology(r.mesh);
+      EXPECT_EQ(t.non_manifold_edges, 0u) << name << " threads " << threads;
+      EXPECT_GT(t.faces, 2000u) << name;
+      // The holes left where a third face was refused stay small.
+      EXPECT_LT(t.boundary_edges, 300u) << name;
+    }
+  }
+}
+
 TEST(LdimeshPreview, TrimmingRemovesSteepQuads) {
   auto src = L::make_source("implicit:sphere");
   L::PipelineParams p;
