@@ -375,6 +375,40 @@ TEST(LdimeshCombine, HoleFillingAndQuadSplitsAddNoThirdFace) {
   }
 }
 
+// The refined patches of Marschner-Lobb 16 have non-manifold edges of their own (main: 18 on the
+// output); the combine stage's last step drops the extra faces.
+TEST(LdimeshCombine, RefinedPatchesAtLowResolutionGiveAManifoldMesh) {
+  auto src = L::make_source("implicit:marschner-lobb");
+  L::PipelineParams p;
+  p.res = 16;
+  p.stages = {"preview", "refine", "combine"};
+  L::PipelineResult r = L::run_pipeline(*src, 0.5, p);
+  EXPECT_EQ(L::validate_mesh(r.mesh), "");
+  EXPECT_EQ(L::topology(r.mesh).non_manifold_edges, 0u);
+  EXPECT_GT(r.stats["combine"]["faces_dropped_nonmanifold"].get<std::size_t>(), 0u);
+}
+
+TEST(LdimeshMesh, DropNonmanifoldFacesKeepsTheFirstPairOfAnEdge) {
+  L::Mesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {1, 1, 1}};
+  m.faces = {{0, 1, 2, -1}, {0, 1, 4, -1}, {1, 0, 3, -1}, {2, 1, 5, -1}};  // edge 0-1: three faces
+  // Without the third face (a vertex unused: nothing is compacted either), and with face 3
+  // turned over (a repeated half-edge 1 -> 2, but two faces): nothing to drop.
+  L::Mesh manifold = m;
+  manifold.faces.erase(manifold.faces.begin() + 1);
+  manifold.faces.back() = {1, 2, 5, -1};
+  const L::Mesh before = manifold;
+  EXPECT_EQ(L::drop_nonmanifold_faces(manifold), 0u);
+  EXPECT_EQ(manifold.faces, before.faces);
+  EXPECT_EQ(manifold.vertices.size(), before.vertices.size());
+  // Face 0 stays with face 2 (which runs 0-1 the other way); face 1 goes, and vertex 4 with it.
+  EXPECT_EQ(L::drop_nonmanifold_faces(m), 1u);
+  EXPECT_EQ(m.faces.size(), 3u);
+  EXPECT_EQ(m.vertices.size(), 5u);
+  EXPECT_EQ(L::topology(m).non_manifold_edges, 0u);
+  EXPECT_EQ(L::validate_mesh(m), "");
+}
+
 TEST(LdimeshPreview, TrimmingRemovesSteepQuads) {
   auto src = L::make_source("implicit:sphere");
   L::PipelineParams p;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <unordered_map>
+#include <vector>
 
 namespace hpv::ldi {
 
@@ -143,6 +145,60 @@ void remove_degenerate_faces(Mesh& m) {
   for (std::size_t i = 0; i < m.faces.size(); ++i)
     if (!bad[i]) m.faces[w++] = m.faces[i];
   m.faces.resize(w);
+}
+
+std::size_t drop_nonmanifold_faces(Mesh& m) {
+  const HalfEdges half(m.vertices.size(), m.faces);
+  // The edges with a repeated half-edge (the only ones that can have three faces), sorted.
+  std::vector<std::uint64_t> suspects;
+  for (std::size_t v = 0; v + 1 < half.start.size(); ++v)
+    for (std::uint32_t i = half.start[v]; i < half.start[v + 1]; ++i)
+      for (std::uint32_t j = i + 1; j < half.start[v + 1]; ++j)
+        if (half.to[i] == half.to[j]) suspects.push_back(ukey(int(v), half.to[i]));
+  if (suspects.empty()) return 0;
+  std::sort(suspects.begin(), suspects.end());
+  suspects.erase(std::unique(suspects.begin(), suspects.end()), suspects.end());
+  std::unordered_map<std::uint64_t, std::vector<std::size_t>> faces_of;  // in face order
+  for (std::uint64_t k : suspects) faces_of[k];
+  for (std::size_t f = 0; f < m.faces.size(); ++f) {
+    const int n = corners(m.faces[f]);
+    for (int c = 0; c < n; ++c) {
+      auto it = faces_of.find(ukey(m.faces[f][c], m.faces[f][(c + 1) % n]));
+      if (it != faces_of.end()) it->second.push_back(f);
+    }
+  }
+  // Whether face f runs edge k from its smaller vertex to its larger.
+  auto forward = [&](std::size_t f, std::uint64_t k) {
+    const int a = int(k >> 32), b = int(k & 0xffffffffu), n = corners(m.faces[f]);
+    for (int c = 0; c < n; ++c)
+      if (m.faces[f][c] == a && m.faces[f][(c + 1) % n] == b) return true;
+    return false;
+  };
+  std::vector<char> drop(m.faces.size(), 0);
+  std::size_t dropped = 0;
+  for (std::uint64_t k : suspects) {
+    std::vector<std::size_t> live;
+    for (std::size_t f : faces_of[k])
+      if (!drop[f]) live.push_back(f);
+    if (live.size() < 3) continue;
+    const bool dir = forward(live[0], k);
+    bool paired = false;
+    for (std::size_t i = 1; i < live.size(); ++i) {
+      if (!paired && forward(live[i], k) != dir) {
+        paired = true;
+        continue;
+      }
+      drop[live[i]] = 1;
+      ++dropped;
+    }
+  }
+  if (!dropped) return 0;  // repeated half-edges with two faces (inconsistent orientation) only
+  std::size_t w = 0;
+  for (std::size_t f = 0; f < m.faces.size(); ++f)
+    if (!drop[f]) m.faces[w++] = m.faces[f];
+  m.faces.resize(w);
+  compact(m);
+  return dropped;
 }
 
 }  // namespace hpv::ldi

@@ -75,4 +75,11 @@ bool is_degenerate_at(const std::array<int, 4>& f, Pos&& pos) {
 // Removes faces with repeated indices or zero area (e.g. from coincident samples).
 void remove_degenerate_faces(Mesh& m);
 
+// Makes every edge manifold: on an edge with three or more faces the first (in face order) and
+// the first after it that runs the edge the other way stay, the others are dropped (holes stay
+// where they were). Returns the number of faces dropped; a mesh without such edges stays as it
+// is (one pass over the half-edges: three faces on an edge repeat one of its half-edges), one
+// with them is compacted.
+std::size_t drop_nonmanifold_faces(Mesh& m);
+
 }  // namespace hpv::ldi

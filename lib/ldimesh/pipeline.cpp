@@ -196,6 +196,8 @@ PipelineResult run_pipeline(const ScalarSource& src, double iso, const PipelineP
     qp.threads = p.threads;
     SewQualityStats qs;
     r.mesh = improve_sewing(std::move(r.mesh), src, iso, qp, &qs);
+    // Where the patches themselves have non-manifold edges (the refined ones at N <= 32).
+    st["combine"]["faces_dropped_nonmanifold"] = drop_nonmanifold_faces(r.mesh);
     st["seconds"]["combine_quality"] = since(t2q);
     st["combine_quality"] = {{"quads_split", qs.quads_split}, {"flips", qs.flips}, {"splits", qs.splits},
                              {"merges", qs.merges},
