@@ -81,7 +81,11 @@ Region split_sewing_region(const Mesh& m, const std::vector<Vec3d>& N, int rings
   std::vector<Face> tris;
   // A diagonal that is already an edge (either way round; e.g. a fill triangle's across two
   // opposite corners of the quad) would get a third face: such quads are split along the other.
-  const HalfEdges half(nv, m.faces);
+  // The split quads' corners are marked, so the faces with a marked corner hold those edges.
+  std::vector<Face> near;
+  for (const Face& q : m.faces)
+    if (mark[q[0]] || mark[q[1]] || mark[q[2]] || (q[3] >= 0 && mark[q[3]])) near.push_back(q);
+  const HalfEdges half(nv, near);
   for (std::size_t f = 0; f < m.faces.size(); ++f) {
     const Face& q = m.faces[f];
     if (Mesh::is_triangle(q)) {
