@@ -49,6 +49,10 @@ Mesh triangulate(const Mesh& m);
 // The two triangles of quad q split along its shorter diagonal (the other one where the
 // shorter leaves a sliver), appended to out.
 void append_quad_split(const Mesh& m, const std::array<int, 4>& q, std::vector<std::array<int, 4>>& out);
+// The same, except that a diagonal that is already an edge of `half` (m's faces; either way
+// round) is avoided where the other is not, as in triangulate (it would get a third face).
+void append_quad_split(const Mesh& m, const std::array<int, 4>& q, std::vector<std::array<int, 4>>& out,
+                       const HalfEdges& half);
 
 // Drops vertices no face uses and renumbers (faces keep their order).
 void compact(Mesh& m);
@@ -70,5 +74,12 @@ bool is_degenerate_at(const std::array<int, 4>& f, Pos&& pos) {
 
 // Removes faces with repeated indices or zero area (e.g. from coincident samples).
 void remove_degenerate_faces(Mesh& m);
+
+// Makes every edge manifold: on an edge with three or more faces the first (in face order) and
+// the first after it that runs the edge the other way stay, the others are dropped (holes stay
+// where they were). Returns the number of faces dropped; a mesh without such edges stays as it
+// is (one pass over the half-edges: three faces on an edge repeat one of its half-edges), one
+// with them is compacted.
+std::size_t drop_nonmanifold_faces(Mesh& m);
 
 }  // namespace hpv::ldi
