@@ -71,14 +71,22 @@ bool split_along_02(const Mesh& m, const std::array<int, 4>& f) {
   return use02;
 }
 
+// split_along_02, except that a diagonal that is already an edge of `half` (either way round)
+// is avoided where the other is not: it would get a third face. (A quad with a straight angle,
+// a triangle whose edge got a new vertex, has the old edge as a diagonal, which the neighbour
+// across it also uses; a fill triangle may join two opposite corners.)
+bool split_along_02_avoiding_edges(const Mesh& m, const std::array<int, 4>& f, const HalfEdges& half) {
+  auto edge = [&](int a, int b) { return half.has(a, b) || half.has(b, a); };
+  const bool diag02_exists = edge(f[0], f[2]), diag13_exists = edge(f[1], f[3]);
+  return diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f);
+}
+
 }  // namespace
 
 Mesh triangulate(const Mesh& m) {
   Mesh out;
   out.vertices = m.vertices;
-  // A diagonal that is already an edge (either way round) must not split a quad.
   const HalfEdges half(m.vertices.size(), m.faces);
-  auto edge = [&](int a, int b) { return half.has(a, b) || half.has(b, a); };
   // Face f's triangles start at first[f]: each face is split independently, in parallel, and the
   // output keeps the face order.
   std::vector<std::size_t> first(m.faces.size() + 1, 0);
@@ -92,11 +100,7 @@ Mesh triangulate(const Mesh& m) {
       out.faces[first[i]] = f;
       continue;
     }
-    // A quad with a straight angle (a triangle whose edge got a new vertex) has the old edge as
-    // a diagonal, which the neighbour across it also uses: split along the other one.
-    const bool diag02_exists = edge(f[0], f[2]), diag13_exists = edge(f[1], f[3]);
-    const bool use02 = diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f);
-    const auto t = split_quad(f, use02);
+    const auto t = split_quad(f, split_along_02_avoiding_edges(m, f, half));
     out.faces[first[i]] = t[0];
     out.faces[first[i] + 1] = t[1];
   }
@@ -112,9 +116,7 @@ void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<s
 
 void append_quad_split(const Mesh& m, const std::array<int, 4>& f, std::vector<std::array<int, 4>>& out,
                        const HalfEdges& half) {
-  auto edge = [&](int a, int b) { return half.has(a, b) || half.has(b, a); };
-  const bool diag02_exists = edge(f[0], f[2]), diag13_exists = edge(f[1], f[3]);
-  const auto t = split_quad(f, diag02_exists != diag13_exists ? diag13_exists : split_along_02(m, f));
+  const auto t = split_quad(f, split_along_02_avoiding_edges(m, f, half));
   out.push_back(t[0]);
   out.push_back(t[1]);
 }
