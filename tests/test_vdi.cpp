@@ -448,8 +448,8 @@ Image march_image(const Vdi& vdi, const Camera& cam, const RenderOptions& o, boo
   const std::vector<float> sigma = vdi_extinction(vdi);
   const VdiSkipPyramid pyramid = vdi_skip_pyramid(vdi);
   VdiView<MarchReal> view;
-  view.offsets = vdi.offsets.data();
-  view.counts = vdi.counts.data();
+  const std::vector<VdiCellHead> heads = vdi_cell_heads(vdi);
+  view.heads = heads.data();
   view.segs = vdi.segments.data();
   view.sigma = sigma.data();
   if (skip) view.skip = skip_view(pyramid);
@@ -579,8 +579,9 @@ struct NinetyDegrees {
 
 // The work skipping saves where it is meant to: at 90 degrees many cells a ray crosses are
 // empty or hold lists away from the ray's depth (Marschner-Lobb 96^3, 128^2, the VDI of
-// VdiMarch.NinetyDegreeRotationMatchesTheSplat; measured: 66 % of the steps, 37 % of the lists
-// searched; at 512^2 on 512^3 it is 39 % and 22 %, bench/RESULTS.md, VDI).
+// VdiMarch.NinetyDegreeRotationMatchesTheSplat). The list heads alone keep the march from
+// searching most lists it crosses (measured: 45 % of the steps search one), and the pyramid
+// leaps over a third of the steps (measured: 66 % taken) and some more lists (80 %).
 TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
   const NinetyDegrees c;
   const RenderOptions& o = c.o;
@@ -591,8 +592,9 @@ TEST(VdiSkip, NinetyDegreesTakesAFractionOfTheSteps) {
   const Image ref = march_image(vdi, cam, o, false, &all);
   EXPECT_EQ(compare_images(render_vdi_cpu(vdi, cam, o, &skipped), ref, true).max_abs, 0.0);
   EXPECT_EQ(skipped.composited, all.composited);
+  EXPECT_LT(double(all.cells), 0.55 * double(all.steps));
   EXPECT_LT(double(skipped.steps), 0.75 * double(all.steps));
-  EXPECT_LT(double(skipped.cells), 0.45 * double(all.cells));
+  EXPECT_LT(double(skipped.cells), 0.9 * double(all.cells));
 }
 
 // Edge cases: a VDI without a single supersegment renders the background in a few leaps per

@@ -134,9 +134,9 @@ Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Cam
 
 namespace {
 
-// A VDI in device memory, and the view of it the kernels take.
+// A VDI in device memory, and the view of it the kernels take (the heads only for the march).
 struct DeviceVdi {
-  gpu::DeviceBuffer off, cnt, segs, sigma;
+  gpu::DeviceBuffer off, cnt, segs, sigma, heads;
   gpu::DeviceBuffer skip[kVdiSkipLevels];
   VdiView<MarchReal> view;
 };
@@ -160,6 +160,14 @@ DeviceVdi upload_vdi(const Vdi& v) {
   d.view.sigma = d.sigma.as<float>();
   d.view.gen = make_raygen<MarchReal>(v.camera);
   return d;
+}
+
+// The march's list heads (vdi_cell_heads), into d's view.
+void upload_cell_heads(const Vdi& v, DeviceVdi* d) {
+  const std::vector<VdiCellHead> heads = vdi_cell_heads(v);
+  d->heads = gpu::DeviceBuffer(heads.size() * sizeof(VdiCellHead), "the VDI's list heads");
+  d->heads.upload(heads.data(), heads.size() * sizeof(VdiCellHead));
+  d->view.heads = d->heads.as<VdiCellHead>();
 }
 
 // The march's skipping pyramid (vdi_skip_pyramid) in device memory, into d's view.
@@ -197,6 +205,7 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   const auto t0 = Clock::now();
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
   DeviceVdi d = upload_vdi(v);
+  upload_cell_heads(v, &d);
   st->skipping = vdi_march_skips(true);
   if (st->skipping) upload_skip_pyramid(v, &d);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");

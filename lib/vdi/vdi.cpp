@@ -164,6 +164,25 @@ std::vector<VdiDepthRange> coarser(const std::vector<VdiDepthRange>& fine, int w
 
 }  // namespace
 
+std::vector<VdiCellHead> vdi_cell_heads(const Vdi& v) {
+  require(v.segments.size() < (std::size_t(1) << 32), "VDI",
+          std::to_string(v.segments.size()) + " supersegments; the march addresses fewer than 2^32 (--vdi-method splat)");
+  std::vector<VdiCellHead> h(v.pixels());
+  const std::int64_t n = std::int64_t(h.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    VdiCellHead& c = h[std::size_t(i)];
+    c.first = std::uint32_t(v.offsets[std::size_t(i)]);
+    c.count = v.counts[std::size_t(i)];
+    const Supersegment* list = v.segments.data() + v.offsets[std::size_t(i)];
+    for (std::uint32_t k = 0; k < c.count; ++k) {
+      c.front = std::min(c.front, list[k].t_front);
+      c.back = std::max(c.back, list[k].t_back);
+    }
+  }
+  return h;
+}
+
 VdiSkipPyramid vdi_skip_pyramid(const Vdi& v) {
   VdiSkipPyramid p;
   VdiSkip bins;

@@ -144,6 +144,10 @@ RayParams vdi_ray_params(const Vdi& v, const RenderOptions& o);
 // Per supersegment its extinction (supersegment_extinction in vdi_march.h), what the renderers
 // composite with.
 std::vector<float> vdi_extinction(const Vdi& v);
+// The march's per-pixel heads (VdiCellHead in vdi_march.h): each list's first index and count,
+// its smallest front and largest back depth. Refuses a VDI of 2^32 supersegments or more, which
+// the heads' 32-bit first index cannot address.
+std::vector<VdiCellHead> vdi_cell_heads(const Vdi& v);
 // The march's skipping pyramid (VdiSkip in vdi_march.h): level 0 per generating pixel, each
 // further level the ranges of 8x8 blocks of the one below (partial blocks at the right and
 // bottom edges); 64 depth bins from the VDI's first front to its last back depth. skip_view

@@ -95,10 +95,21 @@ struct VdiSkip {
   }
 };
 
+// What the march reads of a generating pixel before its list, in one 16-byte load: where its
+// list starts and how long it is, and its smallest front and largest back depth (+inf, -inf when
+// empty), so that a cell whose list the ray's depth range misses costs no further load. (Separate
+// offset and count arrays plus a range took three loads from three arrays per cell; at large
+// rotations most cells a ray crosses are such misses.) Built by vdi_cell_heads (vdi.h).
+struct alignas(16) VdiCellHead {
+  std::uint32_t first = 0, count = 0;
+  float front = HUGE_VALF, back = -HUGE_VALF;
+};
+
 // A VDI as the per-ray code sees it (host or device pointers).
 template <class R>
 struct VdiView {
-  const std::uint64_t* offsets = nullptr;  // per generating pixel, row-major from the top
+  const VdiCellHead* heads = nullptr;      // per generating pixel, row-major from the top (march)
+  const std::uint64_t* offsets = nullptr;  // the same lists as offsets and counts (splat)
   const std::uint32_t* counts = nullptr;
   const Supersegment* segs = nullptr;
   VdiSkip skip;  // the depth pyramid (vdi_skip_pyramid in vdi.h), or none
@@ -130,12 +141,12 @@ struct Lin {
   HPV_HD R at(R s) const { return a + b * s; }
 };
 
-// The new ray in the generating camera's frame: X, Y along right and up, w the homogeneous
-// coordinate (depth along forward for a perspective camera, 1 for an orthographic one), so that
-// the tangent-plane coordinates are u = X / w and v = Y / w.
+// The new ray in the generating camera's frame: X, Y, Z along right, up and forward, w the
+// homogeneous coordinate (Z for a perspective camera, 1 for an orthographic one), so that the
+// tangent-plane coordinates are u = X / w and v = Y / w.
 template <class R>
 struct GenFrameRay {
-  Lin<R> X, Y, w;
+  Lin<R> X, Y, Z, w;
 };
 
 template <class R>
@@ -144,9 +155,38 @@ HPV_HD GenFrameRay<R> to_gen_frame(const RayGen<R>& g, Vec3<R> o, Vec3<R> d) {
   GenFrameRay<R> f;
   f.X = Lin<R>{dot(rel, g.right), dot(d, g.right)};
   f.Y = Lin<R>{dot(rel, g.up), dot(d, g.up)};
-  f.w = g.ortho ? Lin<R>{R(1), R(0)} : Lin<R>{dot(rel, g.forward), dot(d, g.forward)};
+  f.Z = Lin<R>{dot(rel, g.forward), dot(d, g.forward)};
+  f.w = g.ortho ? Lin<R>{R(1), R(0)} : f.Z;
   return f;
 }
+
+// The depth D (see the top) along generating pixel (px, py)'s central ray of the new ray's points,
+// D(s) = d0 + s dd, from the ray's frame coordinates: the central ray through tangent-plane point
+// (u, v) = (u0 + px du, v0 + py dv) is (forward + u right + v up) / n, n = sqrt(1 + u^2 + v^2)
+// (the frame is orthonormal), from the eye; an orthographic pixel's ray is forward from
+// eye + u right + v up, so D = Z there. One square root and one division per cell, where
+// RayGen::ray and two dot products took three divisions, a square root and six products more.
+template <class R>
+struct CentralDepth {
+  R u0 = 0, du = 0, v0 = 0, dv = 0;
+  bool ortho = false;
+
+  HPV_HD static CentralDepth of(const RayGen<R>& g) {
+    CentralDepth c;
+    c.du = R(2) * g.half_w / R(g.width);
+    c.u0 = R(0.5) * c.du - g.half_w;
+    c.dv = -R(2) * g.half_h / R(g.height);  // row 0 is the top
+    c.v0 = g.half_h + R(0.5) * c.dv;
+    c.ortho = g.ortho;
+    return c;
+  }
+  HPV_HD Lin<R> at(const GenFrameRay<R>& f, int px, int py) const {
+    if (ortho) return f.Z;
+    const R u = u0 + R(px) * du, v = v0 + R(py) * dv;
+    const R inv_n = R(1) / hsqrt(R(1) + u * u + v * v);
+    return Lin<R>{(f.Z.a + u * f.X.a + v * f.Y.a) * inv_n, (f.Z.b + u * f.X.b + v * f.Y.b) * inv_n};
+  }
+};
 
 // Restricts [s0, s1] to a + b s <= 0; false if that leaves nothing.
 template <class R>
@@ -364,22 +404,23 @@ HPV_HD std::uint32_t first_back_after(const Supersegment* list, std::uint32_t n,
   return lo;
 }
 
-// Composites the supersegments of cell (px, py) that the ray meets over [sa, sb].
+// Composites the supersegments of cell (px, py) that the ray meets over [sa, sb]. The list is
+// read only if the ray's depth range there reaches the list's (head.front, head.back); the search
+// below would find nothing otherwise (a range that only touches an end is searched).
 template <class R>
-HPV_HD void composite_cell(const VdiView<R>& v, int px, int py, Vec3<R> o, Vec3<R> d, R sa, R sb, VdiAccum<R>* acc,
-                           VdiRayStats* st) {
-  const std::size_t idx = std::size_t(py) * std::size_t(v.gen.width) + std::size_t(px);
-  const std::uint32_t n = v.counts[idx];
-  if (n == 0) return;
-  ++st->cells;
-  const Supersegment* list = v.segs + v.offsets[idx];
-  const float* sigma = v.sigma + v.offsets[idx];
-  Vec3<R> oc, dc;
-  v.gen.ray(px, py, &oc, &dc);
-  const R dd = dot(d, dc);
-  const R d0 = dot(o - oc, dc);
-  const R da = d0 + sa * dd, db = d0 + sb * dd;
+HPV_HD void composite_cell(const VdiView<R>& v, const CentralDepth<R>& cd, const GenFrameRay<R>& f, int px, int py,
+                           R sa, R sb, VdiAccum<R>* acc, VdiRayStats* st) {
+  const VdiCellHead h = v.heads[std::size_t(py) * std::size_t(v.gen.width) + std::size_t(px)];
+  if (h.count == 0) return;
+  const Lin<R> depth = cd.at(f, px, py);
+  const R dd = depth.b;
+  const R da = depth.at(sa), db = depth.at(sb);
   const R lo = hmin(da, db), hi = hmax(da, db), len_s = sb - sa;
+  if (!(hi >= R(h.front) && lo <= R(h.back))) return;
+  ++st->cells;
+  const std::uint32_t n = h.count;
+  const Supersegment* list = v.segs + h.first;
+  const float* sigma = v.sigma + h.first;
   if (dd >= R(0)) {
     for (std::uint32_t k = first_back_after(list, n, float(lo)); k < n && R(list[k].t_front) <= hi; ++k) {
       R l = overlap_length(lo, hi, dd, len_s, R(list[k].t_front), R(list[k].t_back));
@@ -461,6 +502,7 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
     ay.start(s_cell, f.Y, f.w, v.gen.half_h, -R(2) * v.gen.half_h / H, v.gen.height);
     const bool skipping = v.skip.on();
     const RayDepthBound<R> bound = ray_depth_bound(v.gen, o, d, s1);
+    const CentralDepth<R> cd = CentralDepth<R>::of(v.gen);
     // The blocks of levels 2 and 1 last found meetable (plain variables, not an array, so that
     // the CUDA kernel keeps them in registers).
     static_assert(kVdiSkipLevels == 3, "levels 2 and 1 are leapt over, level 0 tested per cell");
@@ -481,7 +523,7 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
       }
       if (sb > sa) {
         if (cell_may) {
-          composite_cell(v, ax.cell, ay.cell, o, d, sa, sb, &acc, st);
+          composite_cell(v, cd, f, ax.cell, ay.cell, sa, sb, &acc, st);
           if (acc.terminated()) break;
         }
         sa = sb;

@@ -44,8 +44,8 @@ Image render_vdi_cpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
 
   const auto t0 = Clock::now();
   VdiView<MarchReal> view;
-  view.offsets = v.offsets.data();
-  view.counts = v.counts.data();
+  const std::vector<VdiCellHead> heads = vdi_cell_heads(v);
+  view.heads = heads.data();
   view.segs = v.segments.data();
   const std::vector<float> sigma = vdi_extinction(v);
   view.sigma = sigma.data();
