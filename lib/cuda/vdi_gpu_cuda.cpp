@@ -173,7 +173,7 @@ void upload_cell_heads(const Vdi& v, DeviceVdi* d) {
 // The march's skipping pyramid (vdi_skip_pyramid) in device memory, into d's view.
 void upload_skip_pyramid(const Vdi& v, DeviceVdi* d) {
   const VdiSkipPyramid p = vdi_skip_pyramid(v);
-  for (int l = 0; l < kVdiSkipLevels; ++l) {
+  for (int l = 1; l < kVdiSkipLevels; ++l) {  // level 0 only builds level 1 (VdiSkip::on)
     const std::size_t bytes = p.level[l].size() * sizeof(VdiDepthRange);
     d->skip[l] = gpu::DeviceBuffer(bytes, "the VDI's skipping pyramid");
     d->skip[l].upload(p.level[l].data(), bytes);

@@ -67,7 +67,8 @@ struct VdiDepthRange {
 };
 
 // Level l of the pyramid holds one range per block of 8^l x 8^l pixels, row-major: level 0 per
-// pixel (tested before a cell's list is searched), 8x8 and 64x64 blocks (leapt over).
+// pixel (the others' base; the march tests a cell by its VdiCellHead, exactly), 8x8 and 64x64
+// blocks (leapt over).
 constexpr int kVdiSkipLevels = 3;
 constexpr int kVdiBlockShift = 3;
 
@@ -76,7 +77,7 @@ struct VdiSkip {
   int blocks_x[kVdiSkipLevels] = {};                // blocks per row at each level
   double bin_origin = 0, bin_scale = 0;             // bin of depth t: floor((t - origin) * scale)
 
-  HPV_HD bool on() const { return range[0] != nullptr; }
+  HPV_HD bool on() const { return range[1] != nullptr; }  // the march leaps over levels 1 and 2
   HPV_HD VdiDepthRange at(int level, int cx, int cy) const {
     const int shift = level * kVdiBlockShift;
     return range[level][std::size_t(cy >> shift) * std::size_t(blocks_x[level]) + std::size_t(cx >> shift)];
@@ -406,17 +407,19 @@ HPV_HD std::uint32_t first_back_after(const Supersegment* list, std::uint32_t n,
 
 // Composites the supersegments of cell (px, py) that the ray meets over [sa, sb]. The list is
 // read only if the ray's depth range there reaches the list's (head.front, head.back); the search
-// below would find nothing otherwise (a range that only touches an end is searched).
+// below would find nothing otherwise (a range that only touches an end is searched). Returns
+// false if the list was not searched (the cell is empty or the ray misses its depth range): the
+// march then tries to leap over the cell's blocks.
 template <class R>
-HPV_HD void composite_cell(const VdiView<R>& v, const CentralDepth<R>& cd, const GenFrameRay<R>& f, int px, int py,
+HPV_HD bool composite_cell(const VdiView<R>& v, const CentralDepth<R>& cd, const GenFrameRay<R>& f, int px, int py,
                            R sa, R sb, VdiAccum<R>* acc, VdiRayStats* st) {
   const VdiCellHead h = v.heads[std::size_t(py) * std::size_t(v.gen.width) + std::size_t(px)];
-  if (h.count == 0) return;
+  if (h.count == 0) return false;
   const Lin<R> depth = cd.at(f, px, py);
   const R dd = depth.b;
   const R da = depth.at(sa), db = depth.at(sb);
   const R lo = hmin(da, db), hi = hmax(da, db), len_s = sb - sa;
-  if (!(hi >= R(h.front) && lo <= R(h.back))) return;
+  if (!(hi >= R(h.front) && lo <= R(h.back))) return false;
   ++st->cells;
   const std::uint32_t n = h.count;
   const Supersegment* list = v.segs + h.first;
@@ -427,7 +430,7 @@ HPV_HD void composite_cell(const VdiView<R>& v, const CentralDepth<R>& cd, const
       if (l > R(0)) {
         acc->over(list[k], R(sigma[k]), l);
         ++st->composited;
-        if (acc->terminated()) return;
+        if (acc->terminated()) return true;
       }
     }
   } else {
@@ -441,10 +444,11 @@ HPV_HD void composite_cell(const VdiView<R>& v, const CentralDepth<R>& cd, const
       if (l > R(0)) {
         acc->over(list[k], R(sigma[k]), l);
         ++st->composited;
-        if (acc->terminated()) return;
+        if (acc->terminated()) return true;
       }
     }
   }
+  return true;
 }
 
 // Outcome of testing a block holding the ray's cell (leap_block).
@@ -505,30 +509,31 @@ HPV_HD Vec4<R> march_vdi_ray(const VdiView<R>& v, Vec3<R> o, Vec3<R> d, const Ra
     const CentralDepth<R> cd = CentralDepth<R>::of(v.gen);
     // The blocks of levels 2 and 1 last found meetable (plain variables, not an array, so that
     // the CUDA kernel keeps them in registers).
-    static_assert(kVdiSkipLevels == 3, "levels 2 and 1 are leapt over, level 0 tested per cell");
+    static_assert(kVdiSkipLevels == 3, "levels 2 and 1 are leapt over; a cell's own test is its head's");
     int known2 = -1, known1 = -1;
     R sa = s0;
     for (int guard = 0; guard <= v.gen.width + v.gen.height + 2; ++guard) {
       ++st->steps;
-      R sb = hmin(hmin(ax.next, ay.next), s1);
-      // The cell's own test first; the blocks only from a cell that is skipped itself, so that
-      // rays in occupied regions (and short rays at small rotations) pay nothing for them.
-      const bool cell_may = !skipping || bound.may_meet(v.skip, v.skip.at(0, ax.cell, ay.cell), sa, sb);
-      BlockLeap leap = BlockLeap::None;
-      if (!cell_may) {
-        leap = leap_block(v.skip, 2, bound, sa, s1, &ax, &ay, &known2);
-        if (leap == BlockLeap::None) leap = leap_block(v.skip, 1, bound, sa, s1, &ax, &ay, &known1);
-        if (leap == BlockLeap::RayDone) break;
-        if (leap == BlockLeap::Leapt) sb = hmin(hmin(ax.next, ay.next), s1);
-      }
+      const R sb = hmin(hmin(ax.next, ay.next), s1);
+      bool searched = false;
       if (sb > sa) {
-        if (cell_may) {
-          composite_cell(v, cd, f, ax.cell, ay.cell, sa, sb, &acc, st);
-          if (acc.terminated()) break;
-        }
+        searched = composite_cell(v, cd, f, ax.cell, ay.cell, sa, sb, &acc, st);
+        if (acc.terminated()) break;
         sa = sb;
       }
       if (sb >= s1) break;
+      // The blocks only from a cell whose list the ray missed, so that rays in occupied regions
+      // (and short rays at small rotations) pay nothing for them.
+      if (skipping && !searched) {
+        BlockLeap leap = leap_block(v.skip, 2, bound, sa, s1, &ax, &ay, &known2);
+        if (leap == BlockLeap::None) leap = leap_block(v.skip, 1, bound, sa, s1, &ax, &ay, &known1);
+        if (leap == BlockLeap::RayDone) break;
+        if (leap == BlockLeap::Leapt) {
+          // The DDA holds the block's last cell now, which the ray leaves without compositing.
+          sa = hmax(sa, hmin(hmin(ax.next, ay.next), s1));
+          if (sa >= s1) break;
+        }
+      }
       if (!(ax.next <= ay.next ? ax.advance() : ay.advance())) break;
     }
   }
