@@ -757,6 +757,11 @@ TEST(VdiSplat, AutoPicksAMethodAndRecordsIt) {
     EXPECT_TRUE(st.method == "march" || st.method == "splat") << st.method;
     EXPECT_GT(st.estimated_march, 0);
     EXPECT_GT(st.estimated_splat, 0);
+    // The features it was computed from, recorded for refits (bench/vdi_auto_fit.py).
+    EXPECT_EQ(st.estimate_features.rays, 32.0 * 32.0);
+    EXPECT_GT(st.estimate_features.cells, 0);
+    EXPECT_GT(st.estimate_features.F, 0);
+    EXPECT_GT(st.estimate_features.runs, 0);
     EXPECT_LE(compare_images(img, render_vdi_cpu(vdi, cam, cpu_options()), true).rmse, 1e-5);
   }
   EXPECT_EQ(parse_vdi_method("splat"), VdiMethod::Splat);

@@ -80,6 +80,11 @@ enum class VdiMethod { March, Splat, Auto };
 const char* vdi_method_name(VdiMethod m);
 VdiMethod parse_vdi_method(const std::string& s);  // march | splat | auto; InputError otherwise
 
+// What the estimate samples (vdi_method.cpp), scaled to the whole image; render --stats records
+// them, so that the weights can be refitted to measured times (bench/vdi_auto_fit.py).
+struct VdiCostFeatures {
+  double rays = 0, cells = 0, F = 0, runs = 0, run_pixels = 0;
+};
 struct VdiRenderStats {
   std::string method;            // march or splat (what ran; auto resolved)
   std::uint64_t rays = 0;
@@ -94,6 +99,7 @@ struct VdiRenderStats {
   double seconds_render = 0;     // splat: binning included
   double seconds_choose = 0;     // auto: the cost estimate
   double estimated_march = 0, estimated_splat = 0;  // auto: the estimates compared (seconds on the 2-core CPU)
+  VdiCostFeatures estimate_features;                 // auto: what they were computed from
   std::string device;
   int threads = 0;
 };
@@ -129,6 +135,7 @@ Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions&
 // weighted by the CPU's costs per unit, fitted to measurements. render_vdi's auto uses it on the
 // CPU; on the GPU it takes the march, which was faster everywhere measured.
 struct VdiCostEstimate {
+  VdiCostFeatures features;
   double march = 0, splat = 0;  // estimated seconds (the benchmark machine's)
   VdiMethod pick() const { return splat < march ? VdiMethod::Splat : VdiMethod::March; }
 };

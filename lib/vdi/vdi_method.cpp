@@ -14,9 +14,10 @@
 // splat = runs * per_run + run_pixels * per_run_pixel + F * per_fragment_splat + rays * per_pixel,
 // with the weights fitted by non-negative least squares (residuals weighted by 1 / sqrt(time))
 // to CPU runs of the three scenes of bench/vdi_bench.py (512^2, gamma 1 and 0.15, 0-90 degrees,
-// 2 threads; bench/RESULTS.md, VDI, "runs" section): it picks the faster method in 27 of those
-// 30 cases; the misses cost 1.02-1.27x (the CT head at gamma 0.15, 5 and 10 degrees, and
-// Marschner-Lobb 128^3 at gamma 0.15, 45 degrees). Sampling costs a few ms.
+// 2 threads) by bench/vdi_auto_fit.py, after the march's list heads (bench/RESULTS.md, VDI,
+// "auto refitted"): it picks the faster method in 24 of those 30 cases; the misses cost
+// 1.01-1.16x (Marschner-Lobb 128^3 at 5 and 10 degrees, gamma 1: 1.12x and 1.16x). Sampling
+// costs a few ms.
 #include <chrono>
 #include <cmath>
 
@@ -31,13 +32,14 @@ namespace hpv {
 
 namespace {
 
-// Nanoseconds per unit (wall time, 2 threads, measured at load average 6-7 on the shared 2-core
-// machine, so about 1.5-2x the quiet machine's; only the ratios matter).
+// Nanoseconds per unit (wall time, 2 threads, the shared 2-core machine at load average 0.8-1.5;
+// only the ratios matter). The fit gives run pixels no weight of their own: they are about F at
+// the angles where the splat's time matters (bench/results/vdi_auto_fit/).
 struct CostModel {
   double per_ray, per_cell, per_fragment;                        // march
   double per_run, per_run_pixel, per_fragment_splat, per_pixel;  // splat
 };
-constexpr CostModel kCpuCost{75, 13.4, 53, 358, 53.5, 13.2, 141};
+constexpr CostModel kCpuCost{64.3, 1.75, 31.1, 186, 0, 22.3, 24.4};
 
 constexpr int kRaySamples = 32;     // per image axis
 constexpr std::size_t kListSamples = 1024;
@@ -138,6 +140,7 @@ VdiCostEstimate estimate_vdi_cost(const Vdi& v, const Camera& cam) {
   VdiCostEstimate e;
   const double cells = rays * mean_cells_per_ray(v, cam);
   const SplatWork w = sample_splat_work(v, cam);
+  e.features = VdiCostFeatures{rays, cells, w.F, w.runs, w.run_pixels};
   e.march = 1e-9 * (rays * c.per_ray + cells * c.per_cell + w.F * c.per_fragment);
   e.splat = 1e-9 * (w.runs * c.per_run + w.run_pixels * c.per_run_pixel + w.F * c.per_fragment_splat +
                     rays * c.per_pixel);
@@ -168,6 +171,7 @@ Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRen
   st->seconds_choose = choose;
   st->estimated_march = est.march;
   st->estimated_splat = est.splat;
+  st->estimate_features = est.features;
   return img;
 }
 
