@@ -20,31 +20,19 @@ prints the weights as the C++ initializer, and how often the refitted model pick
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from vdi_bench import AZ0, EL0, ERT, HEAD, SOFT_TF, STEP  # noqa: E402
+from vdi_bench import AZ0, EL0, ERT, HEAD, SOFT_TF, STEP, log, run  # noqa: E402
 
 ANGLES = [0, 5, 10, 45, 90]
 GAMMAS = [1.0, 0.15]
 SIZE = 512
 MARCH_TERMS = ["rays", "cells", "F"]
 SPLAT_TERMS = ["runs", "run_pixels", "F", "rays"]
-
-
-def log(msg):
-    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
-
-
-def run(cmd):
-    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    if p.returncode != 0:
-        sys.exit(f"vdi_auto_fit: command failed (exit {p.returncode}): {' '.join(cmd)}\n{p.stderr}{p.stdout}")
 
 
 def nnls(A, b, iters=200):
