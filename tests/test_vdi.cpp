@@ -471,6 +471,29 @@ Image march_image(const Vdi& vdi, const Camera& cam, const RenderOptions& o, boo
   return img;
 }
 
+// Each pixel's head holds where its list starts, how long it is, and its smallest front and
+// largest back depth (an empty list: +inf, -inf, which no depth range reaches).
+TEST(VdiSkip, HeadsHoldEachListsRange) {
+  const AnyVolume vol = load_volume("synthetic:shepp-logan?n=48");
+  const Vdi vdi = generate_vdi_cpu(vol, window_tf(), orbit(grid_of(vol), 30, 20, 61, 47), cpu_options(), vdi_options(0.5));
+  const std::vector<VdiCellHead> heads = vdi_cell_heads(vdi);
+  ASSERT_EQ(heads.size(), vdi.pixels());
+  std::size_t empty = 0;
+  for (std::size_t i = 0; i < heads.size(); ++i) {
+    ASSERT_EQ(heads[i].first, vdi.offsets[i]);
+    ASSERT_EQ(heads[i].count, vdi.counts[i]);
+    if (vdi.counts[i] == 0) {
+      ++empty;
+      EXPECT_FALSE(heads[i].front <= heads[i].back);
+      continue;
+    }
+    EXPECT_EQ(heads[i].front, vdi.segments[vdi.offsets[i]].t_front);  // lists are sorted
+    EXPECT_EQ(heads[i].back, vdi.segments[vdi.offsets[i] + vdi.counts[i] - 1].t_back);
+  }
+  EXPECT_GT(empty, 0u);  // the corners miss the volume
+  EXPECT_LT(empty, heads.size());
+}
+
 // Each level's range is the smallest front and largest back depth over its block's lists, and
 // its bins those its supersegments reach, blocks cut at the edges of a grid that is no multiple
 // of 8 or 64; empty blocks are empty. The 64 bins span the VDI's depths.
