@@ -134,40 +134,44 @@ Vdi generate_vdi_gpu(const AnyVolume& vol, const TransferFunction& tf, const Cam
 
 namespace {
 
-// A VDI in device memory, and the view of it the kernels take (the heads only for the march).
+// A VDI in device memory, and the view of it the kernels take.
 struct DeviceVdi {
   gpu::DeviceBuffer off, cnt, segs, sigma, heads;
   gpu::DeviceBuffer skip[kVdiSkipLevels];
   VdiView<MarchReal> view;
 };
 
-DeviceVdi upload_vdi(const Vdi& v) {
+// The lists, their extinction and the generating camera, which both renderers read, plus how a
+// pixel finds its list: the heads (vdi_cell_heads) for the march, offsets and counts for the
+// splat.
+enum class ListIndex { Heads, OffsetsAndCounts };
+
+DeviceVdi upload_vdi(const Vdi& v, ListIndex index) {
   DeviceVdi d;
   const std::size_t pixels = v.pixels();
-  d.off = gpu::DeviceBuffer(pixels * sizeof(std::uint64_t), "the VDI offsets");
-  d.cnt = gpu::DeviceBuffer(pixels * sizeof(std::uint32_t), "the VDI counts");
   d.segs = gpu::DeviceBuffer(v.segments.size() * sizeof(Supersegment),
                              "the VDI's " + std::to_string(v.segments.size()) + " supersegments");
   const std::vector<float> sigma = vdi_extinction(v);
   d.sigma = gpu::DeviceBuffer(sigma.size() * sizeof(float), "the supersegments' extinction");
-  d.off.upload(v.offsets.data(), pixels * sizeof(std::uint64_t));
-  d.cnt.upload(v.counts.data(), pixels * sizeof(std::uint32_t));
   d.segs.upload(v.segments.data(), v.segments.size() * sizeof(Supersegment));
   d.sigma.upload(sigma.data(), sigma.size() * sizeof(float));
-  d.view.offsets = d.off.as<std::uint64_t>();
-  d.view.counts = d.cnt.as<std::uint32_t>();
   d.view.segs = d.segs.as<Supersegment>();
   d.view.sigma = d.sigma.as<float>();
   d.view.gen = make_raygen<MarchReal>(v.camera);
+  if (index == ListIndex::Heads) {
+    const std::vector<VdiCellHead> heads = vdi_cell_heads(v);
+    d.heads = gpu::DeviceBuffer(heads.size() * sizeof(VdiCellHead), "the VDI's list heads");
+    d.heads.upload(heads.data(), heads.size() * sizeof(VdiCellHead));
+    d.view.heads = d.heads.as<VdiCellHead>();
+  } else {
+    d.off = gpu::DeviceBuffer(pixels * sizeof(std::uint64_t), "the VDI offsets");
+    d.cnt = gpu::DeviceBuffer(pixels * sizeof(std::uint32_t), "the VDI counts");
+    d.off.upload(v.offsets.data(), pixels * sizeof(std::uint64_t));
+    d.cnt.upload(v.counts.data(), pixels * sizeof(std::uint32_t));
+    d.view.offsets = d.off.as<std::uint64_t>();
+    d.view.counts = d.cnt.as<std::uint32_t>();
+  }
   return d;
-}
-
-// The march's list heads (vdi_cell_heads), into d's view.
-void upload_cell_heads(const Vdi& v, DeviceVdi* d) {
-  const std::vector<VdiCellHead> heads = vdi_cell_heads(v);
-  d->heads = gpu::DeviceBuffer(heads.size() * sizeof(VdiCellHead), "the VDI's list heads");
-  d->heads.upload(heads.data(), heads.size() * sizeof(VdiCellHead));
-  d->view.heads = d->heads.as<VdiCellHead>();
 }
 
 // The march's skipping pyramid (vdi_skip_pyramid) in device memory, into d's view.
@@ -204,8 +208,7 @@ Image render_vdi_gpu(const Vdi& v, const Camera& cam, const RenderOptions& o, Vd
   VdiRenderStats* st = begin_gpu_render(v, cam, o, "march", stats, &local);
   const auto t0 = Clock::now();
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
-  DeviceVdi d = upload_vdi(v);
-  upload_cell_heads(v, &d);
+  DeviceVdi d = upload_vdi(v, ListIndex::Heads);
   st->skipping = vdi_march_skips(true);
   if (st->skipping) upload_skip_pyramid(v, &d);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
@@ -229,7 +232,7 @@ Image render_vdi_splat_gpu(const Vdi& v, const Camera& cam, const RenderOptions&
   VdiRenderStats* st = begin_gpu_render(v, cam, o, "splat", stats, &local);
   const auto t0 = Clock::now();
   const std::size_t out_pixels = std::size_t(cam.width) * std::size_t(cam.height);
-  const DeviceVdi d = upload_vdi(v);
+  const DeviceVdi d = upload_vdi(v, ListIndex::OffsetsAndCounts);
   gpu::DeviceBuffer d_img(out_pixels * 4 * sizeof(float), "the image");
   const RayParams p = vdi_ray_params(v, o);
   st->seconds_setup = seconds_since(t0);
