@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <algorithm>
 #include <optional>
@@ -1032,25 +1033,52 @@ TEST(VdiGpu, BudgetOverflowGivesTheSameVdi) {
   }
 }
 
+// Sets an environment variable for a scope and restores what was there.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    if (old) old_ = old;
+    setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (old_) setenv(name_, old_->c_str(), 1); else unsetenv(name_);
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+
+// Both devices under the same skipping mode, each mode in turn: the devices' defaults differ
+// (vdi_march_skips), and the step counts differ with them.
 TEST(VdiGpu, RenderingMatchesCpu) {
   HPV_VDI_REQUIRE_GPU();
-  for (const Scene& s : bench_scenes(96)) {
-    const Grid& g = grid_of(s.vol);
-    const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, orbit(g, 30, 20, 96, 96), cpu_options(), vdi_options(0.5));
-    for (double az : {30.0, 40.0, 75.0, 210.0}) {
-      const Camera cam = orbit(g, az, 20, 80, 72);
-      RenderOptions o = cpu_options();
-      VdiRenderStats cs;
-      const Image cpu = render_vdi_cpu(vdi, cam, o, &cs);
-      o.device = Device::Cuda;
-      VdiRenderStats st;
-      const Image gpu = render_vdi_gpu(vdi, cam, o, &st);
-      EXPECT_LE(rmse(cpu, gpu), 1e-4) << s.name << " az " << az;
-      EXPECT_GT(st.composited, 0u);
-      // The same march, skipping included (the device's expm1 may end a ray a piece earlier or
-      // later under early termination, so the counts agree up to a few).
-      EXPECT_NEAR(double(st.steps), double(cs.steps), 1e-3 * double(cs.steps) + 8) << s.name << " az " << az;
-      EXPECT_NEAR(double(st.cells), double(cs.cells), 1e-3 * double(cs.cells) + 8) << s.name << " az " << az;
+  for (const char* mode : {"off", "on"}) {
+    const ScopedEnv skip("HPV_VDI_MARCH_SKIP", mode);
+    for (const Scene& s : bench_scenes(96)) {
+      const Grid& g = grid_of(s.vol);
+      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, orbit(g, 30, 20, 96, 96), cpu_options(), vdi_options(0.5));
+      for (double az : {30.0, 40.0, 75.0, 210.0}) {
+        const Camera cam = orbit(g, az, 20, 80, 72);
+        RenderOptions o = cpu_options();
+        VdiRenderStats cs;
+        const Image cpu = render_vdi_cpu(vdi, cam, o, &cs);
+        o.device = Device::Cuda;
+        VdiRenderStats st;
+        const Image gpu = render_vdi_gpu(vdi, cam, o, &st);
+        const std::string where = s.name + " az " + std::to_string(az) + " skip " + mode;
+        EXPECT_EQ(cs.skipping, std::string(mode) == "on") << where;
+        EXPECT_EQ(st.skipping, cs.skipping) << where;
+        EXPECT_LE(rmse(cpu, gpu), 1e-4) << where;
+        EXPECT_GT(st.composited, 0u) << where;
+        // The same march (the device's expm1 may end a ray a piece earlier or later under early
+        // termination, so the counts agree up to a few).
+        EXPECT_NEAR(double(st.steps), double(cs.steps), 1e-3 * double(cs.steps) + 8) << where;
+        EXPECT_NEAR(double(st.cells), double(cs.cells), 1e-3 * double(cs.cells) + 8) << where;
+      }
     }
   }
 }
