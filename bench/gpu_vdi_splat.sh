@@ -5,7 +5,8 @@
 # Here (the build machine), from the repository root:
 #   cmake -S . -B build-cuda -DHPV_CUDA=ON -DHPV_OIIO=OFF -DHPV_OPENVDB=OFF -DHPV_NIFTI=OFF -DCMAKE_BUILD_TYPE=Release
 #   nice cmake --build build-cuda -j2 --target hpv_tests render vdigen
-#   /work/shared/tools/device-bundle .bundle build-cuda/tests/hpv_tests build-cuda/bin/render build-cuda/bin/vdigen
+#   /work/shared/tools/device-bundle .bundle build-cuda/tests/hpv_tests build-cuda/bin/render build-cuda/bin/vdigen \
+#     build-cuda/bin/volconv
 #   (with /.bundle/ and /build-cuda/ in .git/info/exclude)
 # Then one device call:   run(command="bash bench/gpu_vdi_splat.sh", carry=[".bundle"])
 #
@@ -23,7 +24,8 @@
 #      empty-space pyramid the CPU uses (HPV_VDI_MARCH_SKIP=on; off by default on the GPU, where
 #      it was slower: the same-run comparison, which must give the same image). RMSE of each VDI
 #      image against the raycast of the new view, and of splat against march.
-# Environment: OUT, SCENES (ml512, sl512), SKIP_TESTS=1 (no test suite).
+#      SCENES=... ml1024 sl1024: the same scenes at 1024^3 (bundle volconv too).
+# Environment: OUT, SCENES (ml512, sl512, ml1024, sl1024), SKIP_TESTS=1 (no test suite).
 set -uo pipefail
 OUT=${OUT:-/tmp/gpu_vdi_splat_out}
 IMG=/tmp/gpu_vdi_splat_img
@@ -86,11 +88,22 @@ scene() {  # name volume tf-args...
   done
 }
 
-# SCENES: which of the two to run (default both), e.g. SCENES=ml512 when device time is short.
+# The 1024^3 scenes are converted to .raw once (volconv): making them takes longer than reading
+# them back, and every raycast and vdigen run would make them again.
+raw_of() {  # name synthetic-spec -> prints the .raw path
+  local f=/tmp/$1.raw
+  [ -f "$f" ] || step .bundle/run volconv "$2" -o "$f" -q >&2
+  echo "$f"
+}
+
+# SCENES: which to run (default ml512 sl512), e.g. SCENES=ml512 when device time is short;
+# ml1024 and sl1024 are the same scenes at 1024^3 (4 GiB of float32 each).
 for sc in ${SCENES:-ml512 sl512}; do
   case "$sc" in
     ml512) scene ml512 'synthetic:marschner-lobb?n=512' --tf-preset default ;;
     sl512) scene sl512 'synthetic:shepp-logan?n=512' --tf /tmp/soft_tf.json ;;
+    ml1024) scene ml1024 "$(raw_of ml1024 'synthetic:marschner-lobb?n=1024')" --tf-preset default ;;
+    sl1024) scene sl1024 "$(raw_of sl1024 'synthetic:shepp-logan?n=1024')" --tf /tmp/soft_tf.json ;;
   esac
 done
 
@@ -116,12 +129,18 @@ def load(name):
     return json.load(open(p)) if os.path.exists(p) else None
 
 rows = []
-for name in ("ml512", "sl512"):
+for name in ("ml512", "sl512", "ml1024", "sl1024"):
     gen = load(f"{name}_gen.json")
     if gen is None and load(name + "_ray_0.json") is None:
         continue  # not run (SCENES)
-    print(f"{name}: device {(load(name + '_ray_0.json') or {}).get('device')}, "
-          f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1)")
+    ray0 = load(name + "_ray_0.json") or {}
+    # Generation overhead: the generating raycast against the plain raycast of the same view.
+    overhead = (gen["seconds"]["generate"] / ray0["seconds"]["render"] - 1) if gen and ray0 else float("nan")
+    print(f"{name}: device {ray0.get('device')}, "
+          f"{gen['supersegments'] if gen else '?'} supersegments (gamma 1), VDI {gen['vdi_bytes'] if gen else '?'} bytes, "
+          f"generation {1e3 * gen['seconds']['generate'] if gen else float('nan'):.3f} ms: overhead {100 * overhead:.0f} %")
+    rows.append({"scene": name, "supersegments": (gen or {}).get("supersegments"), "vdi_bytes": (gen or {}).get("vdi_bytes"),
+                 "generate_ms": 1e3 * gen["seconds"]["generate"] if gen else None, "generation_overhead": overhead})
     print(f"{'angle':>5} {'ray ms':>8} {'march ms':>9} {'x':>6} {'steps/ray':>9} {'skip ms':>9} {'max diff':>8} {'splat ms':>9} {'x':>6} {'rmse march':>10} "
           f"{'rmse splat':>10} {'splat-march rmse/max':>22} {'auto':>6}")
     for a in angles:
