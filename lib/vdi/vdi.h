@@ -168,11 +168,11 @@ struct VdiSkipPyramid {
 VdiSkipPyramid vdi_skip_pyramid(const Vdi& v);
 VdiSkip skip_view(const VdiSkipPyramid& p);
 // Whether the march uses the pyramid (the image is the same either way; tests VdiSkip.*). On
-// the CPU by default; on the GPU not: there it made the march 1.2-1.7x slower at 5-90 degrees
-// (bench/gpu_vdi_splat.sh, H200, same run, before the list heads replaced its per-cell bound
-// tests, which diverge across a warp where the CPU's scalar loop pays only for the loads; not
-// remeasured since). HPV_VDI_MARCH_SKIP=on|off overrides both, for the benchmarks' same-run
-// baselines.
+// the CPU by default; on the GPU not: there, with the list heads, it makes the march 1.02-1.23x
+// slower at 10-90 degrees on three of the four benchmark volumes and pays only on Shepp-Logan
+// 1024^3 (1.1x at 45-90; bench/gpu_vdi_splat.sh, H100, same run): its block tests diverge
+// across a warp, where the CPU's scalar loop pays only for the loads. HPV_VDI_MARCH_SKIP=on|off
+// overrides both, for the benchmarks' same-run baselines and the tests.
 bool vdi_march_skips(bool gpu);
 // Exclusive prefix sum of the counts.
 std::vector<std::uint64_t> offsets_from_counts(const std::vector<std::uint32_t>& counts);
