@@ -676,7 +676,12 @@ TEST(VdiSplat, MatchesTheMarch) {
     const Image march = render_vdi_cpu(vdi, cam, o), splat = render_vdi_splat_cpu(vdi, cam, o, &ss);
     const ImageError e = compare_images(splat, march, true);
     EXPECT_LE(e.rmse, 1e-5) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
-    EXPECT_LE(e.max_abs, 1e-3) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
+    // Without termination the two integrate the same pieces: they differ in the last bits of
+    // the lengths only. With it, a ray whose opacity lands within rounding of ert stops a
+    // piece earlier in one of them, changing that pixel by up to its remaining transmittance
+    // 1 - ert (Marschner-Lobb 128^3 at 512^2: 4.1e-3 in one pixel at ert 0.99, 4.1e-6 at ert 1).
+    const double bound = ert < 1.0 ? 1e-3 : 2e-5;
+    EXPECT_LE(e.max_abs, bound) << s.name << " ert " << ert << " eye " << cam.eye.x << "," << cam.eye.y;
     EXPECT_EQ(ss.method, "splat");
     EXPECT_GT(ss.fragments, 0u);
     if (ert == 1.0) {
