@@ -3,6 +3,7 @@
 vdigen and `render --vdi` against plain raycasting.
 
     /usr/bin/python3 bench/vdi_bench.py --build build --out bench/out [--quick] [--data ../shared/data]
+                                        [--device cuda]
 
 For each scene (Marschner-Lobb, Shepp-Logan, the CT head) at the base resolution and each gamma in
 GAMMAS it measures: supersegment count, VDI bytes against the volume's bytes, the generation time
@@ -16,6 +17,8 @@ angle, one line per gamma, one panel per scene). Rotations are about the volume'
 (azimuth), starting from the generating orbit camera (azimuth 30, elevation 20).
 
 Sizes are chosen to finish in about 10 minutes on a 2-core machine; see SIZES / QUICK_SIZES.
+--device cuda runs every tool on the GPU (vdigen, the raycast and both VDI renderers) with
+GPU_SIZES: the volumes of 512^3 and more the issue's target names, 1024^3 among them.
 """
 import argparse
 import json
@@ -51,6 +54,15 @@ SIZES = {
                ("HEAD", HEAD[1], "ct-bone", "ct-head 64x64x93", 512)],
     "resolutions": [256, 512, 1024],
     "sweep_scenes": ["marschner-lobb 128^3", "ct-head 64x64x93"],
+}
+# The GPU run: Marschner-Lobb and Shepp-Logan at 512^3 and Shepp-Logan at 1024^3 (the scale of the
+# thesis's 42 ms / 560 ms example), all at 512^2; the sweep on Shepp-Logan 512^3.
+GPU_SIZES = {
+    "scenes": [("synthetic:marschner-lobb?n=512", [], "default", "marschner-lobb 512^3", 512),
+               ("synthetic:shepp-logan?n=512", [], "SOFT_TF", "shepp-logan 512^3", 512),
+               ("synthetic:shepp-logan?n=1024", [], "SOFT_TF", "shepp-logan 1024^3", 512)],
+    "resolutions": [256, 512, 1024],
+    "sweep_scenes": ["shepp-logan 512^3"],
 }
 QUICK_SIZES = {
     "scenes": [("synthetic:marschner-lobb?n=64", [], "default", "marschner-lobb 64^3", 256),
@@ -126,10 +138,11 @@ def tool(build, name):
 
 
 class Bench:
-    def __init__(self, build, tmp):
+    def __init__(self, build, tmp, device):
         self.render = tool(build, "render")
         self.vdigen = tool(build, "vdigen")
         self.tmp = tmp
+        self.device = device
         self.n = 0
 
     def _files(self, stem):
@@ -140,21 +153,21 @@ class Bench:
     def raycast(self, vol, reader, tf, az, size):
         img, st = self._files("ray")
         run([self.render, vol, *reader, *tf, "--orbit", f"{az},{EL0}", "--size", f"{size}x{size}",
-             "--step", str(STEP), "--ert", str(ERT), "--device", "cpu", "-q", "-o", img, "--stats", st])
+             "--step", str(STEP), "--ert", str(ERT), "--device", self.device, "-q", "-o", img, "--stats", st])
         return read_pfm(img), json.load(open(st))
 
     def generate(self, vol, reader, tf, gamma, size):
         out = os.path.join(self.tmp, f"g{self.n + 1}.vdi.h5")  # kept until the caller removes it
         _, st = self._files("gen")
         run([self.vdigen, vol, *reader, *tf, "--orbit", f"{AZ0},{EL0}", "--size", f"{size}x{size}",
-             "--step", str(STEP), "--ert", str(ERT), "--gamma", str(gamma), "--device", "cpu", "-q", "-o", out,
+             "--step", str(STEP), "--ert", str(ERT), "--gamma", str(gamma), "--device", self.device, "-q", "-o", out,
              "--stats", st])
         return out, json.load(open(st))
 
     def render_vdi(self, vdi, az, size, method="march"):
         img, st = self._files("vdi")
         run([self.render, "--vdi", vdi, "--orbit", f"{az},{EL0}", "--size", f"{size}x{size}", "--ert", str(ERT),
-             "--vdi-method", method, "--device", "cpu", "-q", "-o", img, "--stats", st])
+             "--vdi-method", method, "--device", self.device, "-q", "-o", img, "--stats", st])
         return read_pfm(img), json.load(open(st))
 
 
@@ -214,7 +227,8 @@ def scene_rows(b, vol, reader, tf, label, size, repeat, gammas):
             ray0_times.append(b.raycast(vol, reader, tf, AZ0, size)[1]["seconds"]["render"])
         path, gst = min(gens, key=lambda g: g[1]["seconds"]["generate"])
         ray_s = min(ray0_times)
-        row = {"scene": label, "gamma": gamma, "resolution": size, "supersegments": gst["supersegments"],
+        row = {"scene": label, "gamma": gamma, "resolution": size, "device": truth[0][1].get("device"),
+               "supersegments": gst["supersegments"],
                "lists": gst["lists"], "longest_list": gst["longest_list"], "vdi_bytes": gst["vdi_bytes"],
                "file_bytes": gst["file_bytes"], "volume_bytes": gst["volume_bytes"],
                "vdi_to_volume": gst["vdi_to_volume"], "generate_seconds": gst["seconds"]["generate"],
@@ -306,6 +320,9 @@ def main():
     ap.add_argument("--out", required=True, help="output directory for vdi.json and vdi.png")
     ap.add_argument("--data", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data"))
     ap.add_argument("--quick", action="store_true", help="smaller volumes and resolutions (a few minutes)")
+    ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu",
+                    help="where every tool runs (cuda: GPU_SIZES, the 512^3 and 1024^3 volumes)")
+    ap.add_argument("--plot-only", metavar="VDI_JSON", help="redraw vdi.png in --out from an earlier vdi.json")
     ap.add_argument("--scenes", default=None, help="comma-separated substrings: run only scenes whose label matches")
     ap.add_argument("--gammas", default=None, help="comma-separated gammas (default: %s)" % ",".join(map(str, GAMMAS)))
     ap.add_argument("--no-sweep", action="store_true", help="skip the resolution sweep")
@@ -313,8 +330,12 @@ def main():
                     help="runs of each generation (each followed by a raycast of the same frame), fastest kept "
                          "(default 2, quick 1)")
     a = ap.parse_args()
+    if a.plot_only:
+        os.makedirs(a.out, exist_ok=True)
+        plot(json.load(open(a.plot_only))["rows"], os.path.join(a.out, "vdi.png"))
+        return
     repeat = a.repeat or (1 if a.quick else 2)
-    sizes = dict(QUICK_SIZES if a.quick else SIZES)
+    sizes = dict(QUICK_SIZES if a.quick else GPU_SIZES if a.device == "cuda" else SIZES)
     if a.scenes:
         keys = a.scenes.split(",")
         sizes["scenes"] = [sc for sc in sizes["scenes"] if any(k in sc[3] for k in keys)]
@@ -329,7 +350,7 @@ def main():
         soft_tf = os.path.join(tmp, "soft_tf.json")
         with open(soft_tf, "w") as f:
             json.dump(SOFT_TF, f)
-        b = Bench(a.build, tmp)
+        b = Bench(a.build, tmp, a.device)
         for vol, reader, tf, label, base in sizes["scenes"]:
             if vol == "HEAD":
                 if not os.path.exists(head):
@@ -346,14 +367,17 @@ def main():
                 os.remove(path + ".json")
     result = {"benchmark": "vdi", "quick": a.quick, "machine": machine(load_at_start), "seconds": time.time() - t_start,
               "settings": {"gammas": gammas, "angles_deg": ANGLES, "generating_orbit": [AZ0, EL0], "step": STEP,
-                           "ert": ERT, "device": "cpu", "resolutions": sizes["resolutions"], "repeat": repeat,
+                           "ert": ERT, "device": a.device, "resolutions": sizes["resolutions"], "repeat": repeat,
                            "scenes": [{"label": s[3], "volume": s[0], "tf": s[2], "base_resolution": s[4]}
                                       for s in sizes["scenes"]], "soft_tf": SOFT_TF},
               "rows": rows, "resolution_sweep": sweep}
     with open(os.path.join(a.out, "vdi.json"), "w") as f:
         json.dump(result, f, indent=1)
-    plot(rows, os.path.join(a.out, "vdi.png"))
-    log(f"wrote {a.out}/vdi.json and vdi.png in {result['seconds']:.0f} s")
+    try:
+        plot(rows, os.path.join(a.out, "vdi.png"))
+    except ImportError as e:  # a GPU machine without matplotlib: --plot-only redraws it elsewhere
+        log(f"no plot ({e}); redraw with --plot-only {a.out}/vdi.json")
+    log(f"wrote {a.out}/vdi.json in {result['seconds']:.0f} s")
     print_table(rows, sweep)
     print_methods(rows)
 
