@@ -21,6 +21,7 @@
 #include "synthetic/synthetic.h"
 #ifdef HPV_HAVE_CUDA
 #include "cuda/raycast_kernel.h"
+#include "support/scoped_env.h"
 #endif
 
 namespace hpv {
@@ -496,8 +497,6 @@ TEST(GpuBench, MarschnerLobb512) {
   // HPV_GPU_BENCH_QUICK=1: one shape, f32 unshaded only (e.g. under a profiler).
   const bool quick = std::getenv("HPV_GPU_BENCH_QUICK") && std::string(std::getenv("HPV_GPU_BENCH_QUICK")) == "1";
   if (quick) shapes.resize(1);
-  const char* old = std::getenv("HPV_CUDA_LAUNCH");
-  const std::string keep = old ? old : "";
   std::printf("%-6s %-10s %-14s %12s %12s %10s %10s\n", "dtype", "shading", "launch", "samples", "kernel_ms",
               "Gsamples/s", "setup_s");
   struct Vol {
@@ -512,7 +511,7 @@ TEST(GpuBench, MarschnerLobb512) {
       if (quick && shading) continue;
       for (const std::string& shape : shapes) {
         if (shading && shape != shapes[0] && shape != shapes[4]) continue;  // shading: two shapes only
-        setenv("HPV_CUDA_LAUNCH", shape.c_str(), 1);
+        const ScopedEnv launch("HPV_CUDA_LAUNCH", shape);
         std::vector<double> t;
         RenderStats s;
         Image img;
@@ -530,10 +529,6 @@ TEST(GpuBench, MarschnerLobb512) {
       }
     }
   }
-  if (old)
-    setenv("HPV_CUDA_LAUNCH", keep.c_str(), 1);
-  else
-    unsetenv("HPV_CUDA_LAUNCH");
   if (quick) return;
   {
     // --skip macrocell on the same frame (default shape).

@@ -22,6 +22,7 @@
 #include "render/render.h"
 #include "support/run_tool.h"
 #include "support/scenes.h"
+#include "support/scoped_env.h"
 #include "vdi/half.h"
 #include "vdi/vdi.h"
 #include "vdi/vdi_io.h"
@@ -1038,34 +1039,15 @@ TEST(VdiGpu, BudgetOverflowGivesTheSameVdi) {
   }
 }
 
-// Sets an environment variable for a scope and restores what was there.
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const char* value) : name_(name) {
-    const char* old = std::getenv(name);
-    if (old) old_ = old;
-    setenv(name, value, 1);
-  }
-  ~ScopedEnv() {
-    if (old_) setenv(name_, old_->c_str(), 1); else unsetenv(name_);
-  }
-  ScopedEnv(const ScopedEnv&) = delete;
-  ScopedEnv& operator=(const ScopedEnv&) = delete;
-
- private:
-  const char* name_;
-  std::optional<std::string> old_;
-};
-
 // Both devices under the same skipping mode, each mode in turn: the devices' defaults differ
 // (vdi_march_skips), and the step counts differ with them.
 TEST(VdiGpu, RenderingMatchesCpu) {
   HPV_VDI_REQUIRE_GPU();
-  for (const char* mode : {"off", "on"}) {
-    const ScopedEnv skip("HPV_VDI_MARCH_SKIP", mode);
-    for (const Scene& s : bench_scenes(96)) {
-      const Grid& g = grid_of(s.vol);
-      const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, orbit(g, 30, 20, 96, 96), cpu_options(), vdi_options(0.5));
+  for (const Scene& s : bench_scenes(96)) {
+    const Grid& g = grid_of(s.vol);
+    const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, orbit(g, 30, 20, 96, 96), cpu_options(), vdi_options(0.5));
+    for (const char* mode : {"off", "on"}) {
+      const ScopedEnv skip("HPV_VDI_MARCH_SKIP", mode);
       for (double az : {30.0, 40.0, 75.0, 210.0}) {
         const Camera cam = orbit(g, az, 20, 80, 72);
         RenderOptions o = cpu_options();
