@@ -331,8 +331,13 @@ def main():
                          "(default 2, quick 1)")
     a = ap.parse_args()
     if a.plot_only:
+        try:
+            with open(a.plot_only) as f:
+                rows = json.load(f)["rows"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            sys.exit(f"vdi_bench: --plot-only {a.plot_only}: not a vdi.json of this benchmark ({e!r})")
         os.makedirs(a.out, exist_ok=True)
-        plot(json.load(open(a.plot_only))["rows"], os.path.join(a.out, "vdi.png"))
+        plot(rows, os.path.join(a.out, "vdi.png"))
         return
     repeat = a.repeat or (1 if a.quick else 2)
     sizes = dict(QUICK_SIZES if a.quick else GPU_SIZES if a.device == "cuda" else SIZES)
