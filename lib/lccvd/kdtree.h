@@ -83,26 +83,37 @@ class KdTree {
     remove_positions(at);
   }
 
-  // Removes the points at tree positions `at` (distinct): one walk up per leaf they touch, not
-  // per point (a site's points are few leaves). Calls for disjoint sets may run concurrently
-  // (no query at the same time): the counts are decremented atomically, and integer sums do
-  // not depend on the order.
+  // Removes the points at tree positions `at` (distinct). Calls for disjoint sets may run
+  // concurrently (no query at the same time): the counts are decremented atomically, and
+  // integer sums do not depend on the order. Each node's count drops once, by all of its points
+  // that `at` removes: a site's points lie in a few neighbouring leaves whose paths to the root
+  // share all but their last levels, and the top nodes are every thread's (one atomic per leaf
+  // and level, and a sort of the points' leaves, were most of the initialization's removals).
   void remove_positions(const std::vector<std::uint32_t>& at) {
-    std::vector<int> leaves;
-    leaves.reserve(at.size());
-    for (std::uint32_t s : at) {
-      if (!alive_[s]) continue;
-      alive_[s] = 0;
-      leaves.push_back(leaf_of_[s]);
+    // The leaves' paths, in node order, walked as one depth-first path from the root: a node
+    // is decremented when the walk leaves it, by what was removed below it.
+    struct Open {
+      int node;
+      std::uint32_t removed;
+    };
+    std::vector<Open> path;
+    const auto close_deepest = [&] {
+      const Open o = path.back();
+      path.pop_back();
+      __atomic_fetch_sub(&nodes_[o.node].alive, o.removed, __ATOMIC_RELAXED);
+      if (!path.empty()) path.back().removed += o.removed;
+    };
+    const auto contains = [&](int nd, std::uint32_t s) { return nodes_[nd].begin <= s && s < nodes_[nd].end; };
+    for (const auto& [leaf, removed] : removed_per_leaf(at)) {
+      const std::uint32_t s = nodes_[leaf].begin;
+      while (!path.empty() && !contains(path.back().node, s)) close_deepest();
+      const std::size_t base = path.size();
+      const int stop = path.empty() ? -1 : path.back().node;  // the deepest open ancestor
+      for (int nd = leaf; nd != stop; nd = nodes_[nd].parent) path.push_back({nd, 0});
+      std::reverse(path.begin() + std::ptrdiff_t(base), path.end());
+      path.back().removed += removed;
     }
-    std::sort(leaves.begin(), leaves.end());
-    for (std::size_t b = 0; b < leaves.size();) {
-      std::size_t e = b;
-      while (e < leaves.size() && leaves[e] == leaves[b]) ++e;
-      const std::uint32_t c = std::uint32_t(e - b);
-      for (int nd = leaves[b]; nd >= 0; nd = nodes_[nd].parent) __atomic_fetch_sub(&nodes_[nd].alive, c, __ATOMIC_RELAXED);
-      b = e;
-    }
+    while (!path.empty()) close_deepest();
   }
 
   // Up to k nearest alive points to q, nearest first (ties: lower index first), as point
@@ -190,6 +201,27 @@ class KdTree {
     std::uint32_t begin = 0, end = 0, alive = 0;
     int left = -1, right = -1, parent = -1;
   };
+
+  // (leaf, points removed) for the alive points among tree positions `at`, in leaf order; marks
+  // them dead. Counted in a hash table of the leaves (open addressing) instead of sorting the
+  // points' leaves: a site's thousands of points fall in tens of leaves.
+  std::vector<std::pair<int, std::uint32_t>> removed_per_leaf(const std::vector<std::uint32_t>& at) {
+    std::size_t cap = 16;
+    while (cap < 2 * at.size()) cap *= 2;
+    std::vector<std::pair<int, std::uint32_t>> table(cap, {-1, 0u});
+    for (std::uint32_t s : at) {
+      if (!alive_[s]) continue;
+      alive_[s] = 0;
+      const int leaf = leaf_of_[s];
+      std::size_t h = (std::uint32_t(leaf) * 2654435761u) & (cap - 1);
+      while (table[h].first != -1 && table[h].first != leaf) h = (h + 1) & (cap - 1);
+      table[h].first = leaf;
+      ++table[h].second;
+    }
+    table.erase(std::remove_if(table.begin(), table.end(), [](const auto& e) { return e.first < 0; }), table.end());
+    std::sort(table.begin(), table.end());
+    return table;
+  }
 
   // Nodes of a subtree of m points (preorder numbering needs the left subtree's size): a split
   // makes halves of floor and ceil size, so only two sizes per level occur; memoized.
