@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
 
@@ -374,6 +375,40 @@ TEST(LccvdReaders, RealParticleFiles) {
 
 // The pair sweep of a group (candidate_pairs) against all n(n-1)/2 pairs, on plain and periodic
 // axes: it must find exactly the pairs the criterion admits, also across the box's seam.
+// Geometry::wrap returns points already inside the box without its division and floor; the
+// result must be the general formula's bits everywhere, at the box's ends above all, where
+// r / len rounds up to 1 (the general case then subtracts len).
+TEST(LccvdGeometry, WrapShortcutGivesTheGeneralFormula) {
+  for (const double lo : {-1.0, 0.0, 0.3, 1e6}) {
+    for (const double len : {2.0, 1.0, 0.1, 3.0e-7, 12345.678}) {
+      Geometry geo;
+      geo.dim = 1;
+      geo.lo[0] = lo;
+      geo.len[0] = len;
+      geo.periodic[0] = true;
+      const auto general = [&](double x) {
+        double r = x - lo;
+        r -= len * std::floor(r / len);
+        if (r >= len) r = 0;
+        return lo + r;
+      };
+      std::vector<double> xs = {lo, lo + len, lo - len, lo + 0.5 * len, lo + 3.7 * len, lo - 2.2 * len};
+      for (const double edge : {lo, lo + len})
+        for (int k = 0; k < 40; ++k) {
+          xs.push_back(edge - double(k) * std::nextafter(std::abs(edge) + len, 1e300) * 1e-17);
+          xs.push_back(std::nextafter(edge, -1e300));
+          xs.push_back(std::nextafter(edge, 1e300));
+        }
+      double x = lo + len;
+      for (int k = 0; k < 64; ++k) xs.push_back(x = std::nextafter(x, -1e300));
+      for (const double v : xs) {
+        const double got = geo.wrap(0, v), want = general(v);
+        EXPECT_EQ(std::memcmp(&got, &want, sizeof got), 0) << "lo " << lo << " len " << len << " x " << v;
+      }
+    }
+  }
+}
+
 TEST(LccvdGroups, PairSweepMatchesAllPairsOnPlainAndPeriodicAxes) {
   for (int periodic = 0; periodic < 3; ++periodic) {  // none, x only, both axes
     Diagram<2> g;

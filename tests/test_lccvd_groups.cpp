@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -87,6 +89,99 @@ TEST(LccvdGroups, PartitionIndependentOfScratchAndThreads) {
       }
     }
   }
+}
+
+// site_groups' definition (groups.h) written out plainly, one site at a time: the median-split
+// tree by sorting (the longest side of a node's box, ties by site index, the lower half of
+// floor(n / 2) sites), each site displaced by half its own leaf's extent along the iteration's
+// direction and dropped down the tree, one group per non-empty leaf in preorder.
+struct ReferenceTree {
+  struct Node {
+    int axis = -1;
+    double split = 0;
+    int child[2] = {-1, -1};
+    std::array<double, 2> lo{}, hi{};
+  };
+  std::vector<Node> nodes;
+  std::vector<int> leaf_of;
+
+  int build(std::vector<std::pair<std::array<double, 2>, std::uint32_t>> items, int group_size) {
+    const int id = int(nodes.size());
+    nodes.emplace_back();
+    Node nd;
+    nd.lo = {1e300, 1e300};
+    nd.hi = {-1e300, -1e300};
+    for (const auto& [x, s] : items)
+      for (int a = 0; a < 2; ++a) {
+        nd.lo[a] = std::min(nd.lo[a], x[a]);
+        nd.hi[a] = std::max(nd.hi[a], x[a]);
+      }
+    if (items.size() <= std::size_t(group_size)) {
+      for (const auto& it : items) leaf_of[it.second] = id;
+      nodes[std::size_t(id)] = nd;
+      return id;
+    }
+    nd.axis = nd.hi[1] - nd.lo[1] > nd.hi[0] - nd.lo[0] ? 1 : 0;
+    const int a = nd.axis;
+    std::sort(items.begin(), items.end(), [a](const auto& x, const auto& y) {
+      return x.first[a] < y.first[a] || (x.first[a] == y.first[a] && x.second < y.second);
+    });
+    const std::size_t mid = items.size() / 2;
+    nd.split = items[mid].first[a];
+    nd.child[0] = build({items.begin(), items.begin() + std::ptrdiff_t(mid)}, group_size);
+    nd.child[1] = build({items.begin() + std::ptrdiff_t(mid), items.end()}, group_size);
+    nodes[std::size_t(id)] = nd;
+    return id;
+  }
+};
+
+std::vector<std::vector<std::uint32_t>> reference_groups(const Diagram<2>& g, int group_size, int it) {
+  const std::size_t S = g.sites();
+  ReferenceTree t;
+  t.leaf_of.assign(S, -1);
+  std::vector<std::pair<std::array<double, 2>, std::uint32_t>> items;
+  for (std::uint32_t s = 0; s < S; ++s) items.push_back({{g.geo.wrap(0, g.site[s][0]), g.geo.wrap(1, g.site[s][1])}, s});
+  t.build(items, group_size);
+  const double r = 1 / std::sqrt(2.0);
+  const std::array<double, 2> dirs[5] = {{0, 0}, {1, 0}, {0, 1}, {r, r}, {r, -r}};
+  const auto dir = dirs[it % displacement_cycle(2)];
+  std::vector<std::vector<std::uint32_t>> by_node(t.nodes.size());
+  for (std::uint32_t s = 0; s < S; ++s) {
+    const auto& own = t.nodes[std::size_t(t.leaf_of[s])];
+    std::array<double, 2> p;
+    for (int a = 0; a < 2; ++a)
+      p[a] = dir[a] == 0 ? g.geo.wrap(a, g.site[s][a]) : g.geo.wrap(a, g.site[s][a] + 0.5 * (own.hi[a] - own.lo[a]) * dir[a]);
+    int n = 0;
+    while (t.nodes[std::size_t(n)].axis >= 0) {
+      const auto& nd = t.nodes[std::size_t(n)];
+      n = p[std::size_t(nd.axis)] < nd.split ? nd.child[0] : nd.child[1];
+    }
+    by_node[std::size_t(n)].push_back(s);
+  }
+  std::vector<std::vector<std::uint32_t>> groups;
+  for (auto& v : by_node)
+    if (!v.empty()) groups.push_back(v);
+  return groups;
+}
+
+// The partition against the plain reference, over every displacement direction, with the memo
+// and without, below and above the size from which it runs on threads (and descends sites in
+// blocks: sizes that are not multiples of the block).
+TEST(LccvdGroups, PartitionEqualsThePlainDefinition) {
+  for (const std::size_t S : {std::size_t(5), std::size_t(301), std::size_t(5003)})
+    for (const bool periodic : {false, true})
+      for (const int group_size : {2, 64}) {
+        Diagram<2> g = random_sites(S, periodic, 19 + S);
+        std::mt19937_64 rng(23);
+        SiteGroupsMemo<2> memo;
+        for (int it = 0; it < 2 * displacement_cycle(2); ++it) {
+          const auto want = reference_groups(g, group_size, it);
+          ASSERT_EQ(site_groups(g, group_size, it, &memo), want)
+              << S << " sites, periodic " << periodic << ", group size " << group_size << ", iteration " << it;
+          ASSERT_EQ(site_groups(g, group_size, it), want);
+          jitter(g, rng);
+        }
+      }
 }
 
 // The memo revises only the nodes that hold a moved site: every way a node can change must give

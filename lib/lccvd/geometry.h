@@ -35,6 +35,11 @@ struct Geometry {
   HPV_HD double wrap(int a, double x) const {
     if (!periodic[a]) return x;
     double r = x - lo[a];
+    // Already inside (nearly always): the division and floor below would subtract 0. For
+    // 0 <= r < len, r / len rounds below 1 (the largest double below len, over len, is at most
+    // 1 - 2^-53), so the floor is 0 and these are the general case's bits (the partition wraps
+    // every site twice per iteration; test LccvdGeometry.WrapShortcutGivesTheGeneralFormula).
+    if (r >= 0 && r < len[a]) return lo[a] + r;
     r -= len[a] * hfloor(r / len[a]);
     if (r >= len[a]) r = 0;
     return lo[a] + r;

@@ -202,15 +202,46 @@ struct SiteTree {
     revise(nd.child[1], upper, mv_end, moved_site);
   }
 
-  // The child taken as an index, not a branch: the comparisons are random, and mispredicted
-  // branches were most of the descent's cost.
-  int descend(const Pos& p) const {
-    int n = 0;
-    while (nodes[n].axis >= 0) {
-      const Node& nd = nodes[n];
-      n = nd.child[!(p[nd.axis] < nd.split)];
+  // The splits in the form the descent reads: a leaf leads to itself (axis 0, split +inf), so
+  // that every descent takes `depth` steps without a test for the leaf.
+  struct Step {
+    double split;
+    int axis;
+    int child[2];
+  };
+  std::vector<Step> steps;
+  int depth = 0;
+
+  void flatten() {
+    steps.resize(nodes.size());
+    std::vector<int> level(nodes.size(), 0);
+    depth = 0;
+    for (std::size_t k = 0; k < nodes.size(); ++k) {  // preorder: a parent before its children
+      const Node& nd = nodes[k];
+      Step& st = steps[k];
+      if (nd.axis < 0) {
+        st = Step{std::numeric_limits<double>::infinity(), 0, {int(k), int(k)}};
+        depth = std::max(depth, level[k]);
+        continue;
+      }
+      st = Step{nd.split, nd.axis, {nd.child[0], nd.child[1]}};
+      level[std::size_t(nd.child[0])] = level[std::size_t(nd.child[1])] = level[k] + 1;
     }
-    return n;
+  }
+
+  // The leaves of kLanes points (after flatten), descended side by side: each descent is a chain
+  // of dependent loads and comparisons, and one at a time it was most of the partition's time;
+  // kLanes independent chains overlap. The child is taken as an index, not a branch (the
+  // comparisons are random).
+  static constexpr int kLanes = 16;
+  void descend_lanes(const Pos* p, int* leaf) const {
+    int n[kLanes] = {};
+    for (int d = 0; d < depth; ++d)
+      for (int l = 0; l < kLanes; ++l) {
+        const Step& st = steps[std::size_t(n[l])];
+        n[l] = st.child[!(p[l][st.axis] < st.split)];
+      }
+    for (int l = 0; l < kLanes; ++l) leaf[l] = n[l];
   }
 };
 
@@ -267,13 +298,24 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
         tree.revise(0, moved.data(), moved.data() + moved.size(), moved_site);
       }
     }  // the builds' tasks end at the barrier
+#pragma omp single
+    tree.flatten();
+    // Sites in blocks of kLanes for descend_lanes (the last block padded with the origin).
+    const std::ptrdiff_t blocks = (S + SiteTree<D>::kLanes - 1) / SiteTree<D>::kLanes;
 #pragma omp for schedule(static)
-    for (std::ptrdiff_t s = 0; s < S; ++s) {
-      const Pos ext = tree.extent(tree.leaf_of_site[s]);
-      Pos p;
-      // An axis without displacement keeps the wrapped position (wrap(x + 0) is wrap(x)).
-      for (int a = 0; a < D; ++a) p[a] = dir[a] == 0 ? now[s][a] : g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
-      leaf[s] = tree.descend(p);
+    for (std::ptrdiff_t blk = 0; blk < blocks; ++blk) {
+      Pos p[SiteTree<D>::kLanes] = {};
+      int got[SiteTree<D>::kLanes];
+      const std::ptrdiff_t s0 = blk * SiteTree<D>::kLanes, lanes = std::min<std::ptrdiff_t>(SiteTree<D>::kLanes, S - s0);
+      for (std::ptrdiff_t l = 0; l < lanes; ++l) {
+        const std::ptrdiff_t s = s0 + l;
+        const Pos ext = tree.extent(tree.leaf_of_site[s]);
+        // An axis without displacement keeps the wrapped position (wrap(x + 0) is wrap(x)).
+        for (int a = 0; a < D; ++a)
+          p[l][a] = dir[a] == 0 ? now[s][a] : g.geo.wrap(a, g.site[s][a] + 0.5 * ext[a] * dir[a]);
+      }
+      tree.descend_lanes(p, got);
+      for (std::ptrdiff_t l = 0; l < lanes; ++l) leaf[s0 + l] = got[l];
     }
   }
   tree.wrapped.swap(now);
