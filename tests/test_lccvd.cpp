@@ -409,6 +409,35 @@ TEST(LccvdGeometry, WrapShortcutGivesTheGeneralFormula) {
   }
 }
 
+// Geometry::delta skips its division within half the box; the bits must be the general
+// formula's, at half the box (rint's ties to even), around zero (-0 becomes +0) and beyond.
+TEST(LccvdGeometry, DeltaShortcutGivesTheGeneralFormula) {
+  for (const double len : {2.0, 1.0, 0.1, 3.0e-7, 12345.678}) {
+    Geometry geo;
+    geo.dim = 1;
+    geo.len[0] = len;
+    geo.periodic[0] = true;
+    const auto general = [&](double from, double to) {
+      double d = to - from;
+      d -= len * std::rint(d / len);
+      return d;
+    };
+    std::vector<double> ds = {0.0, -0.0, 0.5 * len, -0.5 * len, len, -len, 1.5 * len, -2.5 * len, 0.25 * len, 1e-300};
+    for (const double h : {0.5 * len, -0.5 * len, 0.0})
+      for (double x = h, y = h, k = 0; k < 40; ++k) {
+        ds.push_back(x = std::nextafter(x, 1e300));
+        ds.push_back(y = std::nextafter(y, -1e300));
+      }
+    std::vector<std::pair<double, double>> cases = {{0.0, -0.0}, {-0.0, 0.0}, {-0.0, -0.0}};  // -0 - +0 is -0
+    for (const double from : {0.0, -0.0, 0.3, -7.25})
+      for (const double d : ds) cases.push_back({from, from + d});
+    for (const auto& [from, to] : cases) {
+      const double got = geo.delta(0, from, to), want = general(from, to);
+      EXPECT_EQ(std::memcmp(&got, &want, sizeof got), 0) << "len " << len << " from " << from << " to " << to;
+    }
+  }
+}
+
 TEST(LccvdGroups, PairSweepMatchesAllPairsOnPlainAndPeriodicAxes) {
   for (int periodic = 0; periodic < 3; ++periodic) {  // none, x only, both axes
     Diagram<2> g;

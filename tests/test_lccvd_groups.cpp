@@ -184,6 +184,55 @@ TEST(LccvdGroups, PartitionEqualsThePlainDefinition) {
       }
 }
 
+// The swap network's definition, pass by pass: pass p takes, in order, each pair the earlier
+// passes left whose sites no pair it took already names.
+std::vector<std::vector<SitePair>> reference_swap_network(std::vector<SitePair> todo) {
+  std::vector<std::vector<SitePair>> passes;
+  while (!todo.empty()) {
+    std::vector<SitePair> pass, later;
+    std::vector<std::uint32_t> in_pass;
+    for (const auto& p : todo) {
+      const bool taken = std::find(in_pass.begin(), in_pass.end(), p.first) != in_pass.end() ||
+                         std::find(in_pass.begin(), in_pass.end(), p.second) != in_pass.end();
+      if (taken) {
+        later.push_back(p);
+        continue;
+      }
+      pass.push_back(p);
+      in_pass.push_back(p.first);
+      in_pass.push_back(p.second);
+    }
+    passes.push_back(pass);
+    todo.swap(later);
+  }
+  return passes;
+}
+
+// Random sets of distinct pairs in random order, sparse and complete (a complete graph of 90
+// sites needs more than 64 passes: several words of pass bits), against the definition; and
+// sort_pairs against std::sort.
+TEST(LccvdGroups, SwapNetworkAndPairSortMatchTheirDefinitions) {
+  std::mt19937_64 rng(29);
+  for (const std::uint32_t n : {2u, 5u, 40u, 90u, 128u})
+    for (const double density : {0.05, 0.3, 1.0}) {
+      std::vector<SitePair> pairs;
+      for (std::uint32_t a = 0; a < n; ++a)
+        for (std::uint32_t b = a + 1; b < n; ++b)
+          if (std::uniform_real_distribution<double>(0, 1)(rng) < density) pairs.push_back({a, b});
+      std::shuffle(pairs.begin(), pairs.end(), rng);
+      const auto passes = swap_network(pairs);
+      EXPECT_EQ(passes, reference_swap_network(pairs)) << n << " sites, density " << density;
+      std::size_t total = 0;
+      for (const auto& pass : passes) total += pass.size();
+      EXPECT_EQ(total, pairs.size());
+      auto want = pairs;
+      std::sort(want.begin(), want.end());
+      sort_pairs(&pairs, n);
+      EXPECT_EQ(pairs, want);
+    }
+  EXPECT_TRUE(swap_network({}).empty());
+}
+
 // The memo revises only the nodes that hold a moved site: every way a node can change must give
 // what a build from scratch gives. Each step moves a random share of the sites (one, a few, a
 // tenth, all) by a random scale (1e-9 to jumps across the box), some onto other sites (ties)

@@ -28,7 +28,10 @@ struct Geometry {
   // (rint rounds half to even as nearbyint does, and exists on the device.)
   HPV_HD double delta(int a, double from, double to) const {
     double d = to - from;
-    if (periodic[a]) d -= len[a] * rint(d / len[a]);
+    // Within half the box (nearly always) rint(d / len) is 0 and d the result: the division is
+    // skipped. Zero takes the general path, which turns -0 into +0 (the same bits as before;
+    // test LccvdGeometry.DeltaShortcutGivesTheGeneralFormula).
+    if (periodic[a] && !(d != 0 && habs(d) < 0.5 * len[a])) d -= len[a] * rint(d / len[a]);
     return d;
   }
   // Wraps a coordinate into [lo, lo + len) on a periodic axis.

@@ -334,25 +334,28 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
 }
 
 std::vector<std::vector<SitePair>> swap_network(const std::vector<SitePair>& pairs) {
+  // Pass p takes, in order, each pair the passes before it left whose sites no pair it took
+  // already names; so each pair, in order, joins the first pass in which no earlier pair names
+  // one of its sites. That pass is found from a bit per pass and site (greedy edge colouring
+  // needs fewer than twice the sites' count of passes) instead of a scan of the pairs left for
+  // every pass (which was most of swap_network's time at a thousand pairs and tens of passes).
   std::vector<std::vector<SitePair>> passes;
-  std::vector<SitePair> todo = pairs, later;
-  std::vector<std::uint32_t> used_in;  // pass number + 1 that last used a site
+  if (pairs.empty()) return passes;
   std::uint32_t max_site = 0;
   for (const auto& p : pairs) max_site = std::max({max_site, p.first, p.second});
-  used_in.assign(pairs.empty() ? 0 : max_site + 1, 0);
-  while (!todo.empty()) {
-    const std::uint32_t pass = std::uint32_t(passes.size()) + 1;
-    passes.emplace_back();
-    later.clear();
-    for (const auto& p : todo) {
-      if (used_in[p.first] == pass || used_in[p.second] == pass) {
-        later.push_back(p);
-        continue;
-      }
-      used_in[p.first] = used_in[p.second] = pass;
-      passes.back().push_back(p);
-    }
-    todo.swap(later);
+  const std::size_t sites = std::size_t(max_site) + 1, words = (2 * sites + 63) / 64;
+  std::vector<std::uint64_t> used(sites * words, 0);  // bit k of site s: s is in pass k
+  for (const auto& p : pairs) {
+    std::uint64_t* a = &used[std::size_t(p.first) * words];
+    std::uint64_t* b = &used[std::size_t(p.second) * words];
+    std::size_t w = 0;
+    while (~(a[w] | b[w]) == 0) ++w;  // a free bit exists: each site is in fewer than 2 * sites passes
+    const int bit = __builtin_ctzll(~(a[w] | b[w]));
+    a[w] |= std::uint64_t(1) << bit;
+    b[w] |= std::uint64_t(1) << bit;
+    const std::size_t k = w * 64 + std::size_t(bit);
+    if (k >= passes.size()) passes.resize(k + 1);
+    passes[k].push_back(p);
   }
   return passes;
 }

@@ -51,6 +51,20 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
 
 using SitePair = std::pair<std::uint32_t, std::uint32_t>;
 
+// Sorts distinct pairs of indices below n lexicographically: counted into runs by the first
+// index, each (short) run then sorted by the second; a comparison sort of all of them was a
+// visible part of planning a group.
+inline void sort_pairs(std::vector<std::pair<std::uint32_t, std::uint32_t>>* pairs, std::uint32_t n) {
+  std::vector<std::uint32_t> start(std::size_t(n) + 1, 0);
+  for (const auto& p : *pairs) ++start[std::size_t(p.first) + 1];
+  for (std::uint32_t a = 0; a < n; ++a) start[a + 1] += start[a];
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> out(pairs->size());
+  std::vector<std::uint32_t> at(start.begin(), start.end() - 1);
+  for (const auto& p : *pairs) out[at[p.first]++] = p;
+  for (std::uint32_t a = 0; a < n; ++a) std::sort(out.begin() + start[a], out.begin() + start[a + 1]);
+  pairs->swap(out);
+}
+
 // The pairs (a, b), a < b, of a group's sites (local indices into `sites`) that may(i, j)
 // admits, in lexicographic order (the order the swap network colours them in); *pruned
 // counts the others. may must be false whenever the sites are 2 * max(r_i, r_j) or farther
@@ -152,7 +166,7 @@ std::vector<SitePair> candidate_pairs(const Diagram<D>& g, const std::vector<std
       consider(a, e[v], r);
     }
   }
-  std::sort(pairs.begin(), pairs.end());
+  sort_pairs(&pairs, n);
   *pruned += std::uint64_t(n) * (n - 1) / 2 - pairs.size();
   return pairs;
 }
