@@ -5,6 +5,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -135,6 +136,23 @@ TEST(LccvdExchange, LooseCapacitiesWithinInterval) {
     const StepResult r = solver.step(0);
     expect_capacities(r, cap, 20000);
     if (!relax) expect_monotone(r.stats.energy_history);
+  }
+}
+
+// random_points keeps only the positions the shuffle touches: it must give the points of the
+// plain Fisher-Yates steps over a full array, all S of n (S = n included), for any seed.
+TEST(LccvdInit, RandomPointsAreTheFirstStepsOfAShuffle) {
+  for (const auto& [n, S, seed] : std::vector<std::array<std::size_t, 3>>{
+           {1, 1, 1}, {10, 10, 1}, {1000, 7, 3}, {100000, 5000, 9}, {5, 1, 2}, {4096, 4095, 11}}) {
+    std::vector<std::uint32_t> all(n);
+    for (std::size_t i = 0; i < n; ++i) all[i] = std::uint32_t(i);
+    std::mt19937_64 rng(seed);
+    for (std::size_t k = 0; k < S; ++k) {
+      std::uniform_int_distribution<std::size_t> pick(k, n - 1);
+      std::swap(all[k], all[pick(rng)]);
+    }
+    all.resize(S);
+    EXPECT_EQ(random_points(n, S, seed), all) << n << " points, " << S << " sites, seed " << seed;
   }
 }
 

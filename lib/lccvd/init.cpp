@@ -13,6 +13,7 @@
 #include <numeric>
 #include <optional>
 #include <random>
+#include <unordered_map>
 
 #include "core/error.h"
 #include "lccvd/diagram.h"
@@ -40,15 +41,27 @@ Slot<D> slot_near(const Geometry& geo, const float* pos, std::uint32_t k, const 
 
 }  // namespace
 
+// The first S steps of a Fisher-Yates shuffle of 0..n-1 (step k swaps position k with a
+// uniform one of [k, n)). Only the positions the steps touch are stored, a position never
+// touched holding its own index, and position k is never read after step k: the same draws
+// give the same points in O(S) instead of an array of n (0.3 s for 36.9M points on the 2-core
+// VM, on one thread).
 std::vector<std::uint32_t> random_points(std::size_t n, std::size_t S, std::uint64_t seed) {
-  std::vector<std::uint32_t> idx(n);
-  std::iota(idx.begin(), idx.end(), 0u);
+  std::unordered_map<std::size_t, std::uint32_t> moved;
+  moved.reserve(2 * S);
+  const auto at = [&](std::size_t i) {
+    const auto it = moved.find(i);
+    return it == moved.end() ? std::uint32_t(i) : it->second;
+  };
+  std::vector<std::uint32_t> idx(S);
   std::mt19937_64 rng(seed);
   for (std::size_t k = 0; k < S; ++k) {
     std::uniform_int_distribution<std::size_t> pick(k, n - 1);
-    std::swap(idx[k], idx[pick(rng)]);
+    const std::size_t j = pick(rng);
+    const std::uint32_t here = at(k);
+    idx[k] = at(j);
+    moved[j] = here;
   }
-  idx.resize(S);
   return idx;
 }
 
