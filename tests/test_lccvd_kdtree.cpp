@@ -105,6 +105,40 @@ TEST(LccvdKdTree, LargeTreeWithParallelSelectionMatchesBruteForce) {
   omp_set_num_threads(threads);
 }
 
+// The point tree's build splits ranges of 2^16 items and more with sampled_nth_element: it must
+// give std::nth_element's element at mid with no greater item before it and no smaller after,
+// at any rank: for random items (the sample's bracket holds mid), for many equal keys (ties by
+// index), and for items whose sampled positions hold the smallest keys (the bracket misses mid
+// and the whole range is selected in).
+TEST(LccvdKdTree, SampledSelectionGivesTheNthElement) {
+  using Item = std::pair<float, std::uint32_t>;  // (key, index): a strict total order
+  const auto less = [](const Item& a, const Item& b) { return a < b; };
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  for (const int kind : {0, 1, 2})
+    for (const std::size_t n : {std::size_t(1000), std::size_t(65536), std::size_t(200003)}) {
+      std::vector<Item> items(n);
+      for (std::uint32_t i = 0; i < n; ++i) {
+        float key = u(rng);
+        if (kind == 1) key = float(rng() % 7);                            // ties
+        if (kind == 2 && n >= 1024 && i % (n / 1024) == 0) key = -1.f - u(rng);  // a misleading sample
+        items[i] = {key, i};
+      }
+      for (const double rank : {0.0, 0.01, 0.5, 0.77, 1.0 - 1e-9}) {
+        const std::size_t m = std::size_t(rank * double(n));
+        std::vector<Item> got = items, want = items;
+        sampled_nth_element(got.data(), got.data() + m, got.data() + n, less);
+        std::nth_element(want.begin(), want.begin() + std::ptrdiff_t(m), want.end(), less);
+        ASSERT_EQ(got[m], want[m]) << "kind " << kind << ", n " << n << ", rank " << m;
+        for (std::size_t k = 0; k < m; ++k) ASSERT_FALSE(less(got[m], got[k])) << k;
+        for (std::size_t k = m + 1; k < n; ++k) ASSERT_FALSE(less(got[k], got[m])) << k;
+        std::sort(got.begin(), got.end());
+        std::sort(want.begin(), want.end());
+        ASSERT_EQ(got, want);  // a permutation
+      }
+    }
+}
+
 // The first phase of (A) takes the nearest points of several sites per round in parallel; with
 // 1, 3 and 8 threads (rounds of different sizes) it must give the sequential loop's diagram.
 TEST(LccvdKdTree, ParallelInitializationRoundsMatchOneThread) {

@@ -493,8 +493,11 @@ class CudaSlotStore final : public lccvd::SlotStore<D> {
   // pinned staging, with one synchronization.
   void step(const std::vector<Task>& tasks, const std::vector<GroupSteps>& groups, std::vector<TaskResult>* results,
             SiteSummary* out) override {
-    results->assign(tasks.size(), TaskResult());
     const bool exchange = !tasks.empty() && !groups.empty();
+    // With an exchange every entry is overwritten by the read-back below: no fill first (1.6 MB
+    // per iteration early in the 24576 x 1500 row).
+    if (exchange) results->resize(tasks.size());
+    else results->assign(tasks.size(), TaskResult());
     const std::size_t task_b = tasks.size() * sizeof(Task), group_b = groups.size() * sizeof(GroupSteps);
     if (exchange) {
       reserve(&tasks_, task_b, "the task items");

@@ -27,6 +27,38 @@
 
 namespace hpv::lccvd {
 
+// std::nth_element's result for a strict total order `less` (then the items on each side of
+// mid are the same whatever the method), in fewer passes over a large range: the build's levels
+// above the caches read and write a range two to three times in introselect. A sorted strided
+// sample of 1024 items brackets mid's rank, one three-way partition pass moves the items below,
+// inside and above the bracket into place, and only the bracket (about an eighth of the range)
+// is selected in. Should the bracket miss mid (about 1e-4 for items in random order; always for
+// a sample that misleads), the whole range is selected in instead. Ranges below 2^16 items go
+// to std::nth_element directly.
+template <class T, class Less>
+void sampled_nth_element(T* first, T* mid, T* last, Less less) {
+  constexpr std::size_t kMinSize = std::size_t(1) << 16, kSample = 1024, kBand = 64;
+  const std::size_t n = std::size_t(last - first);
+  if (n < kMinSize) {
+    std::nth_element(first, mid, last, less);
+    return;
+  }
+  std::vector<T> sample(kSample);
+  for (std::size_t k = 0; k < kSample; ++k) sample[k] = first[k * (n / kSample)];
+  std::sort(sample.begin(), sample.end(), less);
+  const std::size_t at = std::size_t(mid - first) * kSample / n;
+  const T lo = sample[at > kBand ? at - kBand : 0], hi = sample[std::min(kSample - 1, at + kBand)];
+  // Dijkstra's three-way partition: [first, below) < lo <= [below, above) <= hi < [above, last).
+  T *below = first, *it = first, *above = last;
+  while (it < above) {
+    if (less(*it, lo)) std::swap(*below++, *it++);
+    else if (less(hi, *it)) std::swap(*it, *--above);
+    else ++it;
+  }
+  if (below <= mid && mid < above) std::nth_element(below, mid, above, less);
+  else std::nth_element(first, mid, last, less);
+}
+
 template <int D>
 class KdTree {
  public:
@@ -325,7 +357,7 @@ class KdTree {
     int axis = 0;
     if (!make_node(Subtree{id, b, e, parent}, &axis)) return;
     const std::uint32_t mid = b + (e - b) / 2;
-    std::nth_element(items_.get() + b, items_.get() + mid, items_.get() + e, AxisLess{axis});
+    sampled_nth_element(items_.get() + b, items_.get() + mid, items_.get() + e, AxisLess{axis});
     const int left = nodes_[id].left, right = nodes_[id].right;
     const bool spawn = e - b > kParallelBuild;
 #pragma omp task if (spawn)
