@@ -231,6 +231,13 @@ TEST(LccvdGroups, SwapNetworkAndPairSortMatchTheirDefinitions) {
       EXPECT_EQ(pairs, want);
     }
   EXPECT_TRUE(swap_network({}).empty());
+  // Repeated pairs (not what candidate_pairs makes, but the network must still be its
+  // definition): each copy raises the sites' degrees, the bits per site grow with them.
+  std::vector<SitePair> twice;
+  for (std::uint32_t a = 0; a < 40; ++a)
+    for (std::uint32_t b = a + 1; b < 40; ++b) twice.insert(twice.end(), 3, SitePair{a, b});
+  std::shuffle(twice.begin(), twice.end(), rng);
+  EXPECT_EQ(swap_network(twice), reference_swap_network(twice));
 }
 
 // The memo revises only the nodes that hold a moved site: every way a node can change must give

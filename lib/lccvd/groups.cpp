@@ -336,20 +336,23 @@ std::vector<std::vector<std::uint32_t>> site_groups(const Diagram<D>& g, int gro
 std::vector<std::vector<SitePair>> swap_network(const std::vector<SitePair>& pairs) {
   // Pass p takes, in order, each pair the passes before it left whose sites no pair it took
   // already names; so each pair, in order, joins the first pass in which no earlier pair names
-  // one of its sites. That pass is found from a bit per pass and site (greedy edge colouring
-  // needs fewer than twice the sites' count of passes) instead of a scan of the pairs left for
-  // every pass (which was most of swap_network's time at a thousand pairs and tens of passes).
+  // one of its sites. That pass is found from a bit per pass and site instead of a scan of the
+  // pairs left for every pass (which was most of swap_network's time at a thousand pairs and
+  // tens of passes). Greedy colouring needs fewer than twice the largest degree of passes.
   std::vector<std::vector<SitePair>> passes;
   if (pairs.empty()) return passes;
   std::uint32_t max_site = 0;
   for (const auto& p : pairs) max_site = std::max({max_site, p.first, p.second});
-  const std::size_t sites = std::size_t(max_site) + 1, words = (2 * sites + 63) / 64;
+  const std::size_t sites = std::size_t(max_site) + 1;
+  std::vector<std::uint32_t> degree(sites, 0);
+  for (const auto& p : pairs) ++degree[p.first], ++degree[p.second];
+  const std::size_t words = (2 * std::size_t(*std::max_element(degree.begin(), degree.end())) + 63) / 64;
   std::vector<std::uint64_t> used(sites * words, 0);  // bit k of site s: s is in pass k
   for (const auto& p : pairs) {
     std::uint64_t* a = &used[std::size_t(p.first) * words];
     std::uint64_t* b = &used[std::size_t(p.second) * words];
     std::size_t w = 0;
-    while (~(a[w] | b[w]) == 0) ++w;  // a free bit exists: each site is in fewer than 2 * sites passes
+    while (~(a[w] | b[w]) == 0) ++w;  // a free bit exists: a and b are in at most 2 (degree - 1) passes
     const int bit = __builtin_ctzll(~(a[w] | b[w]));
     a[w] |= std::uint64_t(1) << bit;
     b[w] |= std::uint64_t(1) << bit;
