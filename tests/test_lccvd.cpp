@@ -154,6 +154,7 @@ TEST(LccvdInit, RandomPointsAreTheFirstStepsOfAShuffle) {
     all.resize(S);
     EXPECT_EQ(random_points(n, S, seed), all) << n << " points, " << S << " sites, seed " << seed;
   }
+  EXPECT_THROW(random_points(5, 6, 1), Error);  // more sites than points: a clear error
 }
 
 // Lloyd's algorithm from the same initial sites as (A) in kmeans mode (which assigns every point

@@ -9,6 +9,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <numeric>
 #include <optional>
@@ -47,6 +48,8 @@ Slot<D> slot_near(const Geometry& geo, const float* pos, std::uint32_t k, const 
 // give the same points in O(S) instead of an array of n (0.3 s for 36.9M points on the 2-core
 // VM, on one thread).
 std::vector<std::uint32_t> random_points(std::size_t n, std::size_t S, std::uint64_t seed) {
+  // More sites than points would draw from an empty range; indices are 32-bit.
+  require(S <= n && n <= std::size_t(UINT32_MAX), "lccvd", "random_points: need S <= n < 2^32 points");
   std::unordered_map<std::size_t, std::uint32_t> moved;
   moved.reserve(2 * S);
   const auto at = [&](std::size_t i) {
