@@ -23,9 +23,12 @@
 #      "time" says it was cut) and CASE_TIMEOUT seconds in all; the summary is rewritten after
 #      every case, so a run cut short keeps what finished                -> gpu_lccvd.json, cases.log
 # Environment: OUT (default /tmp/gpu_lccvd_out), CASES, EXCHANGE_LIMIT (default 120),
-# CASE_TIMEOUT (default 240), SKIP_TESTS=1, DEVICE (default cuda; cpu: a dry run without a GPU),
-# LCCVD_ARGS (extra lccvd options for every case, e.g. "--group-size 64"), HPV_LCCVD_KERNEL
-# (kernel variants for a same-run baseline: "warp", "heaps"; lib/cuda/lccvd_kernel.cu).
+# CASE_TIMEOUT (default 240), SKIP_TESTS=1, SKIP_METRICS=1 (timings only: the GPU path is
+# deterministic, so a row's sites and metrics are those of an earlier run with the same
+# iterations and energy; 172 of the 246 s of a 12-row call on the H200 were outside the solves),
+# DEVICE (default cuda; cpu: a dry run without a GPU), LCCVD_ARGS (extra lccvd options for every
+# case, e.g. "--group-size 64"), HPV_LCCVD_KERNEL (kernel variants for a same-run baseline:
+# "warp", "heaps"; lib/cuda/lccvd_kernel.cu).
 set -uo pipefail
 OUT=${OUT:-/tmp/gpu_lccvd_out}
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -69,6 +72,7 @@ run_case() {
   # shellcheck disable=SC2086  # LCCVD_ARGS: extra options, split on spaces (e.g. --group-size 64)
   timeout "$CASE_TIMEOUT" "$RUN" lccvd "$pts" -o "$WORK/$name.h5" -m "$M" --device "$dev" -q --init "$init" ${LCCVD_ARGS:-} \
     --time-limit "$EXCHANGE_LIMIT" --stats "$WORK/$name.stats.json" || { echo "FAILED or timed out ($?): $name"; return 1; }
+  [ "${SKIP_METRICS:-0}" = 1 ] && return 0
   timeout "$CASE_TIMEOUT" "$RUN" lccvd metrics "$WORK/$name.h5" --points "$pts" --json "$WORK/$name.metrics.json" ||
     echo "metrics FAILED or timed out ($?): $name"
 }
