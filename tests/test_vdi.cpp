@@ -944,6 +944,25 @@ TEST(VdiCli, GenerateAndRender) {
   EXPECT_LE(compare_images(read_pfm(dir.file("same.pfm")), read_pfm(dir.file("ray.pfm"))).rmse, 1e-3);
 }
 
+// vdigen restarts itself with glibc's huge-page malloc where the kernel gives huge pages on
+// request (tools/common/memory.h); HPV_HUGE_PAGES=0 keeps ordinary pages. The VDI must not depend
+// on it, with several threads (the tiles' lists are built in parallel).
+TEST(VdiCli, SameVdiWithAndWithoutHugePages) {
+  test::TempDir dir;
+  const std::string args = "'synthetic:marschner-lobb?n=48' --orbit 30,20 --size 64x48 --gamma 0.15 --device cpu "
+                           "--threads 2 -q -o ";
+  auto r = test::run_tool("vdigen", args + dir.file("huge.vdi.h5"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    const ScopedEnv off("HPV_HUGE_PAGES", "0");
+    r = test::run_tool("vdigen", args + dir.file("plain.vdi.h5"));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+  }
+  const Vdi a = read_vdi(dir.file("huge.vdi.h5")), b = read_vdi(dir.file("plain.vdi.h5"));
+  EXPECT_GT(a.segments.size(), 0u);
+  EXPECT_TRUE(same_segments(a, b));
+}
+
 TEST(VdiCli, RefusesBadUsage) {
   test::TempDir dir;
   const std::string out = " -o " + dir.file("x.vdi.h5") + " -q";

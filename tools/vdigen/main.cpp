@@ -16,6 +16,7 @@
 
 #include "common/camera_options.h"
 #include "common/cli.h"
+#include "common/memory.h"
 #include "common/volume_options.h"
 #include "core/camera.h"
 #include "core/error.h"
@@ -172,5 +173,12 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // The lists are built per tile and then copied into one array: both are touched for the first
+  // time inside the timed generation (24 bytes per supersegment each, tens to hundreds of MB),
+  // and on these VMs a 4 KiB page's first touch costs microseconds. Huge pages: Marschner-Lobb
+  // 128^3 at 512^2, gamma 0.15, 2 threads: 0.43 -> 0.35-0.40 s; a 512^3 volume loads in 1.2 s
+  // instead of 2.1 s. Freed memory is not kept (keep_freed_memory): the tile lists freed while
+  // they are copied would stay resident, +24 MB of peak RSS there, for a further 0.05 s.
+  hpv::use_huge_page_malloc(argv);
   return hpv::run_tool("vdigen", [&] { return run(argc, argv); });
 }
