@@ -1058,6 +1058,33 @@ TEST(VdiGpu, BudgetOverflowGivesTheSameVdi) {
   }
 }
 
+// The block shape of the generating kernel (HPV_CUDA_LAUNCH, shared with the raycast) and the
+// packing of the per-pixel budgets into lists do not change the VDI: bit for bit the VDI of the
+// default shape, for shapes of 128 and 256 threads, a budget that some lists outgrow (the packing
+// skips them, the refill writes them), and an image whose pixel count is not a multiple of 32
+// (the last warp of the packing is partial).
+TEST(VdiGpu, SameVdiForEveryBlockShape) {
+  HPV_VDI_REQUIRE_GPU();
+  for (const Scene& s : bench_scenes(64)) {
+    const Camera cam = orbit(grid_of(s.vol), 30, 20, 73, 61);
+    RenderOptions o = cpu_options();
+    o.device = Device::Cuda;
+    VdiOptions vo = vdi_options(0.15);
+    vo.gpu_budget = 2;
+    VdiStats st_ref;
+    const Vdi ref = generate_vdi_gpu(s.vol, s.tf, cam, o, vo, &st_ref);
+    EXPECT_GT(st_ref.overflow_rays, 0u) << s.name << ": the budget must be outgrown by some lists";
+    EXPECT_LT(st_ref.overflow_rays, ref.pixels()) << s.name << ": and fit others";
+    for (const char* shape : {"32x8", "16x16", "8x16", "32x4", "256x1"}) {
+      const ScopedEnv launch("HPV_CUDA_LAUNCH", shape);
+      const Vdi v = generate_vdi_gpu(s.vol, s.tf, cam, o, vo);
+      EXPECT_TRUE(same_segments(ref, v)) << s.name << ", block " << shape;
+    }
+    const ScopedEnv bad("HPV_CUDA_LAUNCH", "16x20");  // 320 threads: more than the kernels allow
+    EXPECT_THROW(generate_vdi_gpu(s.vol, s.tf, cam, o, vo), InputError);
+  }
+}
+
 // Both devices under the same skipping mode, each mode in turn: the devices' defaults differ
 // (vdi_march_skips), and the step counts differ with them.
 TEST(VdiGpu, RenderingMatchesCpu) {

@@ -19,13 +19,13 @@
 #include <cuda_runtime.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 
 #include "core/error.h"
 
 namespace hpv::gpu {
-
-static constexpr int kMaxThreadsPerBlock = 256;
 
 static std::string mib(std::size_t bytes) {
   char buf[64];
@@ -135,6 +135,31 @@ __global__ void __launch_bounds__(kMaxThreadsPerBlock)
 
 // ------------------------------------------------------------------------------------ host side
 
+void check_launch(const LaunchConfig& cfg) {
+  if (cfg.block_x < 1 || cfg.block_y < 1 || cfg.block_x * cfg.block_y > kMaxThreadsPerBlock ||
+      (cfg.block_x * cfg.block_y) % 32 != 0)
+    throw InputError("CUDA launch: block " + std::to_string(cfg.block_x) + "x" + std::to_string(cfg.block_y) +
+                     " must have a multiple of 32 threads, at most " + std::to_string(kMaxThreadsPerBlock));
+}
+
+LaunchConfig launch_config_from_env() {
+  LaunchConfig c;
+  const char* env = std::getenv("HPV_CUDA_LAUNCH");
+  if (!env || !*env) return c;
+  const std::string s(env);
+  int bx = 0, by = 0;
+  char sep = 0;
+  char lut[16] = {0};
+  int n = std::sscanf(s.c_str(), "%dx%d%c%15s", &bx, &by, &sep, lut);
+  bool ok = (n == 2) || (n == 4 && sep == ',' && (std::string(lut) == "shared" || std::string(lut) == "global"));
+  if (!ok || bx < 1 || by < 1)
+    throw InputError("HPV_CUDA_LAUNCH: expected BXxBY[,shared|global], e.g. 16x8,shared (got '" + s + "')");
+  c.block_x = bx;
+  c.block_y = by;
+  if (n == 4) c.lut_in_shared = std::string(lut) == "shared";
+  return c;
+}
+
 namespace {
 
 int current_device() {
@@ -147,10 +172,7 @@ template <class R, class Ray, class TF, bool kShared, bool kShade>
 KernelResult launch_variant(const Ray& ray, const TF& tf, const RayGen<R>& rg, const RayParams& p, float* out,
                             void* counters, const LaunchConfig& cfg) {
   static_assert(sizeof(unsigned long long) == sizeof(std::uint64_t), "64-bit counters");
-  if (cfg.block_x < 1 || cfg.block_y < 1 || cfg.block_x * cfg.block_y > kMaxThreadsPerBlock ||
-      (cfg.block_x * cfg.block_y) % 32 != 0)
-    throw InputError("CUDA launch: block " + std::to_string(cfg.block_x) + "x" + std::to_string(cfg.block_y) +
-                     " must have a multiple of 32 threads, at most " + std::to_string(kMaxThreadsPerBlock));
+  check_launch(cfg);
   auto kernel = raycast_kernel<R, Ray, TF, kShared, kShade>;
   std::size_t smem = 0;
   if constexpr (kShared) smem = std::size_t(tf.n) * sizeof(float4);

@@ -62,6 +62,17 @@ struct LaunchConfig {
   bool lut_in_shared = true;  // fast path: copy the 64 KB TF table into shared memory per block
 };
 
+// The largest block the raycast and VDI generating kernels are compiled for (__launch_bounds__).
+constexpr int kMaxThreadsPerBlock = 256;
+
+// The defaults, or HPV_CUDA_LAUNCH=BXxBY[,shared|global] (InputError if malformed). The raycast
+// kernels and the VDI generating kernel take their block shape from it, so that both are timed at
+// the same shape.
+LaunchConfig launch_config_from_env();
+
+// InputError unless cfg's block has a positive multiple of 32 threads, at most kMaxThreadsPerBlock.
+void check_launch(const LaunchConfig& cfg);
+
 struct KernelResult {
   std::uint64_t samples = 0, shaded = 0;  // summed on the device (block reduction + atomics)
   std::uint64_t leaps = 0;                // leap integrator only

@@ -8,8 +8,6 @@
 // two cudaEvents; samples/shaded are counted on the device. The image download afterwards is
 // in neither.
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include <mutex>
 #include <string>
 #include <type_traits>
@@ -28,25 +26,6 @@ namespace hpv {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-// HPV_CUDA_LAUNCH=BXxBY[,shared|global]: benchmarking knob for the launch shape.
-gpu::LaunchConfig launch_config() {
-  gpu::LaunchConfig c;
-  const char* env = std::getenv("HPV_CUDA_LAUNCH");
-  if (!env || !*env) return c;
-  const std::string s(env);
-  int bx = 0, by = 0;
-  char sep = 0;
-  char lut[16] = {0};
-  int n = std::sscanf(s.c_str(), "%dx%d%c%15s", &bx, &by, &sep, lut);
-  bool ok = (n == 2) || (n == 4 && sep == ',' && (std::string(lut) == "shared" || std::string(lut) == "global"));
-  if (!ok || bx < 1 || by < 1)
-    throw InputError("HPV_CUDA_LAUNCH: expected BXxBY[,shared|global], e.g. 16x8,shared (got '" + s + "')");
-  c.block_x = bx;
-  c.block_y = by;
-  if (n == 4) c.lut_in_shared = std::string(lut) == "shared";
-  return c;
-}
 
 // The TF on the device: the exact control points (reference) or the 4097-entry table (fast),
 // mirroring render_cpu.cpp's with_tf. body(R zero, tf view, host lut) runs with the device view.
@@ -92,7 +71,7 @@ void render_typed(const Volume<T>& v, const TransferFunction& tf, const Camera& 
   auto t0 = Clock::now();
   require(v.data.size() == v.grid.voxel_count(), "volume",
           "data holds " + std::to_string(v.data.size()) + " voxels, the grid " + std::to_string(v.grid.voxel_count()));
-  const gpu::LaunchConfig cfg = launch_config();
+  const gpu::LaunchConfig cfg = gpu::launch_config_from_env();
   const RayParams p = make_ray_params(v.grid, o);
   gpu::DeviceBuffer d_vol(v.data.size() * sizeof(T),
                           "the volume (" + dims_text(v.grid) + " " + dtype_name(DTypeOf<T>::value) + ")");
@@ -177,7 +156,7 @@ Image render_leap_gpu(const LeapVolume& lv, const TransferFunction& tf, const Ca
   auto t0 = Clock::now();
   require(lv.data.size() == lv.grid.voxel_count(), "leap volume",
           "data holds " + std::to_string(lv.data.size()) + " voxels, the grid " + std::to_string(lv.grid.voxel_count()));
-  const gpu::LaunchConfig cfg = launch_config();
+  const gpu::LaunchConfig cfg = gpu::launch_config_from_env();
   const RayParams p = make_ray_params(lv.grid, o);
   gpu::DeviceBuffer d_vol(lv.data.size() * sizeof(std::uint16_t), "the leap volume (" + dims_text(lv.grid) + " u16)");
   Outputs out(cam);

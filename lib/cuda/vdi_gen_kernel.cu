@@ -31,7 +31,10 @@ namespace hpv::gpu {
 
 namespace {
 
-constexpr int kBlockX = 16, kBlockY = 8;  // as raycast_kernel.cu: a warp covers 16x2 pixels
+// The budget pass takes the raycast's block shape (launch_config_from_env: 16x8 unless
+// HPV_CUDA_LAUNCH says otherwise), so that the two are compared at the same shape; the refill
+// pass is a 1D launch over the overflowing rays.
+constexpr unsigned kRefillThreads = 128;
 
 // Budget pass: the first `budget` supersegments of the pixel go to its slots (slot-major, so
 // that the threads of a warp write neighbouring addresses); the count is the full list length.
@@ -53,13 +56,13 @@ struct FillSink {
   HPV_HD void emit(const Supersegment& s) { out[n++] = s; }
 };
 
-dim3 grid_for(int width, int height) {
-  return dim3(unsigned((width + kBlockX - 1) / kBlockX), unsigned((height + kBlockY - 1) / kBlockY));
+dim3 grid_for(int width, int height, const LaunchConfig& cfg) {
+  return dim3(unsigned((width + cfg.block_x - 1) / cfg.block_x), unsigned((height + cfg.block_y - 1) / cfg.block_y));
 }
 
 // kShade == p.shading as a compile-time constant (see raycast_kernel.cu).
 template <class Vol, bool kShade>
-__global__ void __launch_bounds__(kBlockX * kBlockY)
+__global__ void __launch_bounds__(kMaxThreadsPerBlock)
     vdi_budget_kernel(const Vol view, const TFLutView tf_in, const RayGen<float> rg, const RayParams p_in,
                       const SupersegmentParams sp, const MacrocellView mc, const bool use_mc, const std::uint32_t budget,
                       std::uint32_t* __restrict__ counts, Supersegment* __restrict__ slots,
@@ -87,7 +90,7 @@ __global__ void __launch_bounds__(kBlockX * kBlockY)
 }
 
 template <class Vol, bool kShade>
-__global__ void __launch_bounds__(kBlockX * kBlockY)
+__global__ void __launch_bounds__(kMaxThreadsPerBlock)
     vdi_refill_kernel(const Vol view, const TFLutView tf_in, const RayGen<float> rg, const RayParams p_in,
                       const SupersegmentParams sp, const MacrocellView mc, const bool use_mc,
                       const std::uint32_t* __restrict__ overflow, const std::uint64_t* __restrict__ offsets,
@@ -123,16 +126,35 @@ __global__ void summarize(const std::uint32_t* __restrict__ counts, const std::u
   summary[1] = overflow[0];
 }
 
-// Packs the slots of every pixel whose list fits its budget to the list's offset.
+// Packs the slots of every pixel whose list fits its budget to the list's offset. A warp copies
+// the lists of its 32 pixels one after another, each as consecutive floats, so that its stores
+// are contiguous: one thread per pixel writing its own 24-byte supersegments scattered the
+// stores of a warp over 32 lists (ncu: 0.050 ms for 451 761 supersegments, 10.8 MB, on the H100).
+// The loops are warp-uniform (the counts come from lane j by shuffle).
+constexpr int kSegmentFloats = int(sizeof(Supersegment) / sizeof(float));
+static_assert(sizeof(Supersegment) == 6 * sizeof(float), "Supersegment is six floats");
+
 __global__ void pack_slots(const std::uint32_t* __restrict__ counts, const std::uint64_t* __restrict__ offsets,
                            const Supersegment* __restrict__ slots, std::uint32_t budget, std::size_t pixels,
                            Supersegment* __restrict__ segs) {
-  const std::size_t idx = std::size_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  if (idx >= pixels) return;
-  const std::uint32_t n = counts[idx];
-  if (n > budget) return;  // refilled by vdi_refill_kernel
-  Supersegment* out = segs + offsets[idx];
-  for (std::uint32_t k = 0; k < n; ++k) out[k] = slots[std::size_t(k) * pixels + idx];
+  const std::size_t first = (std::size_t(blockIdx.x) * blockDim.x + threadIdx.x) / 32 * 32;
+  const unsigned lane = threadIdx.x & 31u;
+  if (first >= pixels) return;  // whole warps (blockDim.x is a multiple of 32)
+  const std::size_t mine = first + lane;
+  std::uint32_t n = mine < pixels ? counts[mine] : 0;
+  if (n > budget) n = 0;  // refilled by vdi_refill_kernel
+  const std::uint64_t off = mine < pixels ? offsets[mine] : 0;
+  const float* src = reinterpret_cast<const float*>(slots);
+  float* dst = reinterpret_cast<float*>(segs);
+  for (unsigned j = 0; j < 32; ++j) {
+    const std::uint32_t nj = __shfl_sync(0xffffffffu, n, j);
+    const std::uint64_t oj = __shfl_sync(0xffffffffu, off, j);
+    const std::size_t idx = first + j;
+    for (std::uint32_t f = lane; f < nj * kSegmentFloats; f += 32) {
+      const std::uint32_t k = f / kSegmentFloats, c = f - k * kSegmentFloats;
+      dst[oj * kSegmentFloats + f] = src[(std::size_t(k) * pixels + idx) * kSegmentFloats + c];
+    }
+  }
 }
 
 template <class K>
@@ -150,7 +172,8 @@ void allow_lut_in_shared(K kernel, std::size_t smem) {
 template <class T, bool kShade>
 VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
                               const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
-                              const VdiGenBuffers& b, const SegmentStorage& storage) {
+                              const VdiGenBuffers& b, const SegmentStorage& storage, const LaunchConfig& cfg) {
+  check_launch(cfg);
   auto budget_k = vdi_budget_kernel<VolumeView<T, float>, kShade>;
   auto refill_k = vdi_refill_kernel<VolumeView<T, float>, kShade>;
   const std::size_t smem = std::size_t(tf.n) * sizeof(float4);
@@ -174,7 +197,7 @@ VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView&
   CudaEvent started, marched;
   r.seconds = seconds_between_events([&] {
     HPV_CUDA_CHECK(cudaEventRecord(started.e));
-    budget_k<<<grid_for(rg.width, rg.height), dim3(kBlockX, kBlockY), smem>>>(
+    budget_k<<<grid_for(rg.width, rg.height, cfg), dim3(unsigned(cfg.block_x), unsigned(cfg.block_y)), smem>>>(
         view, tf, rg, p, sp, mcv, use_mc, b.budget, b.counts, b.slots, b.overflow, counters);
     HPV_CUDA_CHECK(cudaGetLastError());
     HPV_CUDA_CHECK(cudaEventRecord(marched.e));
@@ -194,8 +217,7 @@ VdiGenResult generate_variant(const VolumeView<T, float>& view, const TFLutView&
     pack_slots<<<lblocks, lin>>>(b.counts, b.offsets, b.slots, b.budget, pixels, segs);
     HPV_CUDA_CHECK(cudaGetLastError());
     if (n_overflow > 0) {
-      const unsigned per_block = kBlockX * kBlockY;
-      refill_k<<<unsigned((n_overflow + per_block - 1) / per_block), dim3(kBlockX, kBlockY), smem>>>(
+      refill_k<<<unsigned((n_overflow + kRefillThreads - 1) / kRefillThreads), kRefillThreads, smem>>>(
           view, tf, rg, p, sp, mcv, use_mc, b.overflow, b.offsets, segs, counters);
     }
   });
@@ -232,16 +254,16 @@ std::size_t vdi_scan_temp_bytes(std::size_t pixels) {
 template <class T>
 VdiGenResult vdi_generate(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
                           const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
-                          const VdiGenBuffers& b, const SegmentStorage& storage) {
+                          const VdiGenBuffers& b, const SegmentStorage& storage, const LaunchConfig& cfg) {
   if (std::size_t(rg.width) * std::size_t(rg.height) == 0) return VdiGenResult();
-  return p.shading ? generate_variant<T, true>(view, tf, rg, p, sp, mc, b, storage)
-                   : generate_variant<T, false>(view, tf, rg, p, sp, mc, b, storage);
+  return p.shading ? generate_variant<T, true>(view, tf, rg, p, sp, mc, b, storage, cfg)
+                   : generate_variant<T, false>(view, tf, rg, p, sp, mc, b, storage, cfg);
 }
 
 #define HPV_VDI_GEN_INSTANTIATE(T)                                                                          \
   template VdiGenResult vdi_generate<T>(const VolumeView<T, float>&, const TFLutView&, const RayGen<float>&, \
                                         const RayParams&, const SupersegmentParams&, const MacrocellView*,  \
-                                        const VdiGenBuffers&, const SegmentStorage&);
+                                        const VdiGenBuffers&, const SegmentStorage&, const LaunchConfig&);
 HPV_VDI_GEN_INSTANTIATE(std::uint8_t)
 HPV_VDI_GEN_INSTANTIATE(std::uint16_t)
 HPV_VDI_GEN_INSTANTIATE(float)

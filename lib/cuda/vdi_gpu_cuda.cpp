@@ -96,7 +96,7 @@ void generate_typed(const Volume<T>& v, const TransferFunction& tf, const Camera
     if (n * sizeof(Supersegment) > d_segs.size())
       d_segs = gpu::DeviceBuffer(n * sizeof(Supersegment), "the " + std::to_string(n) + " supersegments");
     return d_segs.as<Supersegment>();
-  });
+  }, gpu::launch_config_from_env());
   vdi->counts.resize(pixels);
   d_counts.download(vdi->counts.data(), pixels * sizeof(std::uint32_t));
   vdi->offsets.resize(pixels);

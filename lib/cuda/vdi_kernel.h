@@ -24,6 +24,7 @@
 #include "core/sampler.h"
 #include "core/supersegments.h"
 #include "core/transfer_function.h"
+#include "cuda/raycast_kernel.h"
 #include "vdi/vdi_march.h"
 
 namespace hpv::gpu {
@@ -73,7 +74,7 @@ std::size_t vdi_scan_temp_bytes(std::size_t pixels);
 template <class T>
 VdiGenResult vdi_generate(const VolumeView<T, float>& view, const TFLutView& tf, const RayGen<float>& rg,
                           const RayParams& p, const SupersegmentParams& sp, const MacrocellView* mc,
-                          const VdiGenBuffers& buffers, const SegmentStorage& storage);
+                          const VdiGenBuffers& buffers, const SegmentStorage& storage, const LaunchConfig& cfg);
 
 // Renders rg.width x rg.height RGBA float pixels (row 0 on top) into out_rgba.
 VdiRenderResult vdi_render(const VdiView<MarchReal>& vdi, const RayGen<MarchReal>& rg, const RayParams& p, float* out_rgba,
