@@ -8,7 +8,8 @@
 #    alternated: the raycast at 16x8, 32x8, 16x16; main's vdigen (16x8, thread-per-pixel packing);
 #    the branch's vdigen at each shape; gamma 1 and 0.15.
 # 3. bench/vdi_bench.py --device cuda on Marschner-Lobb 512^3 with the branch's tools, at the
-#    default shape and, if time is left, with HPV_CUDA_LAUNCH=32x8 for every tool (SKIP_BENCH=1: not).
+#    default shape and, if time is left, with HPV_CUDA_LAUNCH=32x8 for every tool (SKIP_BENCH=1: not;
+#    END: the second after the start by which the benches must end, default 560).
 set -u
 O=$OUT; T0=$(date +%s); W=/tmp/vab; mkdir -p $W $O/ab; R=.bundle/run
 nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv,noheader > $O/ab/gpu.txt
@@ -62,7 +63,7 @@ echo "A/B done at $(( $(date +%s) - T0 )) s"
 [ "${SKIP_BENCH:-0}" = 1 ] && { echo "bench skipped (SKIP_BENCH=1)"; exit 0; }
 mkdir -p /tmp/vbb/bin; for t in render vdigen volconv; do printf '#!/bin/sh\nexec %s %s "$@"\n' "$PWD/.bundle/run" $t > /tmp/vbb/bin/$t; chmod +x /tmp/vbb/bin/$t; done
 for sh in default 32x8; do
-  left=$(( 560 - ($(date +%s) - T0) )); [ $left -gt 150 ] || break
+  left=$(( ${END:-560} - ($(date +%s) - T0) )); [ $left -gt 150 ] || break
   mkdir -p $O/vb_$sh
   ( [ $sh = default ] || export HPV_CUDA_LAUNCH=$sh
     timeout $left python3 bench/vdi_bench.py --build /tmp/vbb --out $O/vb_$sh --device cuda --repeat 1 --scenes "marschner-lobb 512" > $O/vb_$sh/table.txt 2> $O/vb_$sh/log.txt )
