@@ -32,8 +32,9 @@ namespace hpv::gpu {
 namespace {
 
 // The budget pass takes the raycast's block shape (launch_config_from_env: 16x8 unless
-// HPV_CUDA_LAUNCH says otherwise), so that the two are compared at the same shape; the refill
-// pass is a 1D launch over the overflowing rays.
+// HPV_CUDA_LAUNCH says otherwise), so that the two are compared at the same shape. 16x8 is the
+// fastest for both on the H100: 32x8 and 16x16 (twice the warps per SM under the 64 KiB table)
+// were 5-60 % slower for each. The refill pass is a 1D launch over the overflowing rays.
 constexpr unsigned kRefillThreads = 128;
 
 // Budget pass: the first `budget` supersegments of the pixel go to its slots (slot-major, so
@@ -130,6 +131,8 @@ __global__ void summarize(const std::uint32_t* __restrict__ counts, const std::u
 // the lists of its 32 pixels one after another, each as consecutive floats, so that its stores
 // are contiguous: one thread per pixel writing its own 24-byte supersegments scattered the
 // stores of a warp over 32 lists (ncu: 0.050 ms for 451 761 supersegments, 10.8 MB, on the H100).
+// Measured on the H100 (Marschner-Lobb 512^3 at 512^2): generation 1.64-1.70 -> 1.53-1.56 ms at
+// gamma 0.15 (1 037 751 supersegments), unchanged at gamma 1, against a 1.22 ms raycast.
 // The loops are warp-uniform (the counts come from lane j by shuffle).
 constexpr int kSegmentFloats = int(sizeof(Supersegment) / sizeof(float));
 static_assert(sizeof(Supersegment) == 6 * sizeof(float), "Supersegment is six floats");
