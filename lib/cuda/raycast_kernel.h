@@ -67,7 +67,8 @@ constexpr int kMaxThreadsPerBlock = 256;
 
 // The defaults, or HPV_CUDA_LAUNCH=BXxBY[,shared|global] (InputError if malformed). The raycast
 // kernels and the VDI generating kernel take their block shape from it, so that both are timed at
-// the same shape.
+// the same shape; the generating kernel always keeps its table in shared memory (in place it was
+// slower on the H100, bench/RESULTS.md).
 LaunchConfig launch_config_from_env();
 
 // InputError unless cfg's block has a positive multiple of 32 threads, at most kMaxThreadsPerBlock.

@@ -1,6 +1,6 @@
 // The CUDA side of VDI generation and rendering, behind a plain C++ interface (no CUDA types,
-// only lib/core and lib/vdi per-ray headers), so that the host driver vdi_gpu_cuda.cpp is
-// ordinary C++.
+// only lib/core and lib/vdi per-ray headers and raycast_kernel.h's launch shape), so that the
+// host driver vdi_gpu_cuda.cpp is ordinary C++.
 //
 // Generation (vdi_gen_kernel.cu) runs generate_supersegments<float> (lib/core/supersegments.h)
 // per pixel, the function the OpenMP driver calls, once: each ray writes its supersegments into
