@@ -740,38 +740,79 @@ TEST(VdiSplat, SameImageForAnyThreadsAndTiles) {
   omp_set_num_threads(omp_get_num_procs());  // --threads is process-wide: restore the default
 }
 
-// sort_fragments (both drivers' per-pixel sort) gives std::sort's order: on random lists, ties in
-// s_in included, short (insertion sort) and long (heap sort), and on the orders the splat emits
-// (ascending or descending runs in ascending or descending order, a few runs out of place).
-void expect_sorts_like_std_sort(std::vector<SplatFragment> a, const std::string& what) {
-  std::vector<SplatFragment> b = a;
-  sort_fragments(a.data(), int(a.size()));
-  std::sort(b.begin(), b.end(), fragment_before);
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    EXPECT_EQ(a[i].s_in, b[i].s_in) << what << ", " << a.size();
-    EXPECT_EQ(a[i].seg, b[i].seg) << what << ", " << a.size();
-  }
+// CellOrder's claim (vdi_splat.h): along every new ray the generating cells it meets have
+// strictly increasing keys, for perspective and orthographic cameras on either side of the
+// generating eye's plane (rotations, from behind, from below, a new eye in the generating eye's
+// plane, one inside the generating frustum looking back). Checked by brute force: each ray is
+// sampled densely where it lies in front of the generating eye and within its image, and the cell
+// of every sample is found by projecting it.
+// Returns the number of cell changes checked.
+int expect_cell_keys_increase_along_rays(const Camera& gen_cam, const Camera& new_cam, const std::string& what) {
+  const RayGen<double> g = make_raygen<double>(gen_cam), rg = make_raygen<double>(new_cam);
+  const CellOrder order = cell_order(g, rg);
+  int changes = 0;
+  for (int py = 0; py < new_cam.height; py += 3)
+    for (int px = 0; px < new_cam.width; px += 3) {
+      Vec3d o, d;
+      rg.ray(px, py, &o, &d);
+      int last_x = -10, last_y = -10;
+      std::uint32_t last_key = 0;
+      const double reach = 3.0 * length(gen_cam.eye - gen_cam.center) + length(new_cam.eye - new_cam.center);
+      for (int i = 0; i < 20000; ++i) {
+        const Vec3d x = o + d * (reach * i / 20000.0);
+        const Vec3d rel = x - g.eye;
+        double u = dot(rel, g.right), v = dot(rel, g.up);
+        if (!g.ortho) {
+          const double z = dot(rel, g.forward);
+          if (!(z > 1e-6)) continue;
+          u /= z;
+          v /= z;
+        }
+        const double cx = (u + g.half_w) * g.width / (2 * g.half_w), cy = (g.half_h - v) * g.height / (2 * g.half_h);
+        if (!(cx >= 0 && cx < g.width && cy >= 0 && cy < g.height)) continue;
+        const int cxi = int(cx), cyi = int(cy);
+        if (cxi == last_x && cyi == last_y) continue;
+        const std::uint32_t key = order.key(cxi, cyi);
+        if (last_x != -10) {
+          EXPECT_GT(key, last_key) << what << ": pixel " << px << "," << py << " cell " << cxi << "," << cyi
+                                   << " after " << last_x << "," << last_y;
+          if (key <= last_key) return changes;
+          ++changes;
+        }
+        last_x = cxi;
+        last_y = cyi;
+        last_key = key;
+      }
+    }
+  return changes;
 }
 
-TEST(VdiSplat, SortFragmentsMatchesStdSort) {
-  std::mt19937 rng(3);
-  for (int n : {0, 1, 2, 5, 24, 25, 31, 200}) {
-    std::vector<SplatFragment> a(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i) a[std::size_t(i)] = {float(rng() % 16), 1.f, std::uint32_t(rng() % 1000)};
-    expect_sorts_like_std_sort(a, "random");
-  }
-  for (int run : {1, 3, 7})
-    for (int n : {2, 20, 25, 90})
-      for (int flips = 0; flips < 4; ++flips) {  // bit 0: runs descend, bit 1: runs in descending order
-        std::vector<SplatFragment> a;
-        for (int i = 0; i < n; ++i) {
-          const int r = (flips & 2) ? (n - 1 - i) / run : i / run, k = i % run;
-          a.push_back({float(r * run + ((flips & 1) ? run - 1 - k : k)), 1.f, std::uint32_t(i)});
+TEST(VdiSplat, CellOrderIncreasesAlongEveryRay) {
+  const AnyVolume vol = load_volume("synthetic:marschner-lobb?n=16");
+  const Grid& g = grid_of(vol);
+  int changes = 0;
+  for (bool ortho_gen : {false, true})
+    for (bool ortho_new : {false, true}) {
+      Camera gen = orbit(g, 30, 20, 23, 17);
+      if (ortho_gen) gen.projection = Projection::Orthographic;
+      for (double az : {30.0, 35.0, 75.0, 120.0, 210.0, 300.0})
+        for (double el : {-60.0, 20.0, 85.0}) {
+          Camera c = orbit(g, az, el, 19, 21);
+          if (ortho_new) c.projection = Projection::Orthographic;
+          changes += expect_cell_keys_increase_along_rays(gen, c, "az " + std::to_string(az) + " el " + std::to_string(el) +
+                                                           (ortho_gen ? " ortho VDI" : "") + (ortho_new ? " ortho view" : ""));
         }
-        expect_sorts_like_std_sort(a, "runs of " + std::to_string(run) + ", flips " + std::to_string(flips));
-        std::swap(a[0], a[std::size_t(n) / 2]);  // out of place: a few descents, or many
-        expect_sorts_like_std_sort(a, "runs of " + std::to_string(run) + " with a swap, flips " + std::to_string(flips));
-      }
+      // A new eye in the generating eye's plane (the epipole at infinity), and one inside the
+      // generating frustum behind the volume, looking back at the generating eye.
+      Camera side = gen, back = gen;
+      const Vec3d fwd = normalize(gen.center - gen.eye);
+      side.eye = gen.eye + normalize(cross(fwd, gen.up)) * length(gen.center - gen.eye);
+      back.eye = gen.eye + fwd * (2.0 * length(gen.center - gen.eye));
+      back.center = gen.eye;
+      changes += expect_cell_keys_increase_along_rays(gen, side, std::string("side") + (ortho_gen ? " ortho VDI" : ""));
+      changes += expect_cell_keys_increase_along_rays(gen, back, std::string("back") + (ortho_gen ? " ortho VDI" : ""));
+    }
+  EXPECT_GT(changes, 20000);  // the rays do cross cells: the check is not vacuous
 }
 
 // auto runs one of the two and says which; its estimates are positive for a non-empty VDI.
@@ -1126,7 +1167,10 @@ TEST(VdiGpu, SplatMatchesCpuSplat) {
     const Vdi vdi = generate_vdi_cpu(s.vol, s.tf, gen, cpu_options(), vdi_options(0.5));
     Camera ortho = orbit(g, 80, 30, 80, 72);
     ortho.projection = Projection::Orthographic;
-    for (const Camera& cam : {gen, orbit(g, 35, 20, 80, 72), orbit(g, 75, 20, 80, 72), orbit(g, 210, 20, 80, 72), ortho}) {
+    for (const Camera& cam : {gen, orbit(g, 35, 20, 80, 72), orbit(g, 75, 20, 80, 72), orbit(g, 210, 20, 80, 72),
+                              orbit(g, 120, -70, 80, 72), ortho})
+      for (const char* rows : {"1", "0"}) {  // the tile kernel with and without its per-row lists
+      const ScopedEnv row_lists("HPV_VDI_SPLAT_ROWS", rows);
       RenderOptions o = cpu_options();
       VdiRenderStats cs, gs;
       const Image cpu = render_vdi_splat_cpu(vdi, cam, o, &cs);
@@ -1142,7 +1186,7 @@ TEST(VdiGpu, SplatMatchesCpuSplat) {
       EXPECT_GT(gs.composited, 0u);
       // Against the GPU march: within the float march's own error (bench/RESULTS.md, VDI).
       EXPECT_LE(compare_images(render_vdi_gpu(vdi, cam, o), gpu, true).rmse, 1e-3) << "GPU march against GPU splat";
-    }
+      }
   }
 }
 

@@ -15,10 +15,15 @@
 // (a convex polyhedron in front of the eye projects to the hull of its projected vertices),
 // scan-converted conservatively (a small pad in pixels). For every covered pixel the new ray is
 // clipped exactly against the frustum's 6 half-spaces and the volume box (the march's clip);
-// a non-empty interval [s_in, s_out] is a fragment. The frustums are pairwise disjoint, so a
-// pixel's fragments sorted by s_in are in exact front-to-back order, and compositing them with
-// VdiAccum::over (length l = s_out - s_in, the supersegment's extinction) gives the march's
-// result up to rounding. The footprint only decides which pixels are tried: an over-large one
+// a non-empty interval [s_in, s_out] is a fragment, composited with the over operator (length
+// l = s_out - s_in, the supersegment's extinction). The frustums are pairwise disjoint, and the
+// drivers visit them in one visibility order valid for every new ray (CellOrder below: cells by
+// their distance from the epipole, each cell's list in order), so each pixel composites its
+// fragments as they come, front to back (a list seen from behind walked backwards); no pixel
+// stores or sorts its fragments, and a pixel whose opacity reached ert skips the rest, as the
+// march's ray stops. The result is the march's up to rounding. (Before, each pixel stored its fragments
+// and sorted them by s_in; the sort and the storage took a large part of a render on the CPU and
+// most of it on the GPU.) The footprint only decides which pixels are tried: an over-large one
 // costs time, never accuracy; a corner at or behind a perspective eye (a camera inside or at
 // the volume) makes it the whole screen.
 //
@@ -299,10 +304,11 @@ HPV_HD bool project_point(const RayGen<R>& rg, Vec3<R> x, R min_z, R* px, R* py)
 // The footprint in the new view nv of the frustum of gp's pyramid between depths tf and tb. A
 // corner closer than nv.min_z to a perspective eye's plane (a camera inside or next to the
 // volume; projections blow up there) makes it the whole screen.
+// The 8 corners of the frustum of gp's pyramid between depths tf and tb, projected into nv
+// (corner k: bit 0 u1 over u0, bit 1 v1 over v0, bit 2 the back plane); false if one lies
+// closer than nv.min_z to a perspective eye's plane.
 template <class R>
-HPV_HD Footprint<R> frustum_footprint(const GenPixel<R>& gp, const SplatView<R>& nv, R tf, R tb) {
-  Footprint<R> fp;
-  R x[8], y[8];  // corner k: bit 0 u1 over u0, bit 1 v1 over v0, bit 2 the back plane
+HPV_HD bool frustum_corners(const GenPixel<R>& gp, const SplatView<R>& nv, R tf, R tb, R* x, R* y) {
   for (int k = 0; k < 8; ++k) {
     const Vec3<R> P = gp.base[k & 3] + gp.dir[k & 3] * ((k & 4) ? tb : tf);
     if (nv.ortho) {
@@ -313,11 +319,21 @@ HPV_HD Footprint<R> frustum_footprint(const GenPixel<R>& gp, const SplatView<R>&
       x[k] = P.x * iz + nv.cx;
       y[k] = P.y * iz + nv.cy;
     } else {
-      fp.whole = true;
-      fp.row0 = 0;
-      fp.row1 = nv.height - 1;
-      return fp;
+      return false;
     }
+  }
+  return true;
+}
+
+template <class R>
+HPV_HD Footprint<R> frustum_footprint(const GenPixel<R>& gp, const SplatView<R>& nv, R tf, R tb) {
+  Footprint<R> fp;
+  R x[8], y[8];
+  if (!frustum_corners(gp, nv, tf, tb, x, y)) {
+    fp.whole = true;
+    fp.row0 = 0;
+    fp.row1 = nv.height - 1;
+    return fp;
   }
   R ylo = y[0], yhi = y[0], xlo = x[0], xhi = x[0];
   for (int i = 1; i < 8; ++i) {
@@ -394,82 +410,102 @@ R splat_min_z(Vec3d box_min, Vec3d box_max) {
   return R(1e-6 * length(box_max - box_min));
 }
 
-// One fragment of a pixel: where the ray enters the supersegment, the length inside, which one.
-struct SplatFragment {
-  float s_in, len;
-  std::uint32_t seg;
+// The visibility order of the generating cells (pixel pyramids) for the new camera, one order
+// for every new ray at once, so that a tile's pixels can composite fragments as they come instead
+// of storing and sorting them per pixel.
+//
+// Why it exists: all new rays come from one source, the new eye (or, for an orthographic camera,
+// the point at infinity behind its rays). In the generating camera's tangent plane (the plane of
+// its pixel cells) every new ray's part in front of the generating eye projects to a segment of
+// a line through the source's projection e, the epipole, and moves along it monotonically:
+// away from e if the source lies in front of the generating eye's plane (or on it: e is then at
+// infinity), towards e if it lies behind. (A projective map is monotonic on each side of its pole;
+// everything a VDI holds lies in front of the generating eye.) So along each new ray both cell
+// indices move monotonically away from (towards) e's cell, and every step into a neighbouring
+// cell changes the Manhattan distance |px - ie| + |py - je| by one or two in that direction: the
+// cells a ray meets have strictly increasing (decreasing) distance. Sorting cells by it orders
+// every ray's cells front to back; cells of equal distance never share a ray. Within a cell the
+// ray's depth along the pixel's central ray is linear (PyramidClip::dd), so its supersegments come
+// in list order or, seen from behind (dd < 0), reversed (composite_candidates). A driver that
+// splits a list into several pieces (the CPU's runs) must hand a pixel that sees the list from
+// behind those pieces in reverse order too.
+// (A coordinate of e outside the image is clamped to one cell outside it: every cell then lies on
+// the same side of it, so the distances keep their order; an e at infinity clamps the same way.)
+// A ray whose projection passes within rounding (1e-13 pixels) of a cell boundary through e could
+// see two cells with their distances swapped; outside that sliver the order is exact.
+struct CellOrder {
+  int ie = 0, je = 0;       // the epipole's cell, each index clamped to [-1, width] / [-1, height]
+  bool inward = false;      // the rays approach e: keys count down
+  std::uint32_t kmax = 0;   // width + height + 2, above every distance
+  HPV_HD std::uint32_t key(int px, int py) const {
+    const int dx = px > ie ? px - ie : ie - px, dy = py > je ? py - je : je - py;
+    const std::uint32_t k = std::uint32_t(dx + dy);
+    return inward ? kmax - k : k;
+  }
 };
 
-// Front-to-back order of a pixel's fragments; the index breaks ties (only zero-length contacts
-// can tie: the frustums are disjoint), so that the order never depends on the emission order.
-HPV_HD bool fragment_before(const SplatFragment& a, const SplatFragment& b) {
-  return a.s_in < b.s_in || (a.s_in == b.s_in && a.seg < b.seg);
+// Clamps continuous cell coordinate c (possibly infinite) to a cell index in [-1, n].
+inline int clamp_cell(double c, int n) {
+  if (c != c) return 0;  // NaN: the rays do not move along this axis, any index orders them
+  if (c < 0.0) return -1;
+  if (c >= double(n)) return n;
+  return int(c);
 }
 
-// Reverses a[lo, hi).
-HPV_HD void reverse_fragments(SplatFragment* a, int lo, int hi) {
-  for (--hi; lo < hi; ++lo, --hi) {
-    const SplatFragment t = a[lo]; a[lo] = a[hi]; a[hi] = t;
-  }
-}
-
-// Sorts a pixel's fragments by fragment_before in place, without allocating (the same function
-// in both drivers; the order is total, so the result does not depend on the algorithm).
-//
-// The emission order is the supersegments' index order: generating rows in turn, each row's
-// lists left to right, each list front to back. Along a new ray the generating cells' row and
-// column indices are both monotonic, so that order is the ray's order up to reversals: of the
-// whole sequence (rows met bottom to top), of each row's run (columns met right to left) or of a
-// list (seen from behind). Undoing them leaves a sequence that is sorted or nearly so, which
-// insertion sort finishes in linear time (std::sort on the raw order took 12 % of a render at
-// 90 degrees on Shepp-Logan 512^3). Long lists that are still far from sorted go to heap sort.
-HPV_HD void sort_fragments(SplatFragment* a, int n) {
-  if (n < 2) return;
-  if (fragment_before(a[n - 1], a[0])) reverse_fragments(a, 0, n);
-  for (int i = 0; i + 1 < n;) {  // maximal strictly descending runs (the order is strict)
-    int j = i + 1;
-    while (j < n && fragment_before(a[j], a[j - 1])) ++j;
-    if (j - i > 1) reverse_fragments(a, i, j);
-    i = j;
-  }
-  int descents = 0;  // k descents: k + 1 ascending runs, which insertion sort merges in O(k n)
-  for (int i = 1; i < n; ++i) descents += fragment_before(a[i], a[i - 1]);
-  if (descents == 0) return;
-  if (n <= 24 || descents <= 4) {
-    for (int i = 1; i < n; ++i) {
-      const SplatFragment x = a[i];
-      int j = i;
-      for (; j > 0 && fragment_before(x, a[j - 1]); --j) a[j] = a[j - 1];
-      a[j] = x;
-    }
-    return;
-  }
-  auto sift = [&](int root, int end) {  // max-heap on fragment_before over a[0, end)
-    for (int child; (child = 2 * root + 1) < end; root = child) {
-      if (child + 1 < end && fragment_before(a[child], a[child + 1])) ++child;
-      if (!fragment_before(a[root], a[child])) return;
-      const SplatFragment t = a[root]; a[root] = a[child]; a[child] = t;
-    }
-  };
-  for (int i = n / 2 - 1; i >= 0; --i) sift(i, n);
-  for (int end = n - 1; end > 0; --end) {
-    const SplatFragment t = a[0]; a[0] = a[end]; a[end] = t;
-    sift(0, end);
-  }
-}
-
-// Composites a pixel's fragments, sorted front to back, as march_vdi_ray composites its pieces.
+// The order for new camera rg over generating camera g (both perspective or orthographic).
 template <class R>
-HPV_HD Vec4<R> composite_fragments(const SplatFragment* fr, int n, const Supersegment* segs, const float* sigma,
-                                   const RayParams& p, std::uint64_t* composited) {
-  VdiAccum<R> acc;
-  acc.ert_on = p.ert < 1.0;
-  acc.ert = R(p.ert);
-  for (int i = 0; i < n && !acc.terminated(); ++i) {
-    acc.over(segs[fr[i].seg], R(sigma[fr[i].seg]), R(fr[i].len));
-    ++*composited;
+CellOrder cell_order(const RayGen<R>& g, const RayGen<R>& rg) {
+  // The source in the generating camera's homogeneous tangent-plane coordinates (sx, sy, sw):
+  // the new eye (a point, sw the depth along g's view direction, or 1 for an orthographic g),
+  // or the direction the orthographic rays come from (sw 0 for an orthographic g).
+  const Vec3<R> s = rg.ortho ? rg.forward * R(-1) : rg.eye - g.eye;
+  const double sx = double(dot(s, g.right)), sy = double(dot(s, g.up));
+  const double sw = g.ortho ? (rg.ortho ? 0.0 : 1.0) : double(dot(s, g.forward));
+  const double inf = HUGE_VAL;
+  double u, v;  // e in the tangent plane, possibly at infinity
+  if (sw != 0.0) {
+    u = sx / sw;
+    v = sy / sw;
+  } else {
+    u = sx > 0.0 ? inf : (sx < 0.0 ? -inf : 0.0);
+    v = sy > 0.0 ? inf : (sy < 0.0 ? -inf : 0.0);
   }
-  return acc.result(p.background);
+  // Pixel coordinates as pixel_bounds lays them out: u from -half_w, rows downwards in v.
+  const double cx = (u + double(g.half_w)) * double(g.width) / (2.0 * double(g.half_w));
+  const double cy = (double(g.half_h) - v) * double(g.height) / (2.0 * double(g.half_h));
+  CellOrder o;
+  o.ie = clamp_cell(hfloor(cx), g.width);
+  o.je = clamp_cell(hfloor(cy), g.height);
+  o.inward = sw < 0.0;
+  o.kmax = std::uint32_t(g.width) + std::uint32_t(g.height) + 2u;
+  return o;
+}
+
+// Composites the supersegments list[k0, k1) (depth_candidates of pc) that pc's ray meets, in
+// the ray's order: list order, or reversed where the list is seen from behind (pc.dd < 0).
+// Stops where the opacity reaches ert, as march_vdi_ray does; returns the pieces composited.
+template <class R>
+HPV_HD std::uint32_t composite_candidates(const PyramidClip<SplatReal>& pc, const Supersegment* list, const float* sigma,
+                                          std::uint32_t k0, std::uint32_t k1, VdiAccum<R>* acc) {
+  std::uint32_t n = 0;
+  const bool behind = pc.dd < SplatReal(0);
+  for (std::uint32_t i = k0; i < k1 && !acc->terminated(); ++i) {
+    const std::uint32_t k = behind ? k1 - 1 - (i - k0) : i;
+    SplatReal s_in, s_out;
+    if (clip_to_depths(pc, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out)) {
+      acc->over(list[k], R(sigma[k]), R(s_out - s_in));
+      ++n;
+    }
+  }
+  return n;
+}
+
+template <class R>
+HPV_HD VdiAccum<R> splat_accum(const RayParams& p) {
+  VdiAccum<R> a;
+  a.ert_on = p.ert < 1.0;
+  a.ert = R(p.ert);
+  return a;
 }
 
 }  // namespace hpv

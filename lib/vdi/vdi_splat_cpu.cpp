@@ -15,12 +15,14 @@
 // Two phases, both independent of the thread count:
 //  1. Binning: the lists, in index order, split into fixed bands of generating rows; each band
 //     (in parallel) splits its lists into runs and lists the output tiles every run's footprint
-//     touches. The bands' lists are then scattered into one bin per tile, in band order, so
-//     every bin holds its runs in supersegment order.
-//  2. Per tile (in parallel, dynamic): every binned run is clipped against the tile's pixels its
-//     footprint covers; the fragments are grouped by pixel, sorted front to back by
-//     fragment_before and composited. Only one tile's fragments exist per thread at a time.
-//     A pixel's fragments are emitted in supersegment order, as sort_fragments expects.
+//     touches. The (tile, run) pairs are then sorted, stably, by the run's cell in CellOrder
+//     (vdi_splat.h) and then by tile, so every bin holds its runs in visibility order, a cell's
+//     runs in list order.
+//  2. Per tile (in parallel, dynamic): every binned run, in that order, is clipped against the
+//     tile's pixels its footprint covers, and each fragment is composited at once into its
+//     pixel; a pixel whose opacity reached ert is skipped from then on. A cell binned with
+//     several runs is taken twice: its runs in order for the pixels that see its list from the
+//     front, then in reverse for those that see it from behind (CellOrder's rule).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -57,6 +59,7 @@ struct SplatScene {
   SplatView<SplatReal> nv;
   RayParams p;
   int tile, tiles_x, tiles_y;
+  CellOrder order;
 };
 
 // A footprint's pixel columns [x0, x1] in one row (x0 > x1: none). 16 bits: widths up to
@@ -137,6 +140,40 @@ struct TileBins {
   std::vector<BinEntry> refs;
 };
 
+// Sorts the bands' (tile, run) pairs into the per-tile bins: stably by the run's CellOrder key,
+// then stably by tile (two counting sorts), so each bin lists its runs in visibility order and,
+// among equal keys, in supersegment order.
+void sort_into_bins(const SplatScene& sc, std::size_t ntiles, TileBins* bins) {
+  std::size_t total = 0;
+  for (const BandBins& bb : bins->bands) total += bb.tile.size();
+  const int gw = sc.vdi->camera.width;
+  auto key_of = [&](const BinEntry& e) {
+    const std::uint32_t pixel = bins->bands[e.band].runs[e.run].ref.pixel;
+    return sc.order.key(int(pixel % std::uint32_t(gw)), int(pixel / std::uint32_t(gw)));
+  };
+  std::vector<std::uint64_t> at(std::size_t(sc.order.kmax) + 2, 0);
+  for (std::uint32_t b = 0; b < bins->bands.size(); ++b)
+    for (std::uint32_t i = 0; i < bins->bands[b].tile.size(); ++i) ++at[key_of(BinEntry{b, bins->bands[b].run[i]}) + 1];
+  for (std::size_t k = 1; k < at.size(); ++k) at[k] += at[k - 1];
+  std::vector<BinEntry> by_key(total);
+  std::vector<std::uint32_t> tile_of(total);
+  for (std::uint32_t b = 0; b < bins->bands.size(); ++b) {
+    const BandBins& bb = bins->bands[b];
+    for (std::uint32_t i = 0; i < bb.tile.size(); ++i) {
+      const BinEntry e{b, bb.run[i]};
+      const std::uint64_t j = at[key_of(e)]++;
+      by_key[j] = e;
+      tile_of[j] = bb.tile[i];
+    }
+  }
+  bins->start.assign(ntiles + 1, 0);
+  for (std::uint32_t t : tile_of) ++bins->start[std::size_t(t) + 1];
+  for (std::size_t t = 1; t <= ntiles; ++t) bins->start[t] += bins->start[t - 1];
+  std::vector<std::uint64_t> next(bins->start.begin(), bins->start.end() - 1);
+  bins->refs.resize(total);
+  for (std::size_t j = 0; j < total; ++j) bins->refs[next[tile_of[j]]++] = by_key[j];
+}
+
 TileBins bin_runs(const SplatScene& sc) {
   const int H = sc.vdi->camera.height, nb = std::min(H, kBinBands);
   const std::size_t ntiles = std::size_t(sc.tiles_x) * std::size_t(sc.tiles_y);
@@ -145,44 +182,15 @@ TileBins bin_runs(const SplatScene& sc) {
 #pragma omp parallel for schedule(dynamic, 1)
   for (int b = 0; b < nb; ++b)
     bins.bands[std::size_t(b)] = bin_band(sc, int(std::int64_t(H) * b / nb), int(std::int64_t(H) * (b + 1) / nb));
-  // Counts per (band, tile), scanned tile-major so that each tile's bin lists the bands in order.
-  std::vector<std::uint64_t> at(std::size_t(nb) * ntiles, 0);
-  for (int b = 0; b < nb; ++b)
-    for (std::uint32_t t : bins.bands[std::size_t(b)].tile) ++at[std::size_t(b) * ntiles + t];
-  bins.start.assign(ntiles + 1, 0);
-  std::uint64_t sum = 0;
-  for (std::size_t t = 0; t < ntiles; ++t) {
-    bins.start[t] = sum;
-    for (int b = 0; b < nb; ++b) {
-      const std::uint64_t c = at[std::size_t(b) * ntiles + t];
-      at[std::size_t(b) * ntiles + t] = sum;
-      sum += c;
-    }
-  }
-  bins.start[ntiles] = sum;
-  bins.refs.resize(sum);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int b = 0; b < nb; ++b) {
-    std::uint64_t* next = &at[std::size_t(b) * ntiles];
-    const BandBins& bb = bins.bands[std::size_t(b)];
-    for (std::size_t i = 0; i < bb.tile.size(); ++i) bins.refs[next[bb.tile[i]]++] = BinEntry{std::uint32_t(b), bb.run[i]};
-  }
+  sort_into_bins(sc, ntiles, &bins);
   return bins;
 }
-
-// A fragment and the tile-local pixel it belongs to.
-struct TileFragment {
-  SplatFragment f;
-  std::uint32_t pixel;
-};
 
 // Per-thread scratch of the tile pass, reused from tile to tile.
 struct TileScratch {
   std::vector<SplatRay<SplatReal>> rays;  // per pixel, set up when a footprint first reaches it ...
   std::vector<unsigned char> has_ray;     // ... (the background, which none covers, needs none)
-  std::vector<TileFragment> frags;
-  std::vector<SplatFragment> sorted;
-  std::vector<std::uint32_t> first, next;
+  std::vector<VdiAccum<float>> accum;
 };
 
 // The pyramid of a generating pixel as the clip needs it: bounds and central ray.
@@ -199,81 +207,70 @@ PixelPyramid pixel_pyramid(const RayGen<SplatReal>& gen, std::uint32_t pixel) {
   return pp;
 }
 
-// Clips run sp to the pixels of tile r its rows' columns cover, appending the fragments.
-void run_fragments(const SplatScene& sc, const RunSpan& sp, const ColRange* cols, const PixelPyramid& pp,
-                   const TileRect& r, TileScratch* ts, VdiRenderStats* st) {
+// Which pixels composite_run serves: all, or only those that see the list from the front
+// (depth increasing along the ray, PyramidClip::dd >= 0) or from behind.
+enum class Facing { Any, Front, Behind };
+
+// Clips run sp to the pixels of tile r its rows' columns cover (those facing it as asked) and
+// composites the fragments into them.
+void composite_run(const SplatScene& sc, const RunSpan& sp, const ColRange* cols, const PixelPyramid& pp,
+                   const TileRect& r, Facing facing, TileScratch* ts, VdiRenderStats* st) {
   const Supersegment* list = sc.vdi->segments.data() + sp.ref.seg;
+  const float* sigma = sc.sigma + sp.ref.seg;
   const int tw = r.x1 - r.x0;
   for (int y = std::max(sp.row0, r.y0); y <= std::min(sp.row0 + sp.rows - 1, r.y1 - 1); ++y) {
     const ColRange c = cols[y - sp.row0];
     for (int x = std::max(int(c.x0), r.x0); x <= std::min(int(c.x1), r.x1 - 1); ++x) {
       const std::uint32_t lp = std::uint32_t((y - r.y0) * tw + (x - r.x0));
+      VdiAccum<float>& acc = ts->accum[lp];
+      if (acc.terminated()) continue;
       if (!ts->has_ray[lp]) {
         ts->rays[lp] = splat_ray(sc.gen, sc.rg, sc.p, x, y);
         ts->has_ray[lp] = 1;
       }
-      const PyramidClip<SplatReal> pc = clip_to_pyramid(pp.pb, pp.oc, pp.dc, ts->rays[lp]);
+      const SplatRay<SplatReal>& ray = ts->rays[lp];
+      if (facing != Facing::Any && (dot(ray.d, pp.dc) < SplatReal(0)) != (facing == Facing::Behind)) continue;
+      const PyramidClip<SplatReal> pc = clip_to_pyramid(pp.pb, pp.oc, pp.dc, ray);
       if (!pc.hit) continue;
       std::uint32_t k0, k1;
       depth_candidates(pc, list, sp.ref.count, &k0, &k1);
       st->clip_tests += k1 - k0;
-      for (std::uint32_t k = k0; k < k1; ++k) {
-        SplatReal s_in, s_out;
-        if (clip_to_depths(pc, SplatReal(list[k].t_front), SplatReal(list[k].t_back), &s_in, &s_out))
-          ts->frags.push_back(TileFragment{SplatFragment{float(s_in), float(s_out - s_in), sp.ref.seg + k}, lp});
-      }
+      st->fragments += composite_candidates(pc, list, sigma, k0, k1, &acc);
     }
   }
 }
 
-// Clips every run of tile r's bin against the pixels it covers there.
-void tile_fragments(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts,
-                    VdiRenderStats* st) {
-  ts->frags.clear();
-  PixelPyramid pp;
-  std::uint32_t pp_pixel = std::numeric_limits<std::uint32_t>::max();
-  for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < bins.start[std::size_t(r.index) + 1]; ++i) {
-    const BandBins& bb = bins.bands[bins.refs[i].band];
-    const RunSpan& sp = bb.runs[bins.refs[i].run];
-    if (sp.ref.pixel != pp_pixel) {  // a list's runs are binned consecutively: one pyramid each
-      pp_pixel = sp.ref.pixel;
-      pp = pixel_pyramid(sc.gen, pp_pixel);
-    }
-    run_fragments(sc, sp, bb.cols.data() + sp.cols, pp, r, ts, st);
-  }
-  st->fragments += ts->frags.size();
-}
-
-// Groups the tile's fragments by pixel (a counting sort keeps the emission order), sorts each
-// pixel's front to back and composites them into the image.
-void composite_tile(const SplatScene& sc, const TileRect& r, TileScratch* ts, Image* img, VdiRenderStats* st) {
+void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts, Image* img,
+                 VdiRenderStats* st) {
   const int tw = r.x1 - r.x0, np = tw * (r.y1 - r.y0);
-  ts->first.assign(std::size_t(np) + 1, 0);
-  for (const TileFragment& f : ts->frags) ++ts->first[f.pixel + 1];
-  for (int i = 0; i < np; ++i) ts->first[std::size_t(i) + 1] += ts->first[std::size_t(i)];
-  ts->sorted.resize(ts->frags.size());
-  ts->next.assign(ts->first.begin(), ts->first.end() - 1);
-  for (const TileFragment& f : ts->frags) ts->sorted[ts->next[f.pixel]++] = f.f;
+  ts->rays.resize(std::size_t(np));
+  ts->has_ray.assign(std::size_t(np), 0);
+  ts->accum.assign(std::size_t(np), splat_accum<float>(sc.p));
+  auto span = [&](std::uint64_t i) -> const RunSpan& { return bins.bands[bins.refs[i].band].runs[bins.refs[i].run]; };
+  auto cols = [&](std::uint64_t i) { const BandBins& bb = bins.bands[bins.refs[i].band]; return bb.cols.data() + bb.runs[bins.refs[i].run].cols; };
+  const std::uint64_t end = bins.start[std::size_t(r.index) + 1];
+  for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < end;) {
+    const std::uint32_t cell = span(i).ref.pixel;
+    std::uint64_t j = i + 1;  // a cell's runs are consecutive in the bin, in list order
+    while (j < end && span(j).ref.pixel == cell) ++j;
+    const PixelPyramid pp = pixel_pyramid(sc.gen, cell);
+    if (j == i + 1) {
+      composite_run(sc, span(i), cols(i), pp, r, Facing::Any, ts, st);
+    } else {
+      for (std::uint64_t k = i; k < j; ++k) composite_run(sc, span(k), cols(k), pp, r, Facing::Front, ts, st);
+      for (std::uint64_t k = j; k-- > i;) composite_run(sc, span(k), cols(k), pp, r, Facing::Behind, ts, st);
+    }
+    i = j;
+  }
+  st->composited += st->fragments;
   for (int lp = 0; lp < np; ++lp) {
-    SplatFragment* a = ts->sorted.data() + ts->first[std::size_t(lp)];
-    const int n = int(ts->first[std::size_t(lp) + 1] - ts->first[std::size_t(lp)]);
-    sort_fragments(a, n);
-    const Vec4f c = composite_fragments<float>(a, n, sc.vdi->segments.data(), sc.sigma, sc.p, &st->composited);
+    const Vec4f c = ts->accum[std::size_t(lp)].result(sc.p.background);
     float* px = img->pixel(r.x0 + lp % tw, r.y0 + lp / tw);
     px[0] = c.x;
     px[1] = c.y;
     px[2] = c.z;
     px[3] = c.w;
   }
-}
-
-void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, TileScratch* ts, Image* img,
-                 VdiRenderStats* st) {
-  const std::size_t np = std::size_t((r.x1 - r.x0) * (r.y1 - r.y0));
-  ts->rays.resize(np);
-  ts->has_ray.assign(np, 0);
-  tile_fragments(sc, bins, r, ts, st);
-  composite_tile(sc, r, ts, img, st);
 }
 
 }  // namespace
@@ -298,7 +295,8 @@ Image render_vdi_splat_cpu(const Vdi& v, const Camera& cam, const RenderOptions&
   const RayGen<SplatReal> rg = make_raygen<SplatReal>(cam);
   SplatScene sc{&v, sigma.data(), make_raygen<SplatReal>(v.camera), rg,
                 splat_view(rg, splat_min_z<SplatReal>(v.box_min, v.box_max)),
-                vdi_ray_params(v, o), o.tile, (cam.width + o.tile - 1) / o.tile, (cam.height + o.tile - 1) / o.tile};
+                vdi_ray_params(v, o), o.tile, (cam.width + o.tile - 1) / o.tile, (cam.height + o.tile - 1) / o.tile,
+                cell_order(make_raygen<SplatReal>(v.camera), rg)};
   st->seconds_setup = vdi_seconds_since(t0);
 
   const auto t1 = Clock::now();
