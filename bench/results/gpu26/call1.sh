@@ -36,6 +36,7 @@ for sc in ml512 sl512; do
       HPV_VDI_SPLAT_ROWS=0 timeout 20 $R render --vdi $W/$sc.vdi.h5 --orbit $az,20 --size 512x512 --ert 0.99 --vdi-method splat --device cuda -q -o $W/${sc}_old_$a.pfm --stats $O/r/${sc}_old_${a}_$rep.json
       HPV_VDI_SPLAT_PHASES=1 timeout 20 $R render --vdi $W/$sc.vdi.h5 --orbit $az,20 --size 512x512 --ert 0.99 --vdi-method splat --device cuda -q -o $W/${sc}_new_$a.pfm --stats $O/r/${sc}_new_${a}_$rep.json 2>> $O/r/${sc}_phases_$a.txt
     done
+    timeout 20 $R render --vdi $W/$sc.vdi.h5 --orbit $az,20 --size 512x512 --ert 0.99 --vdi-method auto --device cuda -q -o $W/auto.pfm --stats $O/r/${sc}_auto_$a.json
   done
   echo "$sc done at $(( $(date +%s) - T0 )) s"
 done
