@@ -1168,9 +1168,7 @@ TEST(VdiGpu, SplatMatchesCpuSplat) {
     Camera ortho = orbit(g, 80, 30, 80, 72);
     ortho.projection = Projection::Orthographic;
     for (const Camera& cam : {gen, orbit(g, 35, 20, 80, 72), orbit(g, 75, 20, 80, 72), orbit(g, 210, 20, 80, 72),
-                              orbit(g, 120, -70, 80, 72), ortho})
-      for (const char* rows : {"1", "0"}) {  // the tile kernel with and without its per-row lists
-      const ScopedEnv row_lists("HPV_VDI_SPLAT_ROWS", rows);
+                              orbit(g, 120, -70, 80, 72), ortho}) {
       RenderOptions o = cpu_options();
       VdiRenderStats cs, gs;
       const Image cpu = render_vdi_splat_cpu(vdi, cam, o, &cs);
@@ -1186,7 +1184,7 @@ TEST(VdiGpu, SplatMatchesCpuSplat) {
       EXPECT_GT(gs.composited, 0u);
       // Against the GPU march: within the float march's own error (bench/RESULTS.md, VDI).
       EXPECT_LE(compare_images(render_vdi_gpu(vdi, cam, o), gpu, true).rmse, 1e-3) << "GPU march against GPU splat";
-      }
+    }
   }
 }
 

@@ -19,6 +19,12 @@
 // over the gaps of a list, which cost a pyramid clip each and yield nothing.
 // (Before: one entry per supersegment, two tile passes that stored every fragment in device
 // memory and sorted each pixel's; 1.3-22 ms at 512^2 on the H100, 10-150x the march's time.)
+// Measured (NVIDIA H200, 512^2, gamma 1, bench/RESULTS.md "The CUDA splat in CellOrder"): 0.57-1.3
+// ms at 0-10 degrees and 1.9-5.3 ms at 45-90 on Marschner-Lobb and Shepp-Logan 512^3, still
+// 4.7-5.8x the march's time at 45-90 (0.40-0.90 ms): the tile pass is 73-89 % of it there, and
+// binning and sorting alone (0.4-0.9 ms with their allocations) exceed the march up to 45.
+// A per-row list of the chunk's cells (so that a pixel tests only those covering its row) was
+// 1.01-1.17x slower at 45-90 degrees and was not kept.
 #include <cub/cub.cuh>
 #include <cuda_runtime.h>
 
@@ -148,43 +154,7 @@ struct CellEntry {
   std::uint32_t count;
 };
 
-// Lists, per tile row, the chunk's cells whose column range there is not empty, in chunk
-// order: s_rows[r][0, s_row_n[r]). Called by every thread of the block (thread j for chunk
-// entry j; `valid` false past the chunk's end), between two barriers' worth of work: the ranks
-// come from one ballot per row and warp, and a scan of the warps' counts.
-__device__ void list_rows(bool valid, const signed char* x0, const signed char* x1, unsigned char (*s_rows)[kTileThreads],
-                          int* s_row_n, int (*s_warp_base)[kTile]) {
-  const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
-  const unsigned below = (1u << lane) - 1u;
-  unsigned mask = 0;
-  if (valid)
-    for (int r = 0; r < kTile; ++r) mask |= unsigned(x1[r] >= x0[r]) << r;
-  for (int r = 0; r < kTile; ++r) {
-    const unsigned b = __ballot_sync(0xffffffffu, (mask >> r) & 1u);
-    if (lane == 0) s_warp_base[warp][r] = __popc(b);
-  }
-  __syncthreads();
-  if (threadIdx.x < kTile) {  // exclusive scan of the warps' counts, per row
-    int sum = 0;
-    for (int w = 0; w < kTileThreads / 32; ++w) {
-      const int cnt = s_warp_base[w][threadIdx.x];
-      s_warp_base[w][threadIdx.x] = sum;
-      sum += cnt;
-    }
-    s_row_n[threadIdx.x] = sum;
-  }
-  __syncthreads();
-  for (int r = 0; r < kTile; ++r) {
-    const unsigned b = __ballot_sync(0xffffffffu, (mask >> r) & 1u);
-    if ((mask >> r) & 1u) s_rows[r][s_warp_base[warp][r] + __popc(b & below)] = (unsigned char)threadIdx.x;
-  }
-}
-
 // One block per tile: every pixel composites the cells of the tile's bin, in bin order.
-// kRowLists: after a chunk's footprints are known, the block lists per tile row the chunk's
-// cells that cover it (in order), so that a pixel walks only those; without, every pixel tests
-// every cell of the chunk against its row.
-template <bool kRowLists>
 __global__ void __launch_bounds__(kTileThreads)
     splat_tile_kernel(const VdiView<MarchReal> vdi, const RayGen<Real> gen, const RayGen<Real> rg,
                       const SplatView<Real> nv, const RayParams p, int tiles_x, const std::uint64_t* __restrict__ tile_begin,
@@ -194,8 +164,6 @@ __global__ void __launch_bounds__(kTileThreads)
   __shared__ __align__(16) unsigned char s_cell_bytes[kTileThreads * sizeof(CellEntry)];
   CellEntry* s_cell = reinterpret_cast<CellEntry*>(s_cell_bytes);
   __shared__ signed char s_x0[kTileThreads][kTile], s_x1[kTileThreads][kTile];  // columns per tile row
-  __shared__ unsigned char s_rows[kRowLists ? kTile : 1][kTileThreads];          // cells per row, in order
-  __shared__ int s_row_n[kTile], s_warp_base[kTileThreads / 32][kTile];
   const int tx = int(blockIdx.x) % tiles_x, ty = int(blockIdx.x) / tiles_x;
   const int lx = int(threadIdx.x) % kTile, ly = int(threadIdx.x) / kTile;
   const int x = tx * kTile + lx, y = ty * kTile + ly;
@@ -220,13 +188,10 @@ __global__ void __launch_bounds__(kTileThreads)
       s_cell[threadIdx.x] = e;
       tile_row_columns(vdi, gen, pixel, nv, tx * kTile, ty * kTile, s_x0[threadIdx.x], s_x1[threadIdx.x]);
     }
-    const int m = int(b1 - c < std::uint64_t(kTileThreads) ? b1 - c : std::uint64_t(kTileThreads));
-    if (kRowLists) list_rows(int(threadIdx.x) < m, s_x0[threadIdx.x], s_x1[threadIdx.x], s_rows, s_row_n, s_warp_base);
     __syncthreads();
-    const int n = kRowLists ? s_row_n[ly] : m;
+    const int m = int(b1 - c < std::uint64_t(kTileThreads) ? b1 - c : std::uint64_t(kTileThreads));
     if (inside && ray.hit)
-      for (int i = 0; i < n && !acc.terminated(); ++i) {
-        const int j = kRowLists ? int(s_rows[ly][i]) : i;
+      for (int j = 0; j < m && !acc.terminated(); ++j) {
         if (lx < s_x0[j][ly] || lx > s_x1[j][ly]) continue;
         const CellEntry& e = s_cell[j];
         const PyramidClip<Real> pc = clip_to_pyramid(e.pb, e.oc, e.dc, ray);
@@ -295,8 +260,7 @@ VdiSplatResult vdi_splat(const VdiView<MarchReal>& vdi, std::size_t pixels, std:
                 std::to_string(gen.height) + " VDI do not fit the 32-bit sort key");
   // Load the modules first (lazy loading), so that the events time the work alone.
   cudaFuncAttributes attr;
-  HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, splat_tile_kernel<true>));
-  HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, splat_tile_kernel<false>));
+  HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, splat_tile_kernel));
   HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, bin_kernel<true>));
   HPV_CUDA_CHECK(cudaFuncGetAttributes(&attr, bin_kernel<false>));
 
@@ -350,9 +314,7 @@ VdiSplatResult vdi_splat(const VdiView<MarchReal>& vdi, std::size_t pixels, std:
     HPV_CUDA_CHECK(cudaGetLastError());
   }
   HPV_CUDA_CHECK(cudaEventRecord(sorted.e));
-  const char* rows_env = std::getenv("HPV_VDI_SPLAT_ROWS");
-  const bool row_lists = !(rows_env && rows_env[0] == '0');
-  (row_lists ? splat_tile_kernel<true> : splat_tile_kernel<false>)<<<unsigned(ntiles), kTileThreads>>>(
+  splat_tile_kernel<<<unsigned(ntiles), kTileThreads>>>(
       vdi, gen, rg, nv, p, tiles_x, d_begin.as<std::uint64_t>(), d_end.as<std::uint64_t>(), d_vals2.as<std::uint32_t>(),
       reinterpret_cast<float4*>(out_rgba), counters);
   HPV_CUDA_CHECK(cudaGetLastError());

@@ -157,9 +157,9 @@ Image render_vdi(const Vdi& v, const Camera& cam, const RenderOptions& o, VdiRen
     begin_vdi_render(v, cam, o);
     const auto t0 = std::chrono::steady_clock::now();
     est = estimate_vdi_cost(v, cam);
-    // On the GPU the march wins everywhere measured (H100, Marschner-Lobb 512^3 at 512^2, gamma
-    // 1.5: 0.54 / 0.78 ms at 45 / 90 degrees against 8.6 / 12.3 ms for the CUDA splat), so auto
-    // takes it there; the estimate (CPU weights) is still recorded.
+    // On the GPU the march wins everywhere measured (H200, Marschner-Lobb and Shepp-Logan 512^3
+    // at 512^2, gamma 1: 0.05-0.9 ms at 0-90 degrees against 0.5-5.3 ms for the CUDA splat, 4-14x
+    // the march's time), so auto takes it there; the estimate (CPU weights) is still recorded.
     method = gpu || cam.width > kMaxCpuSplatWidth ? VdiMethod::March : est.pick();
     choose = vdi_seconds_since(t0);
   }
