@@ -21,9 +21,9 @@
 // their distance from the epipole, each cell's list in order), so each pixel composites its
 // fragments as they come, front to back (a list seen from behind walked backwards); no pixel
 // stores or sorts its fragments, and a pixel whose opacity reached ert skips the rest, as the
-// march's ray stops. The result is the march's up to rounding. (Before, each pixel stored its fragments
-// and sorted them by s_in; the sort and the storage took a large part of a render on the CPU and
-// most of it on the GPU.) The footprint only decides which pixels are tried: an over-large one
+// march's ray stops. The result is the march's up to rounding. (Before, each pixel stored its
+// fragments and sorted them by s_in: on the GPU that meant two tile passes and a device buffer
+// of every fragment.) The footprint only decides which pixels are tried: an over-large one
 // costs time, never accuracy; a corner at or behind a perspective eye (a camera inside or at
 // the volume) makes it the whole screen.
 //
@@ -301,9 +301,6 @@ HPV_HD bool project_point(const RayGen<R>& rg, Vec3<R> x, R min_z, R* px, R* py)
   return true;
 }
 
-// The footprint in the new view nv of the frustum of gp's pyramid between depths tf and tb. A
-// corner closer than nv.min_z to a perspective eye's plane (a camera inside or next to the
-// volume; projections blow up there) makes it the whole screen.
 // The 8 corners of the frustum of gp's pyramid between depths tf and tb, projected into nv
 // (corner k: bit 0 u1 over u0, bit 1 v1 over v0, bit 2 the back plane); false if one lies
 // closer than nv.min_z to a perspective eye's plane.
@@ -325,6 +322,9 @@ HPV_HD bool frustum_corners(const GenPixel<R>& gp, const SplatView<R>& nv, R tf,
   return true;
 }
 
+// The footprint in the new view nv of the frustum of gp's pyramid between depths tf and tb. A
+// corner closer than nv.min_z to a perspective eye's plane (a camera inside or next to the
+// volume; projections blow up there) makes it the whole screen.
 template <class R>
 HPV_HD Footprint<R> frustum_footprint(const GenPixel<R>& gp, const SplatView<R>& nv, R tf, R tb) {
   Footprint<R> fp;

@@ -246,8 +246,13 @@ void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, 
   ts->rays.resize(std::size_t(np));
   ts->has_ray.assign(std::size_t(np), 0);
   ts->accum.assign(std::size_t(np), splat_accum<float>(sc.p));
-  auto span = [&](std::uint64_t i) -> const RunSpan& { return bins.bands[bins.refs[i].band].runs[bins.refs[i].run]; };
-  auto cols = [&](std::uint64_t i) { const BandBins& bb = bins.bands[bins.refs[i].band]; return bb.cols.data() + bb.runs[bins.refs[i].run].cols; };
+  auto span = [&](std::uint64_t i) -> const RunSpan& {
+    return bins.bands[bins.refs[i].band].runs[bins.refs[i].run];
+  };
+  auto cols = [&](std::uint64_t i) {
+    const BandBins& bb = bins.bands[bins.refs[i].band];
+    return bb.cols.data() + bb.runs[bins.refs[i].run].cols;
+  };
   const std::uint64_t end = bins.start[std::size_t(r.index) + 1];
   for (std::uint64_t i = bins.start[std::size_t(r.index)]; i < end;) {
     const std::uint32_t cell = span(i).ref.pixel;
@@ -262,7 +267,7 @@ void render_tile(const SplatScene& sc, const TileBins& bins, const TileRect& r, 
     }
     i = j;
   }
-  st->composited += st->fragments;
+  st->composited += st->fragments;  // every fragment clipped is composited (none after ert)
   for (int lp = 0; lp < np; ++lp) {
     const Vec4f c = ts->accum[std::size_t(lp)].result(sc.p.background);
     float* px = img->pixel(r.x0 + lp % tw, r.y0 + lp / tw);
