@@ -67,20 +67,16 @@ __device__ Footprint<Real> list_footprint(const VdiView<MarchReal>& vdi, const R
   return frustum_footprint(gp, nv, Real(vdi.segs[first].t_front), Real(vdi.segs[first + n - 1].t_back));
 }
 
-// The column ranges, relative to the tile's first column tx0, of the footprint of list `pixel`'s
-// frustum in each of the tile's rows ty0 + r: x0[r] > x1[r] where there are none. The same
+// The column ranges, relative to the tile's first column tx0, of the footprint of gp's frustum
+// between depths tf and tb in each of the tile's rows ty0 + r: x0[r] > x1[r] where there are none. The same
 // pixels as footprint_columns row by row (the union of the projected edges' x-ranges within each
 // row's padded slab, then ceil / floor, clamped to the tile), but swept edge by edge, so that
 // only the 8 projected corners stay live: a whole Footprint is 60 doubles, which held the tile
 // kernel at 255 registers with spills (ptxas).
-__device__ void tile_row_columns(const VdiView<MarchReal>& vdi, const RayGen<Real>& gen, std::uint32_t pixel,
-                                 const SplatView<Real>& nv, int tx0, int ty0, signed char* x0, signed char* x1) {
-  const GenPixel<Real> gp = gen_pixel(gen, nv, int(pixel % std::uint32_t(gen.width)), int(pixel / std::uint32_t(gen.width)));
-  const std::uint64_t first = vdi.offsets[pixel];
-  const std::uint32_t n = vdi.counts[pixel];
+__device__ void tile_row_columns(const GenPixel<Real>& gp, Real tf, Real tb, const SplatView<Real>& nv, int tx0, int ty0,
+                                 signed char* x0, signed char* x1) {
   Real cx[8], cy[8];
-  const bool projected =
-      frustum_corners(gp, nv, Real(vdi.segs[first].t_front), Real(vdi.segs[first + n - 1].t_back), cx, cy);
+  const bool projected = frustum_corners(gp, nv, tf, tb, cx, cy);
   for (int r = 0; r < kTile; ++r) {
     x0[r] = projected ? (signed char)kTile : (signed char)0;  // not projected: the whole screen
     x1[r] = projected ? (signed char)-1 : (signed char)(kTile - 1);
@@ -155,7 +151,7 @@ struct CellEntry {
 };
 
 // One block per tile: every pixel composites the cells of the tile's bin, in bin order.
-__global__ void __launch_bounds__(kTileThreads)
+__global__ void __launch_bounds__(kTileThreads, 2)  // two blocks per SM: 128 registers (call 3)
     splat_tile_kernel(const VdiView<MarchReal> vdi, const RayGen<Real> gen, const RayGen<Real> rg,
                       const SplatView<Real> nv, const RayParams p, int tiles_x, const std::uint64_t* __restrict__ tile_begin,
                       const std::uint64_t* __restrict__ tile_end, const std::uint32_t* __restrict__ bin_cells,
@@ -179,14 +175,18 @@ __global__ void __launch_bounds__(kTileThreads)
     if (__syncthreads_and(!inside || !ray.hit || acc.terminated())) break;
     if (c + threadIdx.x < b1) {
       const std::uint32_t pixel = bin_cells[c + threadIdx.x];
-      const int px = int(pixel % std::uint32_t(gen.width)), py = int(pixel / std::uint32_t(gen.width));
+      // The pyramid once for both uses: the pixels' clips and the footprint.
+      const GenPixel<Real> gp =
+          gen_pixel(gen, nv, int(pixel % std::uint32_t(gen.width)), int(pixel / std::uint32_t(gen.width)));
       CellEntry e;
-      e.pb = pixel_bounds(gen, px, py);
-      gen.ray(px, py, &e.oc, &e.dc);
+      e.pb = gp.pb;
+      e.oc = gp.oc;
+      e.dc = gp.dc;
       e.first = vdi.offsets[pixel];
       e.count = vdi.counts[pixel];
       s_cell[threadIdx.x] = e;
-      tile_row_columns(vdi, gen, pixel, nv, tx * kTile, ty * kTile, s_x0[threadIdx.x], s_x1[threadIdx.x]);
+      tile_row_columns(gp, Real(vdi.segs[e.first].t_front), Real(vdi.segs[e.first + e.count - 1].t_back), nv,
+                       tx * kTile, ty * kTile, s_x0[threadIdx.x], s_x1[threadIdx.x]);
     }
     __syncthreads();
     const int m = int(b1 - c < std::uint64_t(kTileThreads) ? b1 - c : std::uint64_t(kTileThreads));
